@@ -1,0 +1,9 @@
+# Benchmarks: each program prints one JSON object per line:
+#   {"bench": "...", "metric": "...", "value": <number>, "unit": "...", ...context}
+# They are not tests; run them by hand or from scripts/bench.
+file(GLOB _benches CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
+foreach(b ${_benches})
+  get_filename_component(n ${b} NAME_WE)
+  add_executable(${n} ${b})
+  target_link_libraries(${n} PRIVATE fb_common nlohmann_json::nlohmann_json ${FACEBOOTH_LIBS})
+endforeach()

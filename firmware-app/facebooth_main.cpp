@@ -1,0 +1,25 @@
+// facebooth: the command-line front end. Thin: parse, call the pipeline, report.
+#include <cstdio>
+#include <exception>
+
+#include "firmware-app/commands.h"
+#include "pipeline/common/error.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"facebooth: video face replacement (Dale et al. 2011)"};
+  app.require_subcommand(1);
+  facebooth::cli::add_probe_command(app);
+  facebooth::cli::add_model_command(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const facebooth::Error& e) {
+    std::fprintf(stderr, "facebooth: %s\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "facebooth: internal error: %s\n", e.what());
+    return 2;
+  }
+  return 0;
+}
