@@ -1,25 +1,56 @@
 // facebooth media: reading and writing video files, and probing them.
 //
 // Contract:
-// - probe(path) describes a file without decoding every frame where the
-//   container knows its length: codec, size, fps, frame count, duration,
-//   audio. frame_count is the count ffprobe reports (container's, else counted
-//   by demuxing). Throws Error("<path>: <problem>") for a missing, empty,
-//   truncated or non-video file.
-// - VideoReader decodes any video OpenCV/GStreamer can (H.264/HEVC in MP4,
-//   MPEG-1 in MPG, MJPEG in AVI), frame by frame, BGR, with presentation
-//   timestamps. The constructor throws the same one-line Errors as probe();
-//   read() returns false at the end of the stream, and throws Error if the
-//   stream breaks off before its announced length (truncated file).
-// - VideoWriter encodes BGR frames to H.264 yuv420p MP4 that common players
-//   play, at a fixed fps. Frames go to a temporary file beside the output;
-//   finish() muxes the audio (if any) and renames into place. If finish() is
-//   never called (an exception), nothing appears under the output name.
-//   Audio: copied from `audio_from` (any file with an audio stream), starting
-//   at `audio_offset_s` into that file, cut to the video's duration, so that
-//   audio and video start together. Empty `audio_from`: no audio track.
-// Cost: decode/encode dominate; x264 "veryfast" preset (~200 fps at 640x480 on
-// one core).
+// - probe(path) describes a file without decoding it: codec, size, fps, frame
+//   count, duration, audio. GstDiscoverer gives codecs, size, rate and audio
+//   format. frame_count is the count ffprobe reports: for MP4/MOV the video
+//   track's sample count (read from the moov box); for containers without a
+//   sample table (MPEG-PS .mpg, AVI, fragmented MP4, ...) the packets counted
+//   by demuxing the whole file (no decoding). duration_s is the video
+//   stream's (MP4: its mdhd; else frame_count / fps). AudioInfo.duration_s is
+//   the audio stream's, priming excluded (as ffprobe reports it, ±1 frame).
+//   Errors, each one line "<path>: <problem>": "file does not exist", "is a
+//   directory, not a file", "empty file", "not a video file (no video
+//   stream)" (text, WAV, anything without video), "not a video file (a still
+//   image)", "truncated or corrupt (...)" (an MP4 box that runs past the end
+//   of the file, no moov box, a file that starts like a video container but
+//   cannot be read). A cut MPEG-PS has no length to check against: it probes
+//   as the shorter video it now is.
+// - VideoReader decodes any video OpenCV's FFmpeg backend can (H.264/HEVC in
+//   MP4, MPEG-1 in MPG, MJPEG in AVI; GStreamer as a second chance), frame by
+//   frame, 8-bit BGR, each Frame owning its pixels. pts_us comes from the
+//   stream's timestamps, strictly increasing (a missing or repeated stamp is
+//   replaced by the previous one plus 1/fps). The constructor throws the same
+//   one-line Errors as probe(); read() returns false at the end of the
+//   stream, and throws Error(path, "truncated or corrupt (decoding stopped at
+//   frame i of n)") if it ends more than max(2, 1 %) frames short of
+//   frame_count.
+// - VideoWriter encodes BGR frames to H.264 (High profile, yuv420p, BT.601
+//   limited range, tagged) in MP4, at a fixed rational fps (29.97 is written
+//   30000/1001), frame i at exactly i/fps; a key frame every 2 s. Width and
+//   height must be even (4:2:0): an odd size is refused by the constructor
+//   with an Error naming the output, rather than silently padded or cropped
+//   (the caller decides which). Frames go to a temporary file beside the
+//   output; finish() muxes the audio (if any), checks the file holds every
+//   frame, and renames into place. If finish() is never called (an
+//   exception), nothing appears under the output name, an existing file
+//   there is untouched, and the temporaries are removed.
+//   Audio: taken from `audio_from` (any file with an audio stream, video
+//   files included), starting at `audio_offset_s` into it, cut to the
+//   video's duration, re-encoded to AAC (mono or stereo, source rate when
+//   AAC allows it, else 48 kHz). The encoder's priming delay is compensated,
+//   so the sound heard at output time t is the source's offset + t (measured
+//   error < 1 ms); the first ~21 ms are the encoder's priming silence. Where
+//   the source ends early the rest is silence. Errors: `audio_from` missing
+//   or without an audio stream, or an offset past its end -- thrown by the
+//   constructor, before any encoding, naming `audio_from`.
+// Cost: probe is ~10-30 ms (MP4: only the moov box is read; MPEG-PS: one
+// demux pass at disk speed). Decoding 640x480 H.264 runs at ~300-600 fps,
+// encoding (x264 veryfast, crf 18) at ~60-100 fps on the 2-core build host
+// under load; the audio mux re-reads the encoded video once (a fraction of
+// the encode time). Memory: the writer queues at most 4 raw frames; the audio
+// window is held as PCM (~11 MB a minute at 48 kHz stereo).
+// Threads: one object per thread; distinct objects may be used concurrently.
 #pragma once
 
 #include <cstdint>
@@ -40,12 +71,12 @@ struct AudioInfo {
 
 struct VideoInfo {
   std::string path;
-  std::string container;  // e.g. "mp4", "mpeg", "avi"
+  std::string container;  // e.g. "mp4", "mov", "mpeg", "avi", "matroska"; "raw" for a bare stream
   std::string codec;      // e.g. "h264", "hevc", "mpeg1video", "mjpeg"
   int width = 0;
   int height = 0;
   double fps = 0;
-  int64_t frame_count = 0;  // 0 when unknown
+  int64_t frame_count = 0;  // always known: probe() throws rather than return 0
   double duration_s = 0;
   std::optional<AudioInfo> audio;
 };
@@ -70,9 +101,9 @@ class VideoReader {
 
 struct VideoWriterOptions {
   double fps = 30;
-  std::string audio_from;     // file whose audio track is copied; empty: none
+  std::string audio_from;     // file whose first audio stream becomes the output's (AAC); empty: none
   double audio_offset_s = 0;  // where in audio_from the output's audio starts
-  int crf = 18;               // x264 quality (lower is better)
+  int crf = 18;               // x264 quality, 0..50 (lower is better); 18: ~1.7 levels mean error
 };
 
 class VideoWriter {
@@ -82,8 +113,11 @@ class VideoWriter {
   VideoWriter(const VideoWriter&) = delete;
   VideoWriter& operator=(const VideoWriter&) = delete;
 
-  void write(const cv::Mat& bgr);  // size must match; throws Error otherwise
+  // 8-bit BGR of the size given at construction; throws Error otherwise, or
+  // if the encoder has failed. Blocks while 4 frames wait for the encoder.
+  void write(const cv::Mat& bgr);
   // Flush, mux audio, rename into place. Returns the number of frames written.
+  // Throws Error if no frame was written. A second call returns the count.
   int64_t finish();
 
  private:

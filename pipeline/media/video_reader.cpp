@@ -1,0 +1,82 @@
+// VideoReader: OpenCV's FFmpeg backend for decoding (it is the most tolerant
+// of odd files and gives BGR directly), probe() for the description and for
+// the frame count that truncation is judged against.
+#include <algorithm>
+#include <cmath>
+#include <opencv2/videoio.hpp>
+
+#include "pipeline/common/error.h"
+#include "pipeline/media/media.h"
+
+namespace facebooth {
+
+namespace {
+
+// Decoders may legitimately drop a frame or two at the end (an incomplete
+// last GOP, an edit list); a file that stops short of more than this is cut.
+int64_t truncation_tolerance(int64_t frame_count) { return std::max<int64_t>(2, frame_count / 100); }
+
+}  // namespace
+
+struct VideoReader::Impl {
+  VideoInfo info;
+  cv::VideoCapture cap;
+  int64_t next_index = 0;
+  int64_t last_pts_us = -1;
+  bool ended = false;
+};
+
+VideoReader::VideoReader(const std::string& path) : impl_(std::make_unique<Impl>()) {
+  impl_->info = probe(path);  // the one-line errors for missing/empty/corrupt files
+  // FFmpeg first; GStreamer as a second chance for what FFmpeg refuses.
+  for (const int api : {cv::CAP_FFMPEG, cv::CAP_GSTREAMER}) {
+    if (impl_->cap.open(path, api) && impl_->cap.isOpened()) break;
+  }
+  if (!impl_->cap.isOpened())
+    throw Error(path, "cannot be decoded (" + impl_->info.codec + " in " + impl_->info.container + ")");
+  // The decoder's size wins over the container's: it includes rotation
+  // metadata that FFmpeg applies.
+  const int w = static_cast<int>(impl_->cap.get(cv::CAP_PROP_FRAME_WIDTH));
+  const int h = static_cast<int>(impl_->cap.get(cv::CAP_PROP_FRAME_HEIGHT));
+  if (w > 0 && h > 0) {
+    impl_->info.width = w;
+    impl_->info.height = h;
+  }
+}
+
+VideoReader::~VideoReader() = default;
+
+const VideoInfo& VideoReader::info() const { return impl_->info; }
+
+bool VideoReader::read(Frame& out) {
+  Impl& m = *impl_;
+  if (m.ended) return false;
+  cv::Mat image;  // fresh each time: a caller's earlier Frame keeps its pixels
+  if (!m.cap.read(image) || image.empty()) {
+    m.ended = true;
+    m.cap.release();
+    const int64_t expected = m.info.frame_count;
+    if (expected > 0 && m.next_index < expected - truncation_tolerance(expected))
+      throw Error(m.info.path, "truncated or corrupt (decoding stopped at frame " +
+                                   std::to_string(m.next_index) + " of " + std::to_string(expected) + ")");
+    return false;
+  }
+  if (image.type() != CV_8UC3) throw Error(m.info.path, "decoder returned a non-BGR frame");
+
+  const double fps = m.info.fps > 0 ? m.info.fps : 30.0;
+  const int64_t step_us = std::llround(1e6 / fps);
+  const double ms = m.cap.get(cv::CAP_PROP_POS_MSEC);
+  int64_t pts = std::isfinite(ms) && ms >= 0 ? std::llround(ms * 1000.0) : -1;
+  // Frame timestamps must be strictly increasing for the later stages
+  // (retiming keys on them). Missing or repeated stamps (some MPEG-1 and
+  // AVI files) are replaced by the previous one plus a frame period.
+  if (pts < 0 || pts <= m.last_pts_us) pts = m.last_pts_us < 0 ? 0 : m.last_pts_us + step_us;
+  m.last_pts_us = pts;
+
+  out.image = std::move(image);
+  out.pts_us = pts;
+  out.index = m.next_index++;
+  return true;
+}
+
+}  // namespace facebooth
