@@ -1,0 +1,1 @@
+fb_add_test(test_landmarks SOURCES test_landmarks.cpp LIBS fb_landmarks fb_fixtures)
