@@ -25,7 +25,9 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(FACEBOOTH_BUILD_SHARE ${CMAKE_BINARY_DIR}/share/facebooth)
 file(MAKE_DIRECTORY ${FACEBOOTH_BUILD_SHARE})
 
-add_compile_options(-Wall -Wextra -Wpedantic)
+# GCC 12's -Wmaybe-uninitialized gives false positives inside Eigen's fixed-size
+# expressions and Catch2 at -O2 and under ASan; every other warning stays an error.
+add_compile_options(-Wall -Wextra -Wpedantic -Wno-maybe-uninitialized)
 if(FACEBOOTH_WERROR)
   add_compile_options(-Werror)
 endif()
@@ -73,7 +75,7 @@ add_subdirectory(capture)
 add_subdirectory(fixtures)
 # Every fb_* library that exists; the programs and benches link them all.
 set(FACEBOOTH_LIBS)
-foreach(lib fb_media fb_model fb_track fb_align fb_retime fb_seam fb_blend fb_replay fb_capture fb_fixtures)
+foreach(lib fb_media fb_landmarks fb_model fb_track fb_align fb_retime fb_seam fb_blend fb_replay fb_capture fb_fixtures)
   if(TARGET ${lib})
     list(APPEND FACEBOOTH_LIBS ${lib})
   endif()

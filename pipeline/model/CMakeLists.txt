@@ -8,5 +8,3 @@ target_include_directories(fb_model PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(fb_model SYSTEM PRIVATE /usr/include)
 target_link_libraries(fb_model PUBLIC fb_common Eigen3::Eigen opencv_core opencv_imgproc
   PRIVATE OpenMeshCore OpenMeshTools PkgConfig::XXHASH nlohmann_json::nlohmann_json)
-# GCC 12 reports false "maybe-uninitialized" inside Eigen's fixed-size expression templates.
-target_compile_options(fb_model PRIVATE -Wno-maybe-uninitialized)

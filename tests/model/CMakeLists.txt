@@ -2,4 +2,3 @@ fb_add_test(test_model
   SOURCES test_model_default.cpp test_model_file.cpp model_test_util.cpp
   SHARED_SOURCES test_model_ict.cpp
   LIBS fb_model)
-target_compile_options(test_model PRIVATE -Wno-maybe-uninitialized)
