@@ -10,9 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "pipeline/common/error.h"
-#ifdef FACEBOOTH_CAPTURE_HAVE_MEDIA
 #include "pipeline/media/media.h"
-#endif
 
 namespace facebooth {
 
@@ -70,7 +68,6 @@ class ImageFolderSource final : public FakeCamera::Source {
   cv::Size size_;
 };
 
-#ifdef FACEBOOTH_CAPTURE_HAVE_MEDIA
 class VideoSource final : public FakeCamera::Source {
  public:
   explicit VideoSource(std::string path) : path_(std::move(path)), reader_(std::make_unique<VideoReader>(path_)) {}
@@ -90,17 +87,12 @@ class VideoSource final : public FakeCamera::Source {
   std::string path_;
   std::unique_ptr<VideoReader> reader_;
 };
-#endif
 
 std::unique_ptr<FakeCamera::Source> open_source(const std::string& path) {
   std::error_code ec;
   if (fs::is_directory(path, ec)) return std::make_unique<ImageFolderSource>(path);
   if (!fs::exists(path, ec)) throw Error("no such file or folder");
-#ifdef FACEBOOTH_CAPTURE_HAVE_MEDIA
   return std::make_unique<VideoSource>(path);
-#else
-  throw Error("video files need fb_media, which this build lacks (use an image folder)");
-#endif
 }
 
 }  // namespace

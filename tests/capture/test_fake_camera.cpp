@@ -224,7 +224,6 @@ TEST_CASE("An image of another size mid-folder is an Error status naming the fra
   CHECK(r.message == "fake:" + tmp.str() + ": frame 3 is 32x32, the stream is 64x48 BGR");
 }
 
-#ifdef FACEBOOTH_CAPTURE_HAVE_MEDIA
 TEST_CASE("Paced fake camera plays an MJPG .avi at its own 25 fps within 10 %") {
   TempDir tmp;
   const std::string path = (tmp.path() / "clip.avi").string();
@@ -279,4 +278,3 @@ TEST_CASE("Looping a video reopens it and keeps counting") {
   CHECK(d.back().frame.pts_us == 9 * 40000);
   CHECK(std::abs(pixel(d[9].frame) - level(1)) <= 4);
 }
-#endif
