@@ -25,15 +25,16 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(FACEBOOTH_BUILD_SHARE ${CMAKE_BINARY_DIR}/share/facebooth)
 file(MAKE_DIRECTORY ${FACEBOOTH_BUILD_SHARE})
 
-# GCC 12's -Wmaybe-uninitialized gives false positives inside Eigen's fixed-size
-# expressions and Catch2 at -O2 and under ASan; every other warning stays an error.
-add_compile_options(-Wall -Wextra -Wpedantic -Wno-maybe-uninitialized)
+add_compile_options(-Wall -Wextra -Wpedantic)
 if(FACEBOOTH_WERROR)
   add_compile_options(-Werror)
 endif()
 if(FACEBOOTH_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  # ASan instrumentation makes GCC 12 report false "maybe-uninitialized" in
+  # Catch2's main; the plain build keeps the warning (it found a real bug).
+  add_compile_options(-Wno-maybe-uninitialized)
 endif()
 
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs videoio video calib3d photo)

@@ -212,18 +212,18 @@ ScanSet build_default_scan_set(const std::string& mediapipe_dir) {
     return f;
   };
   std::vector<Field> identity_fields = {
-      field([&](Vec3 p) { return Vec3(0.06f * p.x(), 0, 0); }),
-      field([&](Vec3 p) { return Vec3(0, 0.08f * std::min(0.0f, p.y() - tip.y()), 0); }),
-      field([&](Vec3 p) { return Vec3(0.08f * p.x() * smooth01((mouth.y() - p.y()) / (mouth.y() - chin.y())), 0, 0); }),
-      field([&](Vec3 p) { return Vec3(0.18f * (p - tip) * gauss(p, tip, 0.35f * de)); }),
-      field([&](Vec3 p) {
+      field([&](Vec3 p) -> Vec3 { return Vec3(0.06f * p.x(), 0, 0); }),
+      field([&](Vec3 p) -> Vec3 { return Vec3(0, 0.08f * std::min(0.0f, p.y() - tip.y()), 0); }),
+      field([&](Vec3 p) -> Vec3 { return Vec3(0.08f * p.x() * smooth01((mouth.y() - p.y()) / (mouth.y() - chin.y())), 0, 0); }),
+      field([&](Vec3 p) -> Vec3 { return Vec3(0.18f * (p - tip) * gauss(p, tip, 0.35f * de)); }),
+      field([&](Vec3 p) -> Vec3 {
         return Vec3(0.05f * de * (gauss(p, eye_l, 0.45f * de) - gauss(p, eye_r, 0.45f * de)), 0, 0);
       }),
-      field([&](Vec3 p) { return Vec3(0, 0.25f * (p.y() - mouth.y()) * gauss(p, mouth, 0.35f * mouth_w), 0); }),
-      field([&](Vec3 p) { return Vec3(0, 0.06f * de * (gauss(p, brow_r, 0.4f * de) + gauss(p, brow_l, 0.4f * de)), 0); }),
-      field([&](Vec3 p) { return Vec3(0, 0, 0.1f * (p.z() - z_mean)); }),
-      field([&](Vec3 p) { return Vec3(0, 0, 0.08f * de * gauss(p, chin, 0.5f * de)); }),
-      field([&](Vec3 p) {
+      field([&](Vec3 p) -> Vec3 { return Vec3(0, 0.25f * (p.y() - mouth.y()) * gauss(p, mouth, 0.35f * mouth_w), 0); }),
+      field([&](Vec3 p) -> Vec3 { return Vec3(0, 0.06f * de * (gauss(p, brow_r, 0.4f * de) + gauss(p, brow_l, 0.4f * de)), 0); }),
+      field([&](Vec3 p) -> Vec3 { return Vec3(0, 0, 0.1f * (p.z() - z_mean)); }),
+      field([&](Vec3 p) -> Vec3 { return Vec3(0, 0, 0.08f * de * gauss(p, chin, 0.5f * de)); }),
+      field([&](Vec3 p) -> Vec3 {
         const Vec3 cr(-0.75f * half_w, tip.y(), p.z()), cl(0.75f * half_w, tip.y(), p.z());
         return Vec3(0.05f * de * (gauss(p, cl, 0.5f * de) - gauss(p, cr, 0.5f * de)), 0, 0);
       }),
@@ -257,8 +257,8 @@ ScanSet build_default_scan_set(const std::string& mediapipe_dir) {
     }
     return f;
   };
-  auto lips_w = [&](const Vec3& p) { return gauss(p, mouth, 0.42f * mouth_w); };
-  auto corner = [&](const Vec3& p, float up, float out) {
+  auto lips_w = [&](const Vec3& p) -> float { return gauss(p, mouth, 0.42f * mouth_w); };
+  auto corner = [&](const Vec3& p, float up, float out) -> Vec3 {
     Vec3 d = Vec3::Zero();
     for (int side = 0; side < 2; ++side) {
       const Vec3 c = g.p(side ? lm[54] : lm[48]);
@@ -267,7 +267,7 @@ ScanSet build_default_scan_set(const std::string& mediapipe_dir) {
     }
     return d;
   };
-  auto blink = [&](const Vec3& p) {
+  auto blink = [&](const Vec3& p) -> Vec3 {
     Vec3 d = Vec3::Zero();
     for (int side = 0; side < 2; ++side) {
       const Vec3 up = 0.5f * (g.p(lm[37 + 6 * side]) + g.p(lm[38 + 6 * side]));
@@ -279,14 +279,14 @@ ScanSet build_default_scan_set(const std::string& mediapipe_dir) {
   };
   std::vector<Field> expr_fields = {
       Field::Zero(3, n),
-      field([&](Vec3 p) {
+      field([&](Vec3 p) -> Vec3 {
         return Vec3(corner(p, 0.13f, 0.09f) + Vec3(0, 0.05f * de, 0) * (gauss(p, eye_r - Vec3(0, 0.5f * de, 0), 0.35f * de) +
                                                                        gauss(p, eye_l - Vec3(0, 0.5f * de, 0), 0.35f * de)));
       }),
-      field([&](Vec3 p) {
+      field([&](Vec3 p) -> Vec3 {
         return Vec3(0, 0.12f * de * (gauss(p, brow_r, 0.45f * de) + gauss(p, brow_l, 0.45f * de)), 0) - 0.3f * blink(p);
       }),
-      field([&](Vec3 p) {
+      field([&](Vec3 p) -> Vec3 {
         const Vec3 ir = g.p(lm[21]), il = g.p(lm[22]);
         return Vec3(Vec3(0.05f * de, -0.08f * de, 0) * gauss(p, ir, 0.35f * de) +
                     Vec3(-0.05f * de, -0.08f * de, 0) * gauss(p, il, 0.35f * de) + corner(p, -0.09f, 0.0f));
@@ -296,11 +296,11 @@ ScanSet build_default_scan_set(const std::string& mediapipe_dir) {
   std::vector<Field> vis_fields = {
       Field::Zero(3, n),
       jaw_open(13.0f),
-      jaw_open(5.0f) + field([&](Vec3 p) {
+      jaw_open(5.0f) + field([&](Vec3 p) -> Vec3 {
         return Vec3(-0.32f * (p.x() - mouth.x()) * lips_w(p), 0, 0.06f * de * lips_w(p));
       }),
-      jaw_open(2.5f) + field([&](Vec3 p) { return Vec3(0.22f * (p.x() - mouth.x()) * lips_w(p), 0, -0.01f * de * lips_w(p)); }),
-      field([&](Vec3 p) {
+      jaw_open(2.5f) + field([&](Vec3 p) -> Vec3 { return Vec3(0.22f * (p.x() - mouth.x()) * lips_w(p), 0, -0.01f * de * lips_w(p)); }),
+      field([&](Vec3 p) -> Vec3 {
         return Vec3(0, -0.25f * (p.y() - mouth.y()) * lips_w(p), -0.04f * de * lips_w(p));
       }),
   };
