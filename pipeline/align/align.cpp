@@ -1,0 +1,138 @@
+// Eq. 5: the source face in the target pose, textured from the source frame.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <opencv2/imgproc.hpp>
+
+#include "pipeline/align/align.h"
+#include "pipeline/align/raster.h"
+#include "pipeline/common/error.h"
+
+namespace facebooth {
+
+namespace {
+
+int vertex_count(const Topology& topo, const Eigen::VectorXf& face, const char* what) {
+  const int k = static_cast<int>(face.size() / 3);
+  if (face.size() % 3 != 0 || k == 0) throw Error("align", std::string(what) + " is not a 3K vector");
+  for (const auto& t : topo.triangles)
+    for (int32_t v : t)
+      if (v < 0 || v >= k)
+        throw Error("align", std::string(what) + " has " + std::to_string(k) + " vertices, the topology uses vertex " +
+                                 std::to_string(v));
+  return k;
+}
+
+// Screen coordinates (x, y pixels; z = s (R X)_z, away from the camera) of
+// c + k (X − c) under `pose`.
+Eigen::Matrix3Xf to_screen(const Eigen::VectorXf& face, const Pose& pose, double k) {
+  const Eigen::Index n = face.size() / 3;
+  const Eigen::Map<const Eigen::Matrix3Xf> X(face.data(), 3, n);
+  const Eigen::Vector3d c = X.cast<double>().rowwise().mean();
+  Eigen::Matrix3Xf out(3, n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Vector3d p = pose.s * (pose.R * (c + k * (X.col(i).cast<double>() - c)));
+    out.col(i) = Eigen::Vector3f(static_cast<float>(p.x() + pose.t.x()), static_cast<float>(p.y() + pose.t.y()),
+                                 static_cast<float>(p.z()));
+  }
+  return out;
+}
+
+// A depth tolerance for "the same surface": 1 % of the face's on-screen size
+// (a pixel's footprint on a steep triangle can span that much depth).
+float depth_tolerance(const Eigen::Matrix3Xf& screen) {
+  const Eigen::Vector3f lo = screen.rowwise().minCoeff(), hi = screen.rowwise().maxCoeff();
+  return std::max(0.5f, 0.01f * std::max(hi.x() - lo.x(), hi.y() - lo.y()));
+}
+
+// The farthest z-buffer value among the 2r × 2r pixels around (x, y) (r = 1:
+// the bilinear footprint): a point is hidden only if something nearer covers
+// all of them, which keeps silhouettes from flickering. Off the image: +inf.
+float far_depth(const cv::Mat& depth, float x, float y, int r) {
+  const int cx = static_cast<int>(std::floor(x)), cy = static_cast<int>(std::floor(y));
+  float far = -std::numeric_limits<float>::infinity();
+  for (int yy = cy - r + 1; yy <= cy + r; ++yy)
+    for (int xx = cx - r + 1; xx <= cx + r; ++xx) {
+      if (xx < 0 || yy < 0 || xx >= depth.cols || yy >= depth.rows) return std::numeric_limits<float>::infinity();
+      far = std::max(far, depth.at<float>(yy, xx));
+    }
+  return far;
+}
+
+}  // namespace
+
+AlignedFrame align_frame(const Topology& topo, const Eigen::VectorXf& source_face, const Pose& source_pose,
+                         const cv::Mat& source_image, const Pose& target_pose, cv::Size target_size,
+                         const AlignOptions& options) {
+  const int k = vertex_count(topo, source_face, "source face");
+  if (source_image.empty() || source_image.type() != CV_8UC3) throw Error("align", "source frame is empty or not BGR");
+  if (target_size.width <= 0 || target_size.height <= 0) throw Error("align", "target frame size is empty");
+  if (!(options.cover_scale > 0) || !std::isfinite(options.cover_scale))
+    throw Error("align", "cover scale must be positive, got " + std::to_string(options.cover_scale));
+
+  const Eigen::Matrix3Xf tgt = to_screen(source_face, target_pose, options.cover_scale);  // Eq. 5
+  const Eigen::Matrix3Xf src = to_screen(source_face, source_pose, 1.0);                 // texture coordinates
+  const raster::ZBuffer zt = raster::rasterise(topo.triangles, tgt, target_size);
+  const raster::ZBuffer zs = raster::rasterise(topo.triangles, src, source_image.size());
+  const float tol_s = depth_tolerance(src), tol_t = depth_tolerance(tgt);
+
+  std::vector<uint8_t> source_front(topo.triangles.size());
+  for (size_t t = 0; t < topo.triangles.size(); ++t) {
+    const auto& tri = topo.triangles[t];
+    source_front[t] = raster::front_facing(src.col(tri[0]), src.col(tri[1]), src.col(tri[2]));
+  }
+
+  AlignedFrame out;
+  out.coverage = cv::Mat::zeros(target_size, CV_8U);
+  cv::Mat map(target_size, CV_32FC2, cv::Scalar(-1, -1));
+  const float max_u = static_cast<float>(source_image.cols - 1), max_v = static_cast<float>(source_image.rows - 1);
+  for (int y = 0; y < target_size.height; ++y) {
+    const int32_t* tp = zt.tri.ptr<int32_t>(y);
+    const cv::Vec2f* bp = zt.bary.ptr<cv::Vec2f>(y);
+    cv::Vec2f* mp = map.ptr<cv::Vec2f>(y);
+    uint8_t* cp = out.coverage.ptr<uint8_t>(y);
+    for (int x = 0; x < target_size.width; ++x) {
+      if (tp[x] < 0 || !source_front[static_cast<size_t>(tp[x])]) continue;
+      const auto& tri = topo.triangles[static_cast<size_t>(tp[x])];
+      const float b1 = bp[x][0], b2 = bp[x][1], b0 = 1 - b1 - b2;
+      const Eigen::Vector3f s = b0 * src.col(tri[0]) + b1 * src.col(tri[1]) + b2 * src.col(tri[2]);
+      if (!(s.x() >= 0 && s.y() >= 0 && s.x() <= max_u && s.y() <= max_v)) continue;
+      if (s.z() > far_depth(zs.depth, s.x(), s.y(), 1) + tol_s) continue;  // hidden in the source frame
+      mp[x] = cv::Vec2f(s.x(), s.y());
+      cp[x] = 255;
+    }
+  }
+  cv::remap(source_image, out.image, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+  out.image.setTo(cv::Scalar::all(0), out.coverage == 0);
+
+  out.target_xy = tgt.topRows<2>();
+  std::vector<uint8_t> on_front(static_cast<size_t>(k), 0);
+  for (const auto& tri : topo.triangles)
+    if (raster::front_facing(tgt.col(tri[0]), tgt.col(tri[1]), tgt.col(tri[2])))
+      for (int32_t v : tri) on_front[static_cast<size_t>(v)] = 1;
+  out.visible.assign(static_cast<size_t>(k), 0);
+  for (int v = 0; v < k; ++v)
+    if (on_front[static_cast<size_t>(v)])
+      out.visible[static_cast<size_t>(v)] = tgt(2, v) <= far_depth(zt.depth, tgt(0, v), tgt(1, v), 2) + tol_t;
+  return out;
+}
+
+double cover_scale(const Topology& topo, const Eigen::VectorXf& source_face, const Eigen::VectorXf& target_face) {
+  vertex_count(topo, source_face, "source face");
+  vertex_count(topo, target_face, "target face");
+  if (source_face.size() != target_face.size()) throw Error("align", "source and target faces differ in vertex count");
+  if (topo.boundary_loop.size() < 3) throw Error("align", "topology has no boundary loop");
+  auto extent = [&](const Eigen::VectorXf& f) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (int32_t v : topo.boundary_loop) c += f.segment<3>(3 * v).cast<double>();
+    c /= static_cast<double>(topo.boundary_loop.size());
+    double sq = 0;
+    for (int32_t v : topo.boundary_loop) sq += (f.segment<3>(3 * v).cast<double>() - c).squaredNorm();
+    return std::sqrt(sq / static_cast<double>(topo.boundary_loop.size()));
+  };
+  const double es = extent(source_face);
+  if (!(es > 0)) throw Error("align", "source face has no extent");
+  return extent(target_face) / es;
+}
+
+}  // namespace facebooth

@@ -1,0 +1,94 @@
+// facebooth align: spatial alignment and partial-replacement masks (paper §5, Eq. 5).
+//
+// Takes: the source geometry f_S(t) (3K floats in model space, from the
+//   tracker), the source pose and frame, and the target pose of the same
+//   (retimed) instant; the model's Topology.
+// Guarantees:
+//   - align_frame(): Eq. 5, f'_S = s_T R_T (c + k (f_S − c)) + t_T with c the
+//     centroid of f_S and k = AlignOptions::cover_scale (the paper's single
+//     global scale, Limitations). Texture coordinates are f_S in the SOURCE
+//     pose projected into the source frame, sampled bilinearly (cv::remap).
+//     A target pixel is drawn (coverage 255) only if its nearest triangle is
+//     front-facing in the target pose (z-buffer) AND the same surface point is
+//     front-facing and unoccluded in the source frame (a source z-buffer), so
+//     parts the source camera never saw stay black instead of smearing the
+//     occluder's pixels in (paper, Limitations: occluded source regions).
+//     Pixel centres are at integer coordinates (OpenCV's convention).
+//   - Masks are vertex masks (K bytes, 1 = replace), so they follow the face.
+//     region_mask() and painted_mask() return closed regions: no isolated
+//     vertices, every masked vertex on a triangle whose three vertices are
+//     masked, tiny holes (≤ 3 vertices) filled, no pinch vertices, so the
+//     boundary traces into simple closed loops.
+//   - mask_boundary(): the outer boundary loop(s) of the masked triangles,
+//     each in the triangles' winding order, concatenated longest first (one
+//     loop for a connected mask: "face", "mouth"; two for "eyes").
+//   - mask_core(): masked vertices at least `rings_inside` edges from the
+//     boundary; if none is that deep, the deepest non-boundary vertices.
+// Cost: align_frame is two z-buffer passes (source and target frame) over the
+//   triangles' bounding boxes plus one remap: ≈ 1–2 ms at 640×480 for the
+//   469-vertex default model (bench/bench_align). Masks are O(K + triangles).
+// Errors: facebooth::Error "align: …" / "mask …: …" for inputs that do not fit
+//   the topology (wrong vertex count, empty or non-BGR frame, painted mask of
+//   another size, unknown region name).
+// Thread-safety: pure functions; no state.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "pipeline/model/model.h"
+
+namespace facebooth {
+
+struct AlignOptions {
+  double cover_scale = 1.0;  // the single global scale about the face's centroid (paper, Limitations)
+};
+
+struct AlignedFrame {
+  cv::Mat image;                 // CV_8UC3, target size: the source face rendered in the target pose, black elsewhere
+  cv::Mat coverage;              // CV_8U, 255 where a visible source triangle was drawn
+  Eigen::Matrix2Xf target_xy;    // 2 × K: every vertex of f_S in the target pose (Eq. 5), pixels
+  std::vector<uint8_t> visible;  // K: 1 = on a target-front-facing triangle and passes the target depth test
+};
+
+// Eq. 5 (see the contract). source_image: CV_8UC3.
+AlignedFrame align_frame(const Topology& topology, const Eigen::VectorXf& source_face, const Pose& source_pose,
+                         const cv::Mat& source_image, const Pose& target_pose, cv::Size target_size,
+                         const AlignOptions& options = {});
+
+// The global scale that makes the source face cover the target's: the ratio of
+// the target's to the source's face extent, extent = RMS 3D distance of the
+// boundary-loop vertices from their centroid in model space (pose-free, so it
+// compares identities, not framing). 1 when the two faces are the same.
+double cover_scale(const Topology& topology, const Eigen::VectorXf& source_face, const Eigen::VectorXf& target_face);
+
+// A named region of the model ("face", "eyes", "eyes-nose", "mouth"), closed;
+// Error "mask \"name\": unknown region (…)" otherwise.
+std::vector<uint8_t> region_mask(const Topology& topology, const std::string& name);
+
+// A mask painted on the first target frame (any depth/channels, non-zero =
+// replace; same size as the frame that gave `xy`) mapped onto the vertices
+// visible there (nearest pixel of each visible vertex), then closed.
+std::vector<uint8_t> painted_mask(const Topology& topology, const cv::Mat& painted, const Eigen::Matrix2Xf& xy,
+                                  const std::vector<uint8_t>& visible);
+
+// The mask's boundary loop(s): hard "target" labels for the seam.
+std::vector<int32_t> mask_boundary(const Topology& topology, const std::vector<uint8_t>& mask);
+// Vertices at least `rings_inside` edges inside the mask: hard "source" labels for the seam.
+std::vector<int32_t> mask_core(const Topology& topology, const std::vector<uint8_t>& mask, int rings_inside = 3);
+
+// The pixels of the target frame that the masked, covered part of the aligned
+// face occupies (CV_8U 0/255): coverage ∧ (triangles with all three vertices masked).
+cv::Mat mask_pixels(const AlignedFrame& aligned, const Topology& topology, const std::vector<uint8_t>& mask);
+
+// For people: the target frame with the aligned source pasted where
+// mask_pixels() is set (alpha 1, no blending); with `wireframe`, the visible
+// masked triangles' edges (green) and the mask boundary (yellow) on top.
+cv::Mat preview_frame(const cv::Mat& target, const AlignedFrame& aligned, const Topology& topology,
+                      const std::vector<uint8_t>& mask, bool wireframe);
+
+}  // namespace facebooth
