@@ -33,7 +33,7 @@
 // - stop() stops streaming and releases the device; idempotent, also fine on a
 //   camera never started, never throws. The destructor stops.
 // - description() is the stable name used as the subject of its errors
-//   ("fake:clip.mp4", later "v4l2:/dev/video0", "libcamera:<id>").
+//   ("fake:clip.mp4", "v4l2:/dev/video0", "libcamera:<id>").
 // Thread safety: none inside. One thread owns a Camera and makes every call;
 // because next() is bounded by its timeout, that thread sees its own shutdown
 // flag within one timeout, so no cross-thread wake-up is needed.
@@ -94,9 +94,16 @@ class Camera {
   virtual int64_t clock_origin_us() const = 0;
 };
 
-// Builds a camera from a config string "<kind>:<where>[?options]". Kinds now:
-// "file:" (FakeCamera, see fake_camera.h). "v4l2:" and "libcamera:" come later
-// behind this same call. Throws Error naming the spec if it can't be parsed.
+// Builds a camera from a config string "<kind>:<where>[?key=value&...]", e.g.
+//   "file:clip.mp4?pace=real&loop=1"                 FakeCamera (fake_camera.h)
+//   "v4l2:/dev/video0?width=640&height=480&fps=30&format=yuyv"
+//                                                    V4l2Camera (v4l2_camera.h)
+//   "v4l2-fake:/dev/video9?unplug=30"                V4l2Camera over a
+//                                                    FakeV4l2Device (fake_v4l2_device.h)
+//   "libcamera:?width=1280&height=720" (first camera), "libcamera:<id>?..."
+//                                                    LibcameraCamera (libcamera_camera.h)
+// Opens nothing (start() does). Throws Error "<spec>: <problem>" for an
+// unknown kind, key or bad value.
 std::unique_ptr<Camera> make_camera(const std::string& spec);
 
 }  // namespace facebooth

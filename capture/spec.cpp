@@ -1,4 +1,5 @@
-// Config strings -> cameras and triggers (grammar in fake_camera.h, trigger.h).
+// Config strings -> cameras and triggers (grammar in fake_camera.h, trigger.h;
+// the device kinds' parsers are in spec_devices.cpp).
 #include <charconv>
 #include <cmath>
 #include <string_view>
@@ -6,37 +7,14 @@
 #include "capture/camera.h"
 #include "capture/fake_camera.h"
 #include "capture/fake_trigger.h"
+#include "capture/spec_query.h"
 #include "capture/trigger.h"
 #include "pipeline/common/error.h"
 
 namespace facebooth {
 
-namespace {
-
-// from_chars, not stod/strtod: locale-independent ("0.5" under de_DE too)
-// and it tells us whether the whole value was a number.
-template <typename T>
-T number(std::string_view text, const std::string& spec, std::string_view key) {
-  T v{};
-  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
-  if (ec != std::errc() || end != text.data() + text.size() || text.empty()) {
-    throw Error(spec, std::string(key) + ": '" + std::string(text) + "' is not a number");
-  }
-  return v;
-}
-
-std::vector<std::string_view> split(std::string_view s, char sep) {
-  std::vector<std::string_view> out;
-  size_t from = 0;
-  while (true) {
-    const size_t at = s.find(sep, from);
-    out.push_back(s.substr(from, at == std::string_view::npos ? std::string_view::npos : at - from));
-    if (at == std::string_view::npos) return out;
-    from = at + 1;
-  }
-}
-
-}  // namespace
+using spec::number;
+using spec::split;
 
 const char* to_string(CameraResult::Status s) {
   switch (s) {
@@ -101,19 +79,6 @@ FakeCameraOptions parse_fake_camera_spec(const std::string& spec) {
     }
   }
   return o;
-}
-
-std::unique_ptr<Camera> make_camera(const std::string& spec) {
-  if (spec.rfind("file:", 0) == 0) return std::make_unique<FakeCamera>(parse_fake_camera_spec(spec));
-  throw Error(spec, "unknown camera kind (known: file:)");
-}
-
-std::unique_ptr<Trigger> make_trigger(const std::string& spec) {
-  constexpr std::string_view scheme = "script:";
-  if (spec.compare(0, scheme.size(), scheme) == 0) {
-    return std::make_unique<FakeTrigger>(load_trigger_script(spec.substr(scheme.size())));
-  }
-  throw Error(spec, "unknown trigger kind (known: script:)");
 }
 
 }  // namespace facebooth

@@ -20,8 +20,6 @@
 // Thread safety: wait() from one consumer thread; stop() from any thread, and
 // it wakes a wait() in progress (button waits are long, so shutdown must not
 // wait for their timeout).
-// Later implementations: GPIO (libgpiod line events, debounced) and a unix
-// socket ("press"/"release" lines), built by make_trigger from the config.
 #pragma once
 
 #include <chrono>
@@ -51,12 +49,18 @@ class Trigger {
 
   virtual std::optional<TriggerEvent> wait(std::chrono::microseconds timeout) = 0;
   virtual void stop() = 0;
-  // Subject of its errors: "script:events.txt", later "gpio:gpiochip0:17".
+  // Subject of its errors: "script:events.txt", "gpio:gpiochip0:17", "socket:<path>".
   virtual std::string description() const = 0;
 };
 
-// Builds a trigger from a config string "<kind>:<where>". Kinds now:
-// "script:<file>" (FakeTrigger, fake_trigger.h). Throws Error naming the spec.
+// Builds a trigger from a config string "<kind>:<where>[?key=value&...]":
+//   "script:events.txt"                             FakeTrigger (fake_trigger.h)
+//   "gpio:gpiochip0:17?active_low=1&debounce_ms=30&bias=pull-up"
+//                                                   GpioTrigger (gpio_trigger.h)
+//   "socket:/run/facebooth/trigger.sock?sigusr1=1"  SocketTrigger (socket_trigger.h)
+// Unlike a camera, a trigger takes its device at once (a GPIO line request,
+// a listening socket), so a wrong line is reported when the config is read.
+// Throws Error "<spec>: <problem>" (bad spec) or "<description>: <problem>".
 std::unique_ptr<Trigger> make_trigger(const std::string& spec);
 
 }  // namespace facebooth
