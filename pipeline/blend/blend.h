@@ -1,0 +1,136 @@
+// facebooth blend: mesh-centric gradient-domain compositing (Dale et al. 2011,
+// §6 "Compositing", after Farbman et al. 2009), comparator (c) of issue 6 (the
+// classic landmark face swap), and the image metrics of `facebooth eval`.
+//
+// Takes (per frame): the face mesh projected into the target frame, the
+// vertices' source/target labels from the seam stage and its closed seam
+// loops, the aligned source (the source face rendered in the target pose) and
+// the target frame.
+// Guarantees:
+//   - mean_value_coordinates(): Floater's mean-value coordinates (Hormann &
+//     Floater 2006 form, signed angles), valid at any point of the plane that
+//     is not on the boundary: Σλ = 1 and Σλ_k p_k = x (so linear functions are
+//     reproduced exactly) inside convex, concave and non-star-shaped polygons
+//     and regions with holes. On a vertex or an edge (within 1e-12 relative)
+//     the exact interpolating weights come back (one 1, or the two linear ones).
+//   - blend_frame(): d_k = I_T(p_k) − I_S(p_k) at the visible seam vertices
+//     (each a 3×3 mean of bilinear samples at ±sample_step px, so a linear
+//     colour field is sampled exactly and pixel noise is averaged),
+//     r(v) = Σ λ_k(v) d_k at every vertex of the region (MVC on the projected
+//     seam polygon, computed per VERTEX, not per pixel), r interpolated
+//     barycentrically across each region triangle, out = S + r composited into
+//     T with an inward feather: α = min(1, dist/(feather_px + 1)) with dist the
+//     L2 distance to the nearest pixel outside the region (≥ 1 inside), so
+//     pixels outside `region` are the target's bit for bit. The region is the
+//     union of the triangles whose three vertices are source-labelled and
+//     visible (pixel centres at integer coordinates). Where S ≡ T the output
+//     is T exactly; where S − T is linear in x, y the membrane cancels it.
+//   - classic_swap(): piecewise-affine warp of the source's 68 landmarks onto
+//     the target's (Delaunay of the target points, cv::Subdiv2D), then
+//     cv::seamlessClone(NORMAL_CLONE) inside their convex hull (kept ≥ 2 px off
+//     the frame edge); outside the hull the target is returned untouched.
+//   - psnr_inside(), temporal_flicker(): see each.
+// Cost: blend_frame of 640×480 with the 469-vertex default mesh ≈ 1–2 ms on one
+//   core (bench/bench_blend); MVC is O(seam vertices) per region vertex.
+//   classic_swap ≈ 10–30 ms (seamlessClone dominates). temporal_flicker: one
+//   DIS optical flow (medium preset) per frame pair, ≈ 10 ms at 640×480.
+// Errors: facebooth::Error "blend: <problem>" for wrong sizes, types, counts.
+// Thread-safety: every function is pure; call concurrently on different data.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "pipeline/model/model.h"
+
+namespace facebooth {
+
+// --- mean-value coordinates ----------------------------------------------------
+
+// λ(x) for one closed polygon p_0 … p_{m−1} (either winding, no repeated
+// closing vertex), m ≥ 3. λ_k = w_k / Σw, w_k = (tan(α_{k−1}/2) + tan(α_k/2)) / ‖p_k − x‖,
+// α_k the signed angle at x from p_k to p_{k+1}.
+Eigen::VectorXd mean_value_coordinates(const Eigen::Vector2d& x, const std::vector<Eigen::Vector2d>& polygon);
+
+// The same for a region bounded by several loops: loops[0] is the outer
+// boundary, every other loop a hole inside it (windings are normalised
+// here, any input winding is fine). The result holds the loops' weights one
+// after the other, in input order; it sums to 1 over all loops.
+Eigen::VectorXd mean_value_coordinates(const Eigen::Vector2d& x,
+                                       const std::vector<std::vector<Eigen::Vector2d>>& loops);
+
+// --- blending ----------------------------------------------------------------
+
+struct BlendOptions {
+  float feather_px = 2;    // inward ramp width of the composite (0 = hard edge)
+  float sample_step = 1;   // seam colour = mean of 3×3 bilinear samples this far apart (0 = one sample)
+};
+
+struct BlendInput {
+  const Topology* topology = nullptr;
+  Eigen::Matrix2Xf xy;                 // 2 × K projected vertex positions, target-frame pixels
+  std::vector<uint8_t> visible;        // K flags, vertex visible in this frame; empty = all visible
+  std::vector<uint8_t> source_label;   // K flags, 1 = source-labelled (from the seam)
+  // Closed vertex loops of the seam polygon ∂P(t), outer first, then holes;
+  // empty = source_region_loops(topology, source_label). Invisible vertices
+  // are skipped (the polygon runs straight past them); a loop left with < 3
+  // vertices is dropped.
+  std::vector<std::vector<int32_t>> seam_loops;
+  cv::Mat aligned_source;              // CV_8UC3 BGR, target size
+  cv::Mat target;                      // CV_8UC3 BGR target frame
+};
+
+struct BlendOutput {
+  cv::Mat image;     // CV_8UC3 composite
+  cv::Mat membrane;  // CV_32FC3 r(x) inside the region, 0 outside (debug, metrics)
+  cv::Mat region;    // CV_8U 255 where the composite may differ from the target
+  int seam_vertices = 0;    // vertices of the polygon the membrane was built on
+  int region_vertices = 0;  // vertices r was computed at
+};
+
+BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options = {});
+
+// The boundary of the union of the triangles whose three vertices are
+// source-labelled, as closed vertex loops (each boundary edge used once,
+// oriented as the triangles), the loop with the most vertices first.
+// A vertex where the region pinches may appear twice in one loop.
+std::vector<std::vector<int32_t>> source_region_loops(const Topology& topology,
+                                                      const std::vector<uint8_t>& source_label);
+
+// A picture for --debug: the composite dimmed to 40 % outside the region,
+// inside it ‖r(x)‖ (L2 over B, G, R) on the turbo colour map from 0 (dark blue)
+// to the frame's maximum (dark red), the region outline in white, and the
+// maximum in grey levels written in the top-left corner.
+cv::Mat draw_membrane(const BlendOutput& out);
+
+// --- comparator (c): the classic face swap -----------------------------------
+
+cv::Mat classic_swap(const cv::Mat& source, const std::array<cv::Point2f, 68>& source_landmarks,
+                     const cv::Mat& target, const std::array<cv::Point2f, 68>& target_landmarks);
+
+// CV_8U mask (255) of the convex hull of 68 points, as classic_swap composites it.
+cv::Mat landmark_hull_mask(cv::Size size, const std::array<cv::Point2f, 68>& landmarks);
+
+// --- metrics -----------------------------------------------------------------
+
+// PSNR in dB of a against b (same size and type, 8-bit, any channels) over
+// the pixels where mask ≠ 0, all channels pooled: 10 log10(255² / MSE);
+// +infinity when they are equal there. Error if the mask is empty.
+double psnr_inside(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask);
+
+// Temporal flicker of `output` relative to `target` (n ≥ 2 frames each, 8-bit
+// BGR, one size): for t = 0 … n−2, the flow F from target(t+1) to target(t)
+// (DIS, grey) warps a frame at t onto t+1: W_t(X)(p) = X(t)(p + F(p)),
+// bilinear. E(X) = Σ_t Σ_{p ∈ mask(t+1)} |X(t+1)(p) − W_t(X)(p)| (channels
+// pooled) / count; the result is E(output) / E(target) — 1 = as steady as the
+// target, larger = flickers more. masks: n CV_8U masks (≠ 0 = inside), or
+// empty = the whole frame. Border pixels whose flow leaves the frame are
+// skipped. Error if E(target) = 0 (a perfectly still target).
+double temporal_flicker(const std::vector<cv::Mat>& output, const std::vector<cv::Mat>& target,
+                        const std::vector<cv::Mat>& masks);
+
+}  // namespace facebooth

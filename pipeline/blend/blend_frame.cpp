@@ -1,0 +1,235 @@
+// Mesh-centric membrane blending (§6 "Compositing", Farbman et al. 2009): the
+// membrane is evaluated with MVC at the region's mesh vertices only, then
+// rasterised across the triangles, so the cost is O(region vertices × seam
+// vertices + region pixels), not O(pixels × seam vertices).
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <unordered_map>
+#include <unordered_set>
+
+#include <opencv2/imgproc.hpp>
+
+#include "pipeline/blend/blend.h"
+#include "pipeline/common/error.h"
+
+namespace facebooth {
+namespace {
+
+uint64_t edge_key(int32_t u, int32_t v) {
+  return (static_cast<uint64_t>(static_cast<uint32_t>(u)) << 32) | static_cast<uint32_t>(v);
+}
+
+// Bilinear sample of a CV_8UC3 image, coordinates clamped to the frame.
+Eigen::Vector3d sample(const cv::Mat& img, double x, double y) {
+  x = std::clamp(x, 0.0, img.cols - 1.0);
+  y = std::clamp(y, 0.0, img.rows - 1.0);
+  const int x0 = std::max(0, std::min(static_cast<int>(x), img.cols - 2));
+  const int y0 = std::max(0, std::min(static_cast<int>(y), img.rows - 2));
+  const int x1 = std::min(x0 + 1, img.cols - 1), y1 = std::min(y0 + 1, img.rows - 1);
+  const double fx = x - x0, fy = y - y0;
+  const auto& a = img.at<cv::Vec3b>(y0, x0);
+  const auto& b = img.at<cv::Vec3b>(y0, x1);
+  const auto& c = img.at<cv::Vec3b>(y1, x0);
+  const auto& d = img.at<cv::Vec3b>(y1, x1);
+  Eigen::Vector3d out;
+  for (int k = 0; k < 3; ++k)
+    out(k) = (1 - fy) * ((1 - fx) * a[k] + fx * b[k]) + fy * ((1 - fx) * c[k] + fx * d[k]);
+  return out;
+}
+
+// 3×3 mean of bilinear samples step px apart: exact for a linear colour field.
+Eigen::Vector3d neighbourhood_mean(const cv::Mat& img, double x, double y, double step) {
+  if (step <= 0) return sample(img, x, y);
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (int dy = -1; dy <= 1; ++dy)
+    for (int dx = -1; dx <= 1; ++dx) sum += sample(img, x + dx * step, y + dy * step);
+  return sum / 9.0;
+}
+
+double loop_area(const std::vector<Eigen::Vector2d>& p) {
+  double a = 0;
+  for (size_t i = 0; i < p.size(); ++i) {
+    const auto& u = p[i];
+    const auto& v = p[(i + 1) % p.size()];
+    a += u.x() * v.y() - u.y() * v.x();
+  }
+  return 0.5 * std::abs(a);
+}
+
+void check_input(const BlendInput& in) {
+  if (!in.topology) throw Error("blend", "no topology");
+  const size_t k = static_cast<size_t>(in.xy.cols());
+  if (in.source_label.size() != k)
+    throw Error("blend", std::to_string(in.source_label.size()) + " source labels for " + std::to_string(k) + " vertices");
+  if (!in.visible.empty() && in.visible.size() != k)
+    throw Error("blend", std::to_string(in.visible.size()) + " visibility flags for " + std::to_string(k) + " vertices");
+  if (in.target.empty() || in.target.type() != CV_8UC3) throw Error("blend", "target is not an 8-bit BGR image");
+  if (in.aligned_source.size() != in.target.size() || in.aligned_source.type() != CV_8UC3)
+    throw Error("blend", "aligned source is not an 8-bit BGR image of the target's size");
+  for (const auto& t : in.topology->triangles)
+    for (int32_t v : t)
+      if (v < 0 || static_cast<size_t>(v) >= k)
+        throw Error("blend", "triangle vertex " + std::to_string(v) + " out of range for " + std::to_string(k) + " vertices");
+  for (const auto& loop : in.seam_loops)
+    for (int32_t v : loop)
+      if (v < 0 || static_cast<size_t>(v) >= k)
+        throw Error("blend", "seam vertex " + std::to_string(v) + " out of range for " + std::to_string(k) + " vertices");
+}
+
+}  // namespace
+
+std::vector<std::vector<int32_t>> source_region_loops(const Topology& topology,
+                                                      const std::vector<uint8_t>& source_label) {
+  auto src = [&](int32_t v) { return v >= 0 && static_cast<size_t>(v) < source_label.size() && source_label[static_cast<size_t>(v)]; };
+  std::unordered_set<uint64_t> directed;
+  for (const auto& t : topology.triangles)
+    if (src(t[0]) && src(t[1]) && src(t[2]))
+      for (int e = 0; e < 3; ++e) directed.insert(edge_key(t[e], t[(e + 1) % 3]));
+  // A boundary edge is a directed edge whose reverse no region triangle has.
+  std::unordered_map<int32_t, std::vector<int32_t>> next;
+  for (uint64_t key : directed) {
+    const auto u = static_cast<int32_t>(key >> 32), v = static_cast<int32_t>(key & 0xffffffffu);
+    if (!directed.count(edge_key(v, u))) next[u].push_back(v);
+  }
+  for (auto& [u, vs] : next) std::sort(vs.begin(), vs.end());  // deterministic walks
+  std::vector<std::vector<int32_t>> loops;
+  std::vector<int32_t> starts;
+  for (const auto& [u, vs] : next) starts.push_back(u);
+  std::sort(starts.begin(), starts.end());
+  for (int32_t start : starts) {
+    while (!next[start].empty()) {
+      std::vector<int32_t> loop;
+      int32_t u = start;
+      do {  // every vertex has as many boundary edges in as out: the walk closes
+        loop.push_back(u);
+        auto& out = next[u];
+        const int32_t v = out.back();
+        out.pop_back();
+        u = v;
+      } while (u != start && !next[u].empty());
+      loops.push_back(std::move(loop));
+    }
+  }
+  std::stable_sort(loops.begin(), loops.end(), [](const auto& a, const auto& b) { return a.size() > b.size(); });
+  return loops;
+}
+
+BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
+  check_input(in);
+  const Topology& topo = *in.topology;
+  const size_t k = static_cast<size_t>(in.xy.cols());
+  auto visible = [&](int32_t v) { return in.visible.empty() || in.visible[static_cast<size_t>(v)]; };
+  auto pos = [&](int32_t v) { return Eigen::Vector2d(in.xy(0, v), in.xy(1, v)); };
+
+  BlendOutput out;
+  out.image = in.target.clone();
+  out.membrane = cv::Mat::zeros(in.target.size(), CV_32FC3);
+  out.region = cv::Mat::zeros(in.target.size(), CV_8U);
+
+  // The seam polygon ∂P(t) through its visible vertices, with d_k = I_T − I_S there.
+  const bool derived = in.seam_loops.empty();
+  const auto loops = derived ? source_region_loops(topo, in.source_label) : in.seam_loops;
+  std::vector<std::vector<Eigen::Vector2d>> polygon;
+  std::vector<std::vector<int32_t>> polygon_ids;
+  for (const auto& loop : loops) {
+    std::vector<Eigen::Vector2d> p;
+    std::vector<int32_t> ids;
+    for (int32_t v : loop)
+      if (visible(v)) p.push_back(pos(v)), ids.push_back(v);
+    if (p.size() >= 3 && loop_area(p) > 0) polygon.push_back(std::move(p)), polygon_ids.push_back(std::move(ids));
+  }
+  if (derived && polygon.size() > 1) {  // outer first: the largest projected area
+    size_t best = 0;
+    for (size_t l = 1; l < polygon.size(); ++l)
+      if (loop_area(polygon[l]) > loop_area(polygon[best])) best = l;
+    std::swap(polygon[0], polygon[best]);
+    std::swap(polygon_ids[0], polygon_ids[best]);
+  }
+
+  std::vector<std::array<int32_t, 3>> tris;
+  std::vector<uint8_t> in_region(k, 0);
+  for (const auto& t : topo.triangles) {
+    bool ok = true;
+    for (int32_t v : t) ok = ok && in.source_label[static_cast<size_t>(v)] && visible(v);
+    if (!ok) continue;
+    tris.push_back(t);
+    for (int32_t v : t) in_region[static_cast<size_t>(v)] = 1;
+  }
+  if (polygon.empty() || tris.empty()) return out;
+
+  std::vector<Eigen::Vector3d> d;
+  for (const auto& ids : polygon_ids)
+    for (int32_t v : ids) {
+      const Eigen::Vector2d p = pos(v);
+      d.push_back(neighbourhood_mean(in.target, p.x(), p.y(), options.sample_step) -
+                  neighbourhood_mean(in.aligned_source, p.x(), p.y(), options.sample_step));
+    }
+  out.seam_vertices = static_cast<int>(d.size());
+
+  // r(v) = Σ λ_k(v) d_k at the region's vertices.
+  std::vector<cv::Vec3f> r(k, cv::Vec3f(0, 0, 0));
+  for (size_t v = 0; v < k; ++v) {
+    if (!in_region[v]) continue;
+    const Eigen::VectorXd lambda = mean_value_coordinates(pos(static_cast<int32_t>(v)), polygon);
+    Eigen::Vector3d rv = Eigen::Vector3d::Zero();
+    for (Eigen::Index i = 0; i < lambda.size(); ++i) rv += lambda(i) * d[static_cast<size_t>(i)];
+    r[v] = cv::Vec3f(static_cast<float>(rv(0)), static_cast<float>(rv(1)), static_cast<float>(rv(2)));
+    ++out.region_vertices;
+  }
+
+  // Rasterise r barycentrically; pixel centres at integer coordinates.
+  const int w = in.target.cols, h = in.target.rows;
+  cv::Rect box;
+  for (const auto& t : tris) {
+    const Eigen::Vector2d a = pos(t[0]), b = pos(t[1]), c = pos(t[2]);
+    const double area = (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();
+    if (std::abs(area) < 1e-12) continue;
+    const int x0 = std::max(0, static_cast<int>(std::ceil(std::min({a.x(), b.x(), c.x()}))));
+    const int x1 = std::min(w - 1, static_cast<int>(std::floor(std::max({a.x(), b.x(), c.x()}))));
+    const int y0 = std::max(0, static_cast<int>(std::ceil(std::min({a.y(), b.y(), c.y()}))));
+    const int y1 = std::min(h - 1, static_cast<int>(std::floor(std::max({a.y(), b.y(), c.y()}))));
+    if (x0 > x1 || y0 > y1) continue;
+    box |= cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
+    const cv::Vec3f ra = r[static_cast<size_t>(t[0])], rb = r[static_cast<size_t>(t[1])], rc = r[static_cast<size_t>(t[2])];
+    constexpr double kEdge = -1e-7;  // shared edges are covered by both triangles (same values there)
+    for (int y = y0; y <= y1; ++y) {
+      auto* m = out.membrane.ptr<cv::Vec3f>(y);
+      auto* g = out.region.ptr<uint8_t>(y);
+      for (int x = x0; x <= x1; ++x) {
+        const double l0 = ((b.x() - x) * (c.y() - y) - (b.y() - y) * (c.x() - x)) / area;
+        const double l1 = ((c.x() - x) * (a.y() - y) - (c.y() - y) * (a.x() - x)) / area;
+        const double l2 = 1 - l0 - l1;
+        if (l0 < kEdge || l1 < kEdge || l2 < kEdge) continue;
+        m[x] = static_cast<float>(l0) * ra + static_cast<float>(l1) * rb + static_cast<float>(l2) * rc;
+        g[x] = 255;
+      }
+    }
+  }
+  if (box.empty()) return out;
+
+  // Inward feather: α = min(1, dist / (feather + 1)), dist ≥ 1 inside the region.
+  const int pad = static_cast<int>(std::ceil(options.feather_px)) + 2;
+  const cv::Rect roi = cv::Rect(box.x - pad, box.y - pad, box.width + 2 * pad, box.height + 2 * pad) & cv::Rect(0, 0, w, h);
+  cv::Mat dist;
+  if (options.feather_px > 0) cv::distanceTransform(out.region(roi), dist, cv::DIST_L2, cv::DIST_MASK_5);
+  const float ramp = options.feather_px + 1;
+  for (int y = roi.y; y < roi.y + roi.height; ++y) {
+    const auto* g = out.region.ptr<uint8_t>(y);
+    const auto* m = out.membrane.ptr<cv::Vec3f>(y);
+    const auto* s = in.aligned_source.ptr<cv::Vec3b>(y);
+    auto* o = out.image.ptr<cv::Vec3b>(y);
+    const float* dr = options.feather_px > 0 ? dist.ptr<float>(y - roi.y) : nullptr;
+    for (int x = roi.x; x < roi.x + roi.width; ++x) {
+      if (!g[x]) continue;
+      const float alpha = dr ? std::min(1.0f, dr[x - roi.x] / ramp) : 1.0f;
+      for (int c = 0; c < 3; ++c) {
+        const float blended = static_cast<float>(s[x][c]) + m[x][c];
+        o[x][c] = cv::saturate_cast<uint8_t>(o[x][c] + alpha * (blended - o[x][c]));
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace facebooth
