@@ -1,0 +1,123 @@
+// facebooth seam: the optimal spatio-temporal seam on the face mesh (Dale et
+// al. 2011, §6 "Optimal Seam Finding", Eq. 7–8; NOTES.md fixes the typos).
+//
+// Takes: a SeamProblem — per frame t and mesh vertex i the colours of the
+//   ALIGNED source and of the target sampled at the vertex's projected
+//   position, which vertices take part (inside the mask and visible), the
+//   mesh's spatial edges, and the hard labels (mask boundary → target, a small
+//   core → source).
+// Guarantees:
+//   - solve_seam(): the exact minimum s–t cut (dlib's Boykov–Kolmogorov
+//     min_cut) of the graph whose nodes are the free vertex-frames, with
+//     capacities (costs of cutting):
+//       spatial  (i, j, t), ≥ 1 endpoint active:  W_s = ‖S_i − T_i‖ + ‖S_j − T_j‖    (Eq. 7)
+//       temporal (i, t)–(i, t+1), both active:   λ (1/(‖S_i,t − S_i,t+1‖ + ε)
+//                                                 + 1/(‖T_i,t − T_i,t+1‖ + ε))    (Eq. 8)
+//     λ = Σ W_s / Σ (W_t with λ = 1) over those same edges unless given.
+//     Fixed vertex-frames are merged into the terminals (no infinite
+//     capacities): inactive ones and target_hard → target; source_hard
+//     (active ones only) → source. Hard labels are always honoured. Ties
+//     between equal-cost cuts go to target (the smallest optimal source region).
+//     The labels are the exact optimum: a frame's source region may have
+//     several components (held to the core through time) or holes;
+//     seam_loops() returns them all.
+//   - The source REGION of a frame is the union of the triangles whose three
+//     vertices are source-labelled (seam_mask draws it, seam_loops bounds it,
+//     the blend stage composites it).
+//   - Metrics (issue 6 item 5): seam_colour_difference(), label_change_rate().
+// Cost: one graph of (active, free vertex-frames) nodes; 300 frames × 469
+//   vertices ≈ 0.1–0.3 s on one core (bench/bench_seam). seam_loops / seam_mask
+//   are O(triangles) per frame.
+// Errors: facebooth::Error "seam problem: <problem>" for inconsistent sizes,
+//   indices out of range, or a vertex hard-labelled both source and target.
+// Thread-safety: every function is pure; call concurrently on different data.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "pipeline/model/model.h"
+
+namespace facebooth {
+
+// Unique undirected mesh edges (i < j) of the triangles, sorted.
+std::vector<std::array<int32_t, 2>> mesh_edges(const Topology& topology);
+
+struct SeamProblem {
+  int vertex_count = 0;                       // K
+  std::vector<std::array<int32_t, 2>> edges;  // spatial edges (mesh_edges); duplicates are merged
+  // T × K colours (BGR as float, 0..255) at the projected vertex positions of
+  // frame t in the aligned source image and in the target image.
+  std::vector<std::vector<cv::Vec3f>> source, target;
+  // T × K: 1 = the vertex takes part (inside the mask and visible in frame t);
+  // 0 = outside, always target.
+  std::vector<std::vector<uint8_t>> active;
+  std::vector<int32_t> target_hard;              // target in every frame (the mask's boundary loop)
+  std::vector<std::vector<int32_t>> source_hard; // the core: per frame (T lists) or one list for all (1 list)
+  bool temporal = true;  // false = comparator (b): each frame cut on its own
+  // ε inside each inverse of Eq. 8, in 8-bit colour units: about the noise
+  // floor of ‖ΔI‖ between two frames of compressed video (σ ≈ 1–1.5 per
+  // channel → ‖ΔI‖ ≈ 2.5σ ≈ 3), so changes below the noise do not make an
+  // edge look more "static" than noise allows, and a still vertex weighs at
+  // most 2/ε instead of dominating Σ W_t (and so λ).
+  double epsilon = 3.0;
+  double lambda = 0;  // > 0: use this λ; 0: the paper's ratio Σ W_s / Σ W_t(λ = 1)
+};
+
+struct SeamLabels {
+  std::vector<std::vector<uint8_t>> source;  // T × K, 1 = take from the source
+  double lambda = 0;    // λ applied to the temporal edges (0 when there are none)
+  double cut_cost = 0;  // Σ of the capacities of the edges joining a source and a target vertex-frame
+};
+
+SeamLabels solve_seam(const SeamProblem& problem);  // Eq. 7–8 + s–t min-cut
+// Comparator (a): the mask itself — every active vertex that is not
+// target_hard is source (source_hard ones too). lambda and cut_cost are
+// measured with the same weights as solve_seam.
+SeamLabels mask_seam(const SeamProblem& problem);
+
+// The cost solve_seam minimises, of any labelling (T × K) of the problem;
+// fixed vertex-frames count with their fixed label whatever `source` says.
+// `lambda` (if given) receives the λ used.
+double seam_cost(const SeamProblem& problem, const std::vector<std::vector<uint8_t>>& source, double* lambda = nullptr);
+
+// The seam polygons ∂P of one frame: the boundary of its source region as
+// closed vertex loops (no repeated closing vertex), each oriented as the
+// triangles (region on the left when the triangles are counter-clockwise),
+// traced so a vertex where the region pinches starts a new loop. Outer
+// boundaries first (largest first), then holes (largest first); a hole is a
+// loop whose far side does not reach the mesh's outer boundary.
+std::vector<std::vector<int32_t>> seam_loops(const Topology& topology, const std::vector<uint8_t>& labels);
+
+// CV_8U mask (0/255) of the source region's triangles at projected positions
+// xy (2 × K pixels, pixel centres at integer coordinates), size `size`.
+cv::Mat seam_mask(const Topology& topology, const Eigen::Matrix2Xf& xy, const std::vector<uint8_t>& labels,
+                  cv::Size size);
+
+// Mean ‖S − T‖ over the seam vertex-frames (source-labelled vertices with a
+// target-labelled neighbour along an edge); NaN when no frame has a seam.
+double seam_colour_difference(const SeamProblem& problem, const SeamLabels& labels);
+// Mean over consecutive frame pairs of the fraction of vertices active in
+// both whose label differs; 0 with fewer than two frames.
+double label_change_rate(const SeamProblem& problem, const SeamLabels& labels);
+
+// Bilinear BGR samples (as float) of an 8-bit 3-channel image at xy (2 × K);
+// positions outside the image are clamped to its border.
+std::vector<cv::Vec3f> sample_colours(const cv::Mat& bgr, const Eigen::Matrix2Xf& xy);
+
+// A default core for source_hard: the "eyes-nose" and "mouth" regions minus
+// the boundary loop and its one-ring (so the core never touches target_hard).
+std::vector<int32_t> default_core(const Topology& topology);
+
+// Debug picture (the paper's Fig. 5) over a copy of `frame` (8-bit BGR): the
+// source region tinted, the mask boundary (boundary of the active vertices'
+// triangles) in blue, the seam loops in green, the core vertices as red dots.
+cv::Mat draw_seam(const cv::Mat& frame, const Topology& topology, const Eigen::Matrix2Xf& xy,
+                  const std::vector<uint8_t>& active, const std::vector<uint8_t>& labels,
+                  const std::vector<int32_t>& core = {});
+
+}  // namespace facebooth

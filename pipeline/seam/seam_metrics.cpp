@@ -1,0 +1,118 @@
+// Comparator (a), the cost of a labelling, the seam metrics of `facebooth
+// eval` (issue 6 item 5), colour sampling and the default core.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <set>
+#include <string>
+
+#include "pipeline/common/error.h"
+#include "pipeline/seam/seam_energy.h"
+
+namespace facebooth {
+
+using namespace seam_detail;
+
+SeamLabels mask_seam(const SeamProblem& problem) {
+  const Energy en = build_energy(problem);
+  // flatten() enforces the fixed labels: active and not target_hard → source.
+  const std::vector<uint8_t> flat = flatten(en, problem.active);
+  SeamLabels out;
+  out.source = unflatten(en, flat);
+  out.lambda = en.lambda;
+  out.cut_cost = cut_cost(en, flat);
+  return out;
+}
+
+double seam_cost(const SeamProblem& problem, const std::vector<std::vector<uint8_t>>& source, double* lambda) {
+  const Energy en = build_energy(problem);
+  if (lambda) *lambda = en.lambda;
+  return cut_cost(en, flatten(en, source));
+}
+
+namespace {
+void check_labels(const SeamProblem& p, const SeamLabels& l) {
+  validate(p);
+  if (l.source.size() != p.source.size())
+    throw Error("seam labels", std::to_string(l.source.size()) + " frames for a problem of " +
+                               std::to_string(p.source.size()));
+  for (const auto& f : l.source)
+    if (f.size() != size_t(p.vertex_count)) throw Error("seam labels", "a frame does not hold K labels");
+}
+}  // namespace
+
+double seam_colour_difference(const SeamProblem& p, const SeamLabels& l) {
+  check_labels(p, l);
+  const auto edges = unique_edges(p);
+  double sum = 0;
+  size_t count = 0;
+  std::vector<uint8_t> seam(p.vertex_count);
+  for (size_t t = 0; t < p.source.size(); ++t) {
+    std::fill(seam.begin(), seam.end(), 0);
+    const auto& lab = l.source[t];
+    for (const auto& e : edges)
+      if (bool(lab[e[0]]) != bool(lab[e[1]])) seam[lab[e[0]] ? e[0] : e[1]] = 1;
+    for (int i = 0; i < p.vertex_count; ++i)
+      if (seam[i]) {
+        sum += cv::norm(cv::Vec3d(p.source[t][i]) - cv::Vec3d(p.target[t][i]));
+        ++count;
+      }
+  }
+  return count ? sum / double(count) : std::numeric_limits<double>::quiet_NaN();
+}
+
+double label_change_rate(const SeamProblem& p, const SeamLabels& l) {
+  check_labels(p, l);
+  double sum = 0;
+  size_t pairs = 0;
+  for (size_t t = 0; t + 1 < p.source.size(); ++t) {
+    size_t both = 0, changed = 0;
+    for (int i = 0; i < p.vertex_count; ++i) {
+      if (!p.active[t][i] || !p.active[t + 1][i]) continue;
+      ++both;
+      changed += bool(l.source[t][i]) != bool(l.source[t + 1][i]);
+    }
+    if (both == 0) continue;
+    sum += double(changed) / double(both);
+    ++pairs;
+  }
+  return pairs ? sum / double(pairs) : 0.0;
+}
+
+std::vector<cv::Vec3f> sample_colours(const cv::Mat& bgr, const Eigen::Matrix2Xf& xy) {
+  if (bgr.type() != CV_8UC3 || bgr.empty()) throw Error("sample_colours", "image is not 8-bit BGR");
+  std::vector<cv::Vec3f> out(xy.cols());
+  const float w1 = float(bgr.cols - 1), h1 = float(bgr.rows - 1);
+  for (Eigen::Index k = 0; k < xy.cols(); ++k) {
+    const float x = std::clamp(xy(0, k), 0.0f, w1), y = std::clamp(xy(1, k), 0.0f, h1);
+    const int x0 = std::min(int(x), bgr.cols - 1), y0 = std::min(int(y), bgr.rows - 1);
+    const int x1 = std::min(x0 + 1, bgr.cols - 1), y1 = std::min(y0 + 1, bgr.rows - 1);
+    const float fx = x - float(x0), fy = y - float(y0);
+    const auto& a = bgr.at<cv::Vec3b>(y0, x0);
+    const auto& b = bgr.at<cv::Vec3b>(y0, x1);
+    const auto& c = bgr.at<cv::Vec3b>(y1, x0);
+    const auto& d = bgr.at<cv::Vec3b>(y1, x1);
+    for (int ch = 0; ch < 3; ++ch)
+      out[k][ch] = (1 - fy) * ((1 - fx) * a[ch] + fx * b[ch]) + fy * ((1 - fx) * c[ch] + fx * d[ch]);
+  }
+  return out;
+}
+
+std::vector<int32_t> default_core(const Topology& topo) {
+  std::set<int32_t> near_boundary(topo.boundary_loop.begin(), topo.boundary_loop.end());
+  const std::set<int32_t> loop = near_boundary;
+  for (const auto& t : topo.triangles)
+    for (int s = 0; s < 3; ++s)
+      if (loop.count(t[s]))
+        for (int32_t v : t) near_boundary.insert(v);
+  std::set<int32_t> core;
+  for (const char* name : {"eyes-nose", "mouth"}) {
+    const auto it = topo.regions.find(name);
+    if (it == topo.regions.end()) continue;
+    for (int32_t v : it->second)
+      if (!near_boundary.count(v)) core.insert(v);
+  }
+  return {core.begin(), core.end()};
+}
+
+}  // namespace facebooth
