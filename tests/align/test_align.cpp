@@ -1,0 +1,230 @@
+// Spatial alignment (§5, Eq. 5): a procedurally textured face drawn in a source
+// pose, aligned into a target pose, against the same texture drawn directly there.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <random>
+
+#include "pipeline/align/align.h"
+#include "pipeline/align/raster.h"
+#include "pipeline/common/error.h"
+#include "test_face.h"
+
+using namespace facebooth;
+
+namespace {
+
+const cv::Size kSize(640, 480);
+
+// A smooth colour field over model space (cm): periods of 3–5 cm.
+cv::Vec3b texture(const Eigen::Vector3f& X) {
+  auto ch = [](double v) { return cv::saturate_cast<uint8_t>(128 + 100 * v); };
+  return {ch(std::sin(1.3 * X.x() + 0.4 * X.z())), ch(std::sin(1.7 * X.y() + 0.5)),
+          ch(std::cos(1.1 * X.x() - 1.4 * X.y() + 0.9 * X.z()))};
+}
+
+Pose pose(double yaw, double pitch, double roll, double s, Eigen::Vector2d t) {
+  Pose p = Pose::frontal(s, t);
+  p.R = p.R * (Eigen::AngleAxisd(yaw * M_PI / 180, Eigen::Vector3d::UnitY()) *
+               Eigen::AngleAxisd(pitch * M_PI / 180, Eigen::Vector3d::UnitX()) *
+               Eigen::AngleAxisd(roll * M_PI / 180, Eigen::Vector3d::UnitZ()))
+                  .toRotationMatrix();
+  return p;
+}
+
+Eigen::Matrix3Xf screen(const Eigen::VectorXf& f, const Pose& p) {
+  Eigen::Matrix3Xf out(3, f.size() / 3);
+  for (Eigen::Index i = 0; i < out.cols(); ++i) {
+    const Eigen::Vector3d q = p.s * (p.R * f.segment<3>(3 * i).cast<double>());
+    out.col(i) = Eigen::Vector3f(static_cast<float>(q.x() + p.t.x()), static_cast<float>(q.y() + p.t.y()), static_cast<float>(q.z()));
+  }
+  return out;
+}
+
+struct Drawn {
+  cv::Mat image, mask;
+};
+// The texture drawn exactly: per pixel, the model-space point under it (barycentric).
+Drawn draw(const Topology& topo, const Eigen::VectorXf& f, const Pose& p, cv::Size size = kSize) {
+  const raster::ZBuffer z = raster::rasterise(topo.triangles, screen(f, p), size);
+  Drawn d{cv::Mat(size, CV_8UC3, cv::Scalar(30, 60, 90)), cv::Mat::zeros(size, CV_8U)};
+  for (int y = 0; y < size.height; ++y)
+    for (int x = 0; x < size.width; ++x) {
+      const int t = z.tri.at<int32_t>(y, x);
+      if (t < 0) continue;
+      const auto& tri = topo.triangles[static_cast<size_t>(t)];
+      const cv::Vec2f b = z.bary.at<cv::Vec2f>(y, x);
+      const Eigen::Vector3f X = (1 - b[0] - b[1]) * f.segment<3>(3 * tri[0]) + b[0] * f.segment<3>(3 * tri[1]) +
+                                b[1] * f.segment<3>(3 * tri[2]);
+      d.image.at<cv::Vec3b>(y, x) = texture(X);
+      d.mask.at<uint8_t>(y, x) = 255;
+    }
+  return d;
+}
+
+// PSNR over `mask` (eroded by 2 px: the outermost pixels sample the face's edge).
+double psnr(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask, int* pixels = nullptr) {
+  cv::Mat m;
+  cv::erode(mask, m, cv::getStructuringElement(cv::MORPH_RECT, {5, 5}));
+  cv::Mat d;
+  cv::absdiff(a, b, d);
+  d.convertTo(d, CV_64FC3);
+  d = d.mul(d);
+  const int n = cv::countNonZero(m);
+  if (pixels) *pixels = n;
+  const cv::Scalar s = cv::sum(d.setTo(cv::Scalar::all(0), m == 0));
+  const double mse = (s[0] + s[1] + s[2]) / (3.0 * std::max(n, 1));
+  return 10 * std::log10(255.0 * 255.0 / std::max(mse, 1e-12));
+}
+
+const Eigen::VectorXf& face() {
+  static const Eigen::VectorXf f = test::face_model().face(test::face_model().named_weights("id2", "smile", "aa"));
+  return f;
+}
+
+}  // namespace
+
+TEST_CASE("rasteriser: the nearest front-facing triangle wins, as a per-pixel brute force finds") {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(0, 1);
+  for (int trial = 0; trial < 20; ++trial) {
+    const cv::Size size(40, 30);
+    Eigen::Matrix3Xf p(3, 30);
+    for (Eigen::Index i = 0; i < p.cols(); ++i) p.col(i) = Eigen::Vector3f(-5 + 50 * u(rng), -5 + 40 * u(rng), 10 * u(rng));
+    std::vector<std::array<int32_t, 3>> tris;
+    for (int t = 0; t < 10; ++t) tris.push_back({3 * t, 3 * t + 1, 3 * t + 2});
+    const raster::ZBuffer z = raster::rasterise(tris, p, size);
+    int drawn = 0;
+    for (int y = 0; y < size.height; ++y)
+      for (int x = 0; x < size.width; ++x) {
+        int best = -1;
+        float best_z = std::numeric_limits<float>::infinity(), margin = 1;
+        for (size_t t = 0; t < tris.size(); ++t) {
+          const Eigen::Vector3f a = p.col(tris[t][0]), b = p.col(tris[t][1]), c = p.col(tris[t][2]);
+          if (!raster::front_facing(a, b, c)) continue;
+          auto e = [&](const Eigen::Vector3f& q, const Eigen::Vector3f& r) {
+            return (r.x() - q.x()) * (static_cast<float>(y) - q.y()) - (r.y() - q.y()) * (static_cast<float>(x) - q.x());
+          };
+          // Front-facing (negative area): inside means every edge function ≤ 0.
+          const float e0 = e(a, b), e1 = e(b, c), e2 = e(c, a);
+          if (e0 > 0 || e1 > 0 || e2 > 0) continue;
+          margin = std::min({margin, -e0, -e1, -e2});
+          const float area2 = e(a, b) + e(b, c) + e(c, a);
+          const float d = (e1 * a.z() + e2 * b.z() + e0 * c.z()) / area2;
+          if (d < best_z) best_z = d, best = static_cast<int>(t);
+        }
+        if (margin < 1e-3f) continue;  // on an edge: either answer is right
+        drawn += best >= 0;
+        REQUIRE(z.tri.at<int32_t>(y, x) == best);
+        if (best >= 0) REQUIRE(z.depth.at<float>(y, x) == Approx(best_z).margin(1e-3));
+      }
+    CHECK(drawn > 0);
+  }
+}
+
+TEST_CASE("Eq. 5: a face aligned from a source pose reproduces the target-pose rendering (PSNR ≥ 30 dB)") {
+  const Topology& topo = test::face_model().topology();
+  const Pose src = pose(0, 0, 0, 14, {320, 170});  // the whole face in frame (18 cm tall)
+  const Drawn source = draw(topo, face(), src);
+  struct Case {
+    const char* name;
+    Pose target;
+  };
+  for (const Case& c : {Case{"frontal, moved and smaller", pose(0, 0, 0, 11, {300, 160})},
+                        Case{"yaw 20, pitch -10, roll 8", pose(20, -10, 8, 13, {330, 180})},
+                        Case{"yaw -25, pitch 12", pose(-25, 12, 0, 16, {310, 150})}}) {
+    const AlignedFrame a = align_frame(topo, face(), src, source.image, c.target, kSize);
+    const Drawn truth = draw(topo, face(), c.target);
+    REQUIRE(a.image.size() == kSize);
+    REQUIRE(a.coverage.type() == CV_8U);
+    int n = 0;
+    const double db = psnr(a.image, truth.image, a.coverage & truth.mask, &n);
+    const double covered = cv::countNonZero(a.coverage) / static_cast<double>(cv::countNonZero(truth.mask));
+    WARN(c.name << ": PSNR " << db << " dB over " << n << " pixels; coverage " << 100 * covered << " % of the face");
+    CHECK(db >= 30);
+    CHECK(covered > 0.97);
+    CHECK(cv::countNonZero(a.coverage & ~truth.mask) < 0.002 * cv::countNonZero(truth.mask));
+    // target_xy is Eq. 5 for every vertex.
+    const Eigen::Matrix2Xd xy = project(c.target, face(), topo.regions.at("face"));
+    CHECK((a.target_xy.cast<double>() - xy).cwiseAbs().maxCoeff() < 1e-3);
+    // Black outside the coverage.
+    cv::Mat grey;
+    cv::cvtColor(a.image, grey, cv::COLOR_BGR2GRAY);
+    CHECK(cv::countNonZero(grey & ~a.coverage) == 0);
+  }
+}
+
+TEST_CASE("a turned head: the far cheek is hidden in the target and never textured from an occluded source") {
+  const Topology& topo = test::face_model().topology();
+  const auto K = static_cast<size_t>(face().size() / 3);
+  const Pose frontal = pose(0, 0, 0, 16, {320, 150}), turned = pose(40, 0, 0, 16, {320, 150});
+  const Drawn front_img = draw(topo, face(), frontal), turned_img = draw(topo, face(), turned);
+
+  SECTION("target turned 40 degrees: far-side vertices invisible, nothing drawn outside the true face") {
+    const AlignedFrame a = align_frame(topo, face(), frontal, front_img.image, turned, kSize);
+    const AlignedFrame f = align_frame(topo, face(), frontal, front_img.image, frontal, kSize);
+    // The far half: the model's x sign that the turn moves away from the camera (+z on screen).
+    const double away = turned.R(2, 0);
+    const float mid_x = face()(3 * topo.landmarks[27]);  // the nose bridge: the face's mid-sagittal plane
+    int hidden = 0, hidden_far = 0, visible_front = 0;
+    for (size_t v = 0; v < K; ++v) {
+      visible_front += f.visible[v];
+      if (f.visible[v] && !a.visible[v]) ++hidden, hidden_far += (face()(static_cast<Eigen::Index>(3 * v)) - mid_x) * away > 0;
+    }
+    WARN("yaw 40 target: " << hidden << " of " << visible_front << " frontally visible vertices hidden, "
+                           << hidden_far << " of them on the far half");
+    CHECK(hidden > 10);
+    CHECK(hidden_far >= 0.9 * hidden);
+    CHECK(cv::countNonZero(a.coverage & ~turned_img.mask) < 0.002 * cv::countNonZero(turned_img.mask));
+    CHECK(psnr(a.image, turned_img.image, a.coverage & turned_img.mask) >= 30);
+  }
+  SECTION("source turned 40 degrees, target frontal: the far cheek stays uncovered, the rest is right") {
+    const AlignedFrame a = align_frame(topo, face(), turned, turned_img.image, frontal, kSize);
+    const double covered = cv::countNonZero(a.coverage) / static_cast<double>(cv::countNonZero(front_img.mask));
+    const double db = psnr(a.image, front_img.image, a.coverage & front_img.mask);
+    WARN("yaw 40 source into frontal target: " << 100 * covered << " % covered, PSNR " << db << " dB");
+    CHECK(covered < 0.95);
+    CHECK(covered > 0.5);
+    CHECK(db >= 30);
+  }
+}
+
+TEST_CASE("cover scale: 1 for the same face, the extent ratio for a scaled one, applied about the centroid") {
+  const Topology& topo = test::face_model().topology();
+  const Eigen::VectorXf& f = face();
+  CHECK(cover_scale(topo, f, f) == Approx(1.0).epsilon(1e-9));
+  const Eigen::Map<const Eigen::Matrix3Xf> X(f.data(), 3, f.size() / 3);
+  const Eigen::Vector3f c = X.rowwise().mean();
+  Eigen::VectorXf big = f;
+  Eigen::Map<Eigen::Matrix3Xf>(big.data(), 3, big.size() / 3) = ((X.colwise() - c) * 1.2f).colwise() + (c + Eigen::Vector3f(1, 2, 3));
+  CHECK(cover_scale(topo, f, big) == Approx(1.2).epsilon(1e-5));
+  CHECK(cover_scale(topo, big, f) == Approx(1 / 1.2).epsilon(1e-5));
+  // Another identity: a plausible, not-unit scale.
+  const Eigen::VectorXf other = test::face_model().face(test::face_model().named_weights("id7", "neutral", "rest"));
+  const double k = cover_scale(topo, f, other);
+  WARN("cover scale id2 -> id7: " << k);
+  CHECK((k > 0.7 && k < 1.4));
+
+  const Pose p = pose(10, 0, 0, 10, {320, 200});
+  const Drawn src = draw(topo, f, p);
+  AlignOptions o;
+  o.cover_scale = 1.2;
+  const AlignedFrame a1 = align_frame(topo, f, p, src.image, p, kSize), a2 = align_frame(topo, f, p, src.image, p, kSize, o);
+  const Eigen::Vector2f m1 = a1.target_xy.rowwise().mean(), m2 = a2.target_xy.rowwise().mean();
+  CHECK((m1 - m2).norm() < 0.5f);  // the projected centroid stays put (orthographic: centroid maps to centroid)
+  CHECK(((a2.target_xy.colwise() - m2).norm() / (a1.target_xy.colwise() - m1).norm()) == Approx(1.2).epsilon(1e-4));
+  const double area = cv::countNonZero(a2.coverage) / static_cast<double>(cv::countNonZero(a1.coverage));
+  CHECK(area == Approx(1.44).epsilon(0.03));
+}
+
+TEST_CASE("align_frame rejects inputs that do not fit") {
+  const Topology& topo = test::face_model().topology();
+  const cv::Mat img(100, 100, CV_8UC3, cv::Scalar::all(0));
+  const Pose p = Pose::frontal(5, {50, 50});
+  CHECK_THROWS_WITH(align_frame(topo, face().head(30), p, img, p, {100, 100}), Catch::StartsWith("align: source face"));
+  CHECK_THROWS_AS(align_frame(topo, face(), p, cv::Mat(), p, {100, 100}), Error);
+  CHECK_THROWS_AS(align_frame(topo, face(), p, cv::Mat(100, 100, CV_8U), p, {100, 100}), Error);
+  AlignOptions o;
+  o.cover_scale = 0;
+  CHECK_THROWS_AS(align_frame(topo, face(), p, img, p, {100, 100}, o), Error);
+}
