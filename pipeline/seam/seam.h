@@ -109,9 +109,12 @@ double label_change_rate(const SeamProblem& problem, const SeamLabels& labels);
 // positions outside the image are clamped to its border.
 std::vector<cv::Vec3f> sample_colours(const cv::Mat& bgr, const Eigen::Matrix2Xf& xy);
 
-// A default core for source_hard: the "eyes-nose" and "mouth" regions minus
-// the boundary loop and its one-ring (so the core never touches target_hard).
-std::vector<int32_t> default_core(const Topology& topology);
+// A default core for source_hard: the vertices inside the convex hull of the
+// nose, eye and mouth landmarks (68-point 27–67) in the mean face's model
+// (x, y) — the features a replacement must bring across; forehead, cheeks and
+// jaw are left to the seam — minus the boundary loop and its one-ring (so the
+// core never touches target_hard). 253 of the default model's 469 vertices.
+std::vector<int32_t> default_core(const FaceModel& model);
 
 // Debug picture (the paper's Fig. 5) over a copy of `frame` (8-bit BGR): the
 // source region tinted, the mask boundary (boundary of the active vertices'

@@ -6,6 +6,8 @@
 #include <set>
 #include <string>
 
+#include <opencv2/imgproc.hpp>
+
 #include "pipeline/common/error.h"
 #include "pipeline/seam/seam_energy.h"
 
@@ -98,21 +100,21 @@ std::vector<cv::Vec3f> sample_colours(const cv::Mat& bgr, const Eigen::Matrix2Xf
   return out;
 }
 
-std::vector<int32_t> default_core(const Topology& topo) {
+std::vector<int32_t> default_core(const FaceModel& model) {
+  const Topology& topo = model.topology();
   std::set<int32_t> near_boundary(topo.boundary_loop.begin(), topo.boundary_loop.end());
   const std::set<int32_t> loop = near_boundary;
   for (const auto& t : topo.triangles)
-    for (int s = 0; s < 3; ++s)
-      if (loop.count(t[s]))
-        for (int32_t v : t) near_boundary.insert(v);
-  std::set<int32_t> core;
-  for (const char* name : {"eyes-nose", "mouth"}) {
-    const auto it = topo.regions.find(name);
-    if (it == topo.regions.end()) continue;
-    for (int32_t v : it->second)
-      if (!near_boundary.count(v)) core.insert(v);
-  }
-  return {core.begin(), core.end()};
+    if (loop.count(t[0]) || loop.count(t[1]) || loop.count(t[2])) near_boundary.insert(t.begin(), t.end());
+  const Eigen::VectorXf f = model.face(model.mean());
+  auto at = [&](int32_t v) { return cv::Point2f(f(3 * v), f(3 * v + 1)); };
+  std::vector<cv::Point2f> features, hull;
+  for (int l = 27; l <= 67; ++l) features.push_back(at(topo.landmarks[l]));
+  cv::convexHull(features, hull);
+  std::vector<int32_t> core;
+  for (int32_t v = 0; v < model.vertex_count(); ++v)
+    if (!near_boundary.count(v) && cv::pointPolygonTest(hull, at(v), false) >= 0) core.push_back(v);
+  return core;
 }
 
 }  // namespace facebooth

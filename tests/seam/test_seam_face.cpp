@@ -1,0 +1,180 @@
+// The temporal seam on the default face model (469 vertices): a generated
+// sequence whose aligned source differs from the target strongly in the
+// face's middle (another identity), little in the outer ring, and carries a
+// dark bar across the forehead. Numbers everywhere.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <random>
+#include <set>
+
+#include <opencv2/imgproc.hpp>
+
+#include "pipeline/seam/seam.h"
+#include "seam_test_util.h"
+
+using namespace facebooth;
+using namespace facebooth::test;
+
+TEST_CASE("the default model's face scene: core inside, bar across the forehead to the mask's edge") {
+  const FaceScene& s = face_scene();
+  INFO("vertices " << s.topo.landmarks.size() << " landmarks, core " << s.core.size() << ", bar " << s.bar.size()
+                   << ", boundary " << s.topo.boundary_loop.size());
+  CHECK(s.xy.cols() >= 468);
+  CHECK(s.core.size() >= 40);
+  CHECK(s.bar.size() >= 6);
+  // The bar reaches vertices next to the boundary loop on both sides, so the
+  // mask boundary itself crosses it, and never touches the core.
+  const std::set<int32_t> loop(s.topo.boundary_loop.begin(), s.topo.boundary_loop.end());
+  const std::set<int32_t> core(s.core.begin(), s.core.end()), bar(s.bar.begin(), s.bar.end());
+  int left = 0, right = 0;
+  for (const auto& e : mesh_edges(s.topo)) {
+    for (int k = 0; k < 2; ++k)
+      if (bar.count(e[k]) && loop.count(e[1 - k])) (s.P(0, e[k]) < 0 ? left : right)++;
+    CHECK(!(bar.count(e[0]) && core.count(e[1])));
+    CHECK(!(bar.count(e[1]) && core.count(e[0])));
+  }
+  CHECK(left >= 1);
+  CHECK(right >= 1);
+}
+
+TEST_CASE("the seam avoids the dark bar and beats the mask boundary on colour difference") {
+  const FaceScene& s = face_scene();
+  const SeamProblem p = face_problem(s, 60, true, 1);
+  const SeamLabels seam = solve_seam(p);
+  const SeamLabels mask = mask_seam(p);
+  const std::set<int32_t> bar(s.bar.begin(), s.bar.end());
+  int touching = 0, bar_source = 0;
+  for (size_t t = 0; t < p.source.size(); ++t) {
+    for (const auto& e : p.edges)
+      if (seam.source[t][e[0]] != seam.source[t][e[1]] && (bar.count(e[0]) || bar.count(e[1]))) ++touching;
+    for (int32_t v : s.bar) bar_source += seam.source[t][v];
+  }
+  const double d_seam = seam_colour_difference(p, seam), d_mask = seam_colour_difference(p, mask);
+  INFO("cut edges touching the bar " << touching << ", bar vertex-frames labelled source " << bar_source
+       << "; seam colour difference: optimal " << d_seam << ", mask " << d_mask << "; cut cost optimal "
+       << seam.cut_cost << ", mask " << mask.cut_cost << ", lambda " << seam.lambda);
+  CHECK(touching == 0);
+  CHECK(bar_source == 0);  // the bar runs to the mask's edge, so the seam passes below it: all target
+  CHECK(d_seam <= 0.5 * d_mask);
+  CHECK(seam.cut_cost < mask.cut_cost);
+  // Without the bar the seam is free to run through the forehead.
+  const SeamLabels plain = solve_seam(face_problem(s, 60, false, 1));
+  int plain_bar_source = 0;
+  for (const auto& f : plain.source)
+    for (int32_t v : s.bar) plain_bar_source += f[v];
+  INFO("without the bar, bar vertex-frames labelled source: " << plain_bar_source << " of " << 60 * s.bar.size());
+  CHECK(plain_bar_source > 0);
+}
+
+TEST_CASE("temporal edges hold the seam still: label change rate <= 1 % and below the per-frame seam's") {
+  const FaceScene& s = face_scene();
+  for (bool with_bar : {true, false}) {
+    SeamProblem p = face_problem(s, 60, with_bar, 5);
+    const SeamLabels temporal = solve_seam(p);
+    p.temporal = false;
+    const SeamLabels per_frame = solve_seam(p);
+    const double r_t = label_change_rate(p, temporal), r_f = label_change_rate(p, per_frame);
+    INFO("bar " << with_bar << ": label change rate temporal " << 100 * r_t << " %, per-frame " << 100 * r_f
+                << " %; colour difference temporal " << seam_colour_difference(p, temporal) << ", per-frame "
+                << seam_colour_difference(p, per_frame) << "; lambda " << temporal.lambda);
+    CHECK(r_t <= 0.01);
+    CHECK(r_t < r_f);
+    CHECK(per_frame.lambda == 0);
+  }
+}
+
+TEST_CASE("lambda is the ratio of the sums of spatial and temporal weights; hard labels always hold") {
+  const FaceScene& s = face_scene();
+  SeamProblem p = face_problem(s, 30, true, 9);
+  // Some of the right cheek turns away in frames 10–19: inactive there, so target.
+  for (int t = 10; t < 20; ++t)
+    for (Eigen::Index i = 0; i < s.P.cols(); ++i)
+      if (s.P(0, i) > 0.6f * s.P.row(0).maxCoeff()) p.active[t][i] = 0;
+  double ws = 0, wt = 0;
+  auto d = [](const cv::Vec3f& a, const cv::Vec3f& b) { return double(cv::norm(cv::Vec3d(a) - cv::Vec3d(b))); };
+  for (size_t t = 0; t < p.source.size(); ++t)
+    for (const auto& e : p.edges)
+      if (p.active[t][e[0]] || p.active[t][e[1]])
+        ws += d(p.source[t][e[0]], p.target[t][e[0]]) + d(p.source[t][e[1]], p.target[t][e[1]]);
+  for (size_t t = 0; t + 1 < p.source.size(); ++t)
+    for (int i = 0; i < p.vertex_count; ++i)
+      if (p.active[t][i] && p.active[t + 1][i])
+        wt += 1 / (d(p.source[t][i], p.source[t + 1][i]) + p.epsilon) +
+              1 / (d(p.target[t][i], p.target[t + 1][i]) + p.epsilon);
+  const SeamLabels l = solve_seam(p);
+  INFO("sum W_s " << ws << ", sum W_t " << wt << ", lambda " << l.lambda);
+  CHECK(std::abs(l.lambda - ws / wt) <= 1e-9 * l.lambda);
+  int violations = 0, hidden_source = 0;
+  for (size_t t = 0; t < p.source.size(); ++t) {
+    for (int32_t v : s.topo.boundary_loop) violations += l.source[t][v] != 0;
+    for (int32_t v : s.core) violations += p.active[t][v] && l.source[t][v] != 1;
+    for (int i = 0; i < p.vertex_count; ++i) hidden_source += !p.active[t][i] && l.source[t][i];
+  }
+  CHECK(violations == 0);
+  CHECK(hidden_source == 0);
+  // A given λ is used as is, and a larger one never lets the seam move more.
+  p.lambda = 4 * l.lambda;
+  const SeamLabels stiff = solve_seam(p);
+  CHECK(stiff.lambda == p.lambda);
+  CHECK(label_change_rate(p, stiff) <= label_change_rate(p, l) + 1e-12);
+}
+
+TEST_CASE("seam loops of the face are closed and run between source and target") {
+  const FaceScene& s = face_scene();
+  const SeamProblem p = face_problem(s, 20, true, 3);
+  const SeamLabels l = solve_seam(p);
+  for (size_t t = 0; t < p.source.size(); ++t) {
+    const LoopCheck c = check_loops(s.topo, l.source[t]);
+    INFO("frame " << t << ": loops " << c.loops << ", loop edges " << c.loop_edges << " of " << c.boundary_edges
+                  << " region boundary edges, bad " << c.bad);
+    CHECK(c.loops >= 1);
+    CHECK(c.bad == 0);
+    CHECK(c.loop_edges == c.boundary_edges);
+  }
+}
+
+TEST_CASE("seam_mask covers the projected source triangles") {
+  const FaceScene& s = face_scene();
+  const SeamProblem p = face_problem(s, 2, true, 4);
+  const SeamLabels l = solve_seam(p);
+  const cv::Size size(640, 640);
+  const cv::Mat m = seam_mask(s.topo, s.xy, l.source[0], size);
+  REQUIRE(m.type() == CV_8U);
+  double area = 0, perimeter = 0, folded = 0;
+  int centres_in = 0, full = 0, others_out = 0, others = 0;
+  for (const auto& tri : s.topo.triangles) {
+    const Eigen::Vector2f a = s.xy.col(tri[0]), b = s.xy.col(tri[1]), c = s.xy.col(tri[2]);
+    const Eigen::Vector2f g = (a + b + c) / 3;
+    const bool src = l.source[0][tri[0]] && l.source[0][tri[1]] && l.source[0][tri[2]];
+    const bool in = m.at<uint8_t>(int(std::lround(g.y())), int(std::lround(g.x()))) == 255;
+    if (src) {
+      const double signed_area = 0.5 * ((b - a).x() * (c - a).y() - (b - a).y() * (c - a).x());
+      area += std::abs(signed_area);
+      if (signed_area > 0) folded += signed_area;  // turned over in the image (the front faces are clockwise)
+      ++full;
+      centres_in += in;
+    } else if (!l.source[0][tri[0]] && !l.source[0][tri[1]] && !l.source[0][tri[2]]) {
+      ++others;
+      others_out += !in;
+    }
+  }
+  for (const auto& loop : seam_loops(s.topo, l.source[0]))
+    for (size_t k = 0; k < loop.size(); ++k) perimeter += (s.xy.col(loop[k]) - s.xy.col(loop[(k + 1) % loop.size()])).norm();
+  const double pixels = cv::countNonZero(m);
+  INFO("mask pixels " << pixels << ", triangle area " << area << " px², region perimeter " << perimeter
+                      << " px, folded " << folded << " px²; source triangles with the centre inside " << centres_in << "/" << full
+                      << ", target triangles with the centre outside " << others_out << "/" << others);
+  CHECK(area > 20000);
+  // Rasterising adds up to about half a pixel along the outline; triangles that
+  // fold over others in the projection count twice in the area but once in pixels.
+  CHECK(pixels - area <= 0.6 * perimeter + 4);
+  CHECK(area - pixels <= 2 * folded + 4);
+  CHECK(centres_in == full);
+  CHECK(others_out == others);
+  const cv::Mat pic = draw_seam(cv::Mat(size, CV_8UC3, cv::Scalar(90, 90, 90)), s.topo, s.xy, p.active[0], l.source[0], s.core);
+  CHECK(pic.size() == size);
+  cv::Mat diff;
+  cv::absdiff(pic, cv::Scalar(90, 90, 90), diff);
+  cv::cvtColor(diff, diff, cv::COLOR_BGR2GRAY);
+  CHECK(cv::countNonZero(diff) >= 0.9 * pixels);  // the region is tinted, outlines drawn
+}
