@@ -76,7 +76,7 @@ struct BlendInput {
   std::vector<uint8_t> visible;        // K flags, vertex visible in this frame; empty = all visible
   std::vector<uint8_t> source_label;   // K flags, 1 = source-labelled (from the seam)
   // Closed vertex loops of the seam polygon ∂P(t), outer first, then holes;
-  // empty = source_region_loops(topology, source_label). Invisible vertices
+  // empty = source_region_loops(topology, source_label ∧ visible). Invisible vertices
   // are skipped (the polygon runs straight past them); a loop left with < 3
   // vertices is dropped.
   std::vector<std::vector<int32_t>> seam_loops;

@@ -129,7 +129,9 @@ BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
 
   // The seam polygon ∂P(t) through its visible vertices, with d_k = I_T − I_S there.
   const bool derived = in.seam_loops.empty();
-  const auto loops = derived ? source_region_loops(topo, in.source_label) : in.seam_loops;
+  std::vector<uint8_t> drawn = in.source_label;  // source-labelled and visible
+  for (size_t v = 0; v < k; ++v) drawn[v] = drawn[v] && visible(static_cast<int32_t>(v));
+  const auto loops = derived ? source_region_loops(topo, drawn) : in.seam_loops;
   std::vector<std::vector<Eigen::Vector2d>> polygon;
   std::vector<std::vector<int32_t>> polygon_ids;
   for (const auto& loop : loops) {
@@ -151,7 +153,7 @@ BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
   std::vector<uint8_t> in_region(k, 0);
   for (const auto& t : topo.triangles) {
     bool ok = true;
-    for (int32_t v : t) ok = ok && in.source_label[static_cast<size_t>(v)] && visible(v);
+    for (int32_t v : t) ok = ok && drawn[static_cast<size_t>(v)];
     if (!ok) continue;
     tris.push_back(t);
     for (int32_t v : t) in_region[static_cast<size_t>(v)] = 1;

@@ -1,0 +1,321 @@
+// blend_frame on the default model's mesh, projected frontally into 640×480.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdlib>
+#include <random>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "blend_test_util.h"
+#include "pipeline/blend/blend.h"
+#include "pipeline/common/error.h"
+
+using namespace facebooth;
+using fbblend::Poly;
+
+namespace {
+
+const cv::Size kSize(640, 480);
+
+// A textured target in [55, 185] per channel.
+cv::Mat textured_target() {
+  cv::Mat t(kSize, CV_8UC3);
+  for (int y = 0; y < t.rows; ++y)
+    for (int x = 0; x < t.cols; ++x)
+      for (int c = 0; c < 3; ++c)
+        t.at<cv::Vec3b>(y, x)[c] = cv::saturate_cast<uint8_t>(120 + 45 * std::sin(0.21 * x + c) * std::cos(0.17 * y - c) +
+                                                              20 * std::sin(0.05 * (x + y)));
+  return t;
+}
+
+// target + f(x, y) per channel, rounded to 8 bits.
+template <class F>
+cv::Mat offset(const cv::Mat& target, F f) {
+  cv::Mat s = target.clone();
+  for (int y = 0; y < s.rows; ++y)
+    for (int x = 0; x < s.cols; ++x) {
+      const cv::Vec3d o = f(x, y);
+      for (int c = 0; c < 3; ++c) s.at<cv::Vec3b>(y, x)[c] = cv::saturate_cast<uint8_t>(target.at<cv::Vec3b>(y, x)[c] + o[c]);
+    }
+  return s;
+}
+
+cv::Vec3d linear_offset(int x, int y) {  // +30 in blue with gradients, −20 in green with a gradient
+  return {30 + 0.08 * (x - 320) + 0.05 * (y - 240), -20 + 0.03 * (x - 320), 0};
+}
+
+BlendInput face_input(const cv::Mat& source, const cv::Mat& target) {
+  const FaceModel& m = fbblend::default_model();
+  BlendInput in;
+  in.topology = &m.topology();
+  in.xy = fbblend::frontal_mesh(m, kSize);
+  in.source_label.assign(static_cast<size_t>(m.vertex_count()), 1);
+  for (int32_t v : m.topology().boundary_loop) in.source_label[static_cast<size_t>(v)] = 0;
+  in.aligned_source = source;
+  in.target = target;
+  return in;
+}
+
+struct Diff {
+  double mean = 0, max = 0;
+  int pixels = 0;
+};
+Diff diff_inside(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask) {
+  Diff d;
+  double sum = 0;
+  for (int y = 0; y < a.rows; ++y)
+    for (int x = 0; x < a.cols; ++x) {
+      if (!mask.at<uint8_t>(y, x)) continue;
+      for (int c = 0; c < 3; ++c) {
+        const double e = std::abs(static_cast<double>(a.at<cv::Vec3b>(y, x)[c]) - b.at<cv::Vec3b>(y, x)[c]);
+        sum += e;
+        d.max = std::max(d.max, e);
+      }
+      ++d.pixels;
+    }
+  d.mean = d.pixels ? sum / (3.0 * d.pixels) : 0;
+  return d;
+}
+
+int changed_outside(const BlendOutput& out, const cv::Mat& target) {
+  int n = 0;
+  for (int y = 0; y < target.rows; ++y)
+    for (int x = 0; x < target.cols; ++x)
+      n += !out.region.at<uint8_t>(y, x) && out.image.at<cv::Vec3b>(y, x) != target.at<cv::Vec3b>(y, x);
+  return n;
+}
+
+}  // namespace
+
+TEST_CASE("blend: a linear colour offset between source and target is cancelled by the membrane") {
+  const cv::Mat target = textured_target();
+  const cv::Mat source = offset(target, linear_offset);
+  for (bool explicit_seam : {false, true}) {
+    BlendInput in = face_input(source, target);
+    if (explicit_seam) {  // the mask boundary as the seam, every vertex source-labelled
+      in.seam_loops = {in.topology->boundary_loop};
+      std::fill(in.source_label.begin(), in.source_label.end(), 1);
+    }
+    const BlendOutput out = blend_frame(in);
+    const Diff blended = diff_inside(out.image, target, out.region);
+    const Diff raw = diff_inside(source, target, out.region);
+    INFO((explicit_seam ? "boundary-loop seam" : "derived seam") << ": " << out.seam_vertices << " seam vertices, "
+         << out.region_vertices << " region vertices, " << blended.pixels << " px; |out − T| mean " << blended.mean
+         << " max " << blended.max << "; |S − T| mean " << raw.mean);
+    CHECK(blended.pixels > 40000);
+    CHECK(out.seam_vertices >= 30);  // the default mesh's boundary has 36 vertices
+    CHECK(blended.mean < 1.0);
+    CHECK(blended.max <= 3);
+    CHECK(raw.mean > 15);
+    CHECK(changed_outside(out, target) == 0);
+  }
+}
+
+TEST_CASE("blend: source identical to target gives the target exactly") {
+  const cv::Mat target = textured_target();
+  const BlendOutput out = blend_frame(face_input(target.clone(), target));
+  CHECK(cv::countNonZero(out.region) > 40000);
+  CHECK(cv::norm(out.image, target, cv::NORM_INF) == 0);
+  CHECK(psnr_inside(out.image, target, out.region) >= 40);
+  CHECK(cv::norm(out.membrane, cv::NORM_INF) == 0);
+}
+
+TEST_CASE("blend: pixels outside the region are never changed; the region is the triangles' raster") {
+  const cv::Mat target = textured_target();
+  cv::Mat noise(kSize, CV_8UC3);
+  cv::randu(noise, 0, 256);
+  BlendInput in = face_input(noise, target);
+  const BlendOutput out = blend_frame(in);
+  CHECK(changed_outside(out, target) == 0);
+  const Diff inside = diff_inside(out.image, target, out.region);
+  CHECK(inside.mean > 20);  // noise came through
+  // Twin of the raster: the same triangles filled by OpenCV at 1/16 px.
+  cv::Mat twin = cv::Mat::zeros(kSize, CV_8U);
+  for (const auto& t : in.topology->triangles) {
+    if (!in.source_label[static_cast<size_t>(t[0])] || !in.source_label[static_cast<size_t>(t[1])] ||
+        !in.source_label[static_cast<size_t>(t[2])])
+      continue;
+    cv::Point p[3];
+    for (int k = 0; k < 3; ++k) p[k] = cv::Point(cvRound(in.xy(0, t[static_cast<size_t>(k)]) * 16), cvRound(in.xy(1, t[static_cast<size_t>(k)]) * 16));
+    cv::fillConvexPoly(twin, p, 3, cv::Scalar(255), cv::LINE_8, 4);
+  }
+  const int ours = cv::countNonZero(out.region), theirs = cv::countNonZero(twin);
+  cv::Mat sym;
+  cv::bitwise_xor(out.region, twin, sym);
+  INFO("region " << ours << " px, OpenCV raster " << theirs << " px, symmetric difference " << cv::countNonZero(sym));
+  CHECK(std::abs(ours - theirs) < 0.01 * theirs);
+  CHECK(cv::countNonZero(sym) < 0.02 * theirs);
+}
+
+TEST_CASE("blend: the membrane equals the brute-force MVC interpolant of 3x3-mean seam differences") {
+  const cv::Mat target = textured_target();
+  const cv::Mat source = offset(target, [](int x, int y) {
+    return cv::Vec3d(40 * std::sin(x / 60.0) * std::cos(y / 50.0), 25 * std::cos(x / 40.0), -15 + 0.002 * (x - 320) * (y - 240) / 10);
+  });
+  BlendInput in = face_input(source, target);
+  in.seam_loops = {in.topology->boundary_loop};
+  std::fill(in.source_label.begin(), in.source_label.end(), 1);
+  BlendOptions hard;
+  hard.feather_px = 0;
+  const BlendOutput out = blend_frame(in, hard);
+
+  Poly seam;
+  std::vector<Eigen::Vector3d> d;
+  for (int32_t v : in.topology->boundary_loop) {
+    const double x = in.xy(0, v), y = in.xy(1, v);
+    seam.emplace_back(x, y);
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) sum += fbblend::bilinear(target, x + dx, y + dy) - fbblend::bilinear(source, x + dx, y + dy);
+    d.push_back(sum / 9);
+  }
+  const size_t k = static_cast<size_t>(in.xy.cols());
+  std::vector<Eigen::Vector3d> r(k);
+  for (size_t v = 0; v < k; ++v) r[v] = Eigen::Vector3d::Constant(std::nan(""));
+  for (size_t i = 0; i < in.topology->boundary_loop.size(); ++i) r[static_cast<size_t>(in.topology->boundary_loop[i])] = d[i];
+  for (size_t v = 0; v < k; ++v) {
+    if (!std::isnan(r[v](0))) continue;  // on the seam: the boundary value itself
+    const Eigen::VectorXd l = fbblend::twin_mvc(Eigen::Vector2d(in.xy(0, static_cast<Eigen::Index>(v)), in.xy(1, static_cast<Eigen::Index>(v))), {seam});
+    r[v].setZero();
+    for (Eigen::Index i = 0; i < l.size(); ++i) r[v] += l(i) * d[static_cast<size_t>(i)];
+  }
+  // Compare at the pixel nearest each triangle's centroid, if only that triangle covers it.
+  cv::Mat cover = cv::Mat::zeros(kSize, CV_32S);
+  auto bary = [&](const std::array<int32_t, 3>& t, double x, double y, Eigen::Vector3d& l) {
+    const Eigen::Vector2d a(in.xy(0, t[0]), in.xy(1, t[0])), b(in.xy(0, t[1]), in.xy(1, t[1])), c(in.xy(0, t[2]), in.xy(1, t[2]));
+    const Eigen::Vector2d p(x, y);
+    const double area = fbblend::cross(b - a, c - a);
+    l = Eigen::Vector3d(fbblend::cross(c - b, p - b), fbblend::cross(a - c, p - c), fbblend::cross(b - a, p - a)) / area;
+    return l.minCoeff() >= -1e-9;
+  };
+  for (const auto& t : in.topology->triangles)
+    for (int y = 0; y < kSize.height; y += 1) {
+      const double ymin = std::min({in.xy(1, t[0]), in.xy(1, t[1]), in.xy(1, t[2])}), ymax = std::max({in.xy(1, t[0]), in.xy(1, t[1]), in.xy(1, t[2])});
+      if (y < ymin - 1 || y > ymax + 1) continue;
+      for (int x = static_cast<int>(std::min({in.xy(0, t[0]), in.xy(0, t[1]), in.xy(0, t[2])})) - 1;
+           x <= static_cast<int>(std::max({in.xy(0, t[0]), in.xy(0, t[1]), in.xy(0, t[2])})) + 1; ++x) {
+        Eigen::Vector3d l;
+        if (bary(t, x, y, l)) cover.at<int>(y, x) += 1;
+      }
+    }
+  double worst_membrane = 0, worst_image = 0;
+  int compared = 0;
+  for (const auto& t : in.topology->triangles) {
+    const double cx = (in.xy(0, t[0]) + in.xy(0, t[1]) + in.xy(0, t[2])) / 3, cy = (in.xy(1, t[0]) + in.xy(1, t[1]) + in.xy(1, t[2])) / 3;
+    const int x = static_cast<int>(std::lround(cx)), y = static_cast<int>(std::lround(cy));
+    Eigen::Vector3d l;
+    if (!bary(t, x, y, l) || cover.at<int>(y, x) != 1) continue;
+    const Eigen::Vector3d want = l(0) * r[static_cast<size_t>(t[0])] + l(1) * r[static_cast<size_t>(t[1])] + l(2) * r[static_cast<size_t>(t[2])];
+    const cv::Vec3f got = out.membrane.at<cv::Vec3f>(y, x);
+    for (int c = 0; c < 3; ++c) {
+      worst_membrane = std::max(worst_membrane, std::abs(got[c] - want(c)));
+      const double img = cv::saturate_cast<uint8_t>(source.at<cv::Vec3b>(y, x)[c] + want(c));
+      const double e = std::abs(out.image.at<cv::Vec3b>(y, x)[c] - img);
+      REQUIRE(std::isfinite(want(c)));
+      worst_image = std::max(worst_image, e);
+    }
+    ++compared;
+  }
+  INFO(compared << " triangle centres compared: max |membrane − twin| " << worst_membrane << ", max image difference " << worst_image);
+  CHECK(compared > 300);
+  CHECK(worst_membrane < 1e-3);
+  CHECK(worst_image <= 1);
+}
+
+TEST_CASE("blend: invisible vertices leave the region and the linear offset still cancels") {
+  const cv::Mat target = textured_target();
+  const cv::Mat source = offset(target, linear_offset);
+  BlendInput in = face_input(source, target);
+  const BlendOutput all = blend_frame(in);
+  in.visible.assign(in.source_label.size(), 1);
+  for (size_t v = 0; v < in.visible.size(); ++v) in.visible[v] = in.xy(0, static_cast<Eigen::Index>(v)) > 280;  // head turned
+  const BlendOutput part = blend_frame(in);
+  const Diff d = diff_inside(part.image, target, part.region);
+  INFO("region " << cv::countNonZero(part.region) << " px of " << cv::countNonZero(all.region) << "; mean |out − T| " << d.mean);
+  CHECK(cv::countNonZero(part.region) < 0.8 * cv::countNonZero(all.region));
+  CHECK(cv::countNonZero(part.region) > 0.3 * cv::countNonZero(all.region));
+  for (int y = 0; y < kSize.height; ++y)
+    for (int x = 0; x < 270; ++x) REQUIRE(part.region.at<uint8_t>(y, x) == 0);
+  CHECK(d.mean < 1.0);
+  CHECK(changed_outside(part, target) == 0);
+}
+
+TEST_CASE("blend: source_region_loops walks the boundary of the source triangles") {
+  const FaceModel& m = fbblend::default_model();
+  std::vector<uint8_t> all(static_cast<size_t>(m.vertex_count()), 1);
+  const auto loops = source_region_loops(m.topology(), all);
+  REQUIRE(loops.size() == 1);
+  CHECK(loops[0].size() == m.topology().boundary_loop.size());
+  std::vector<int32_t> a = loops[0], b = m.topology().boundary_loop;
+  std::sort(a.begin(), a.end());
+  std::sort(b.begin(), b.end());
+  CHECK(a == b);
+  // Unlabel one interior vertex: a hole appears around it (its one-ring).
+  std::vector<uint8_t> holed = all;
+  const int32_t centre = m.topology().landmarks[30];  // nose tip
+  holed[static_cast<size_t>(centre)] = 0;
+  const auto loops2 = source_region_loops(m.topology(), holed);
+  REQUIRE(loops2.size() == 2);
+  int ring = 0;
+  for (const auto& t : m.topology().triangles) ring += (t[0] == centre || t[1] == centre || t[2] == centre);
+  CHECK(static_cast<int>(loops2[1].size()) == ring);
+  CHECK(std::find(loops2[1].begin(), loops2[1].end(), centre) == loops2[1].end());
+}
+
+TEST_CASE("blend: a hole in the source region (one target vertex) still cancels a linear offset") {
+  const cv::Mat target = textured_target();
+  const cv::Mat source = offset(target, linear_offset);
+  BlendInput in = face_input(source, target);
+  in.source_label[static_cast<size_t>(in.topology->landmarks[30])] = 0;
+  const BlendOutput out = blend_frame(in);
+  const Diff d = diff_inside(out.image, target, out.region);
+  INFO("mean |out − T| " << d.mean << " max " << d.max);
+  CHECK(d.mean < 1.0);
+  CHECK(changed_outside(out, target) == 0);
+}
+
+TEST_CASE("blend: bad input is a one-line Error") {
+  const cv::Mat target = textured_target();
+  BlendInput in = face_input(target.clone(), target);
+  BlendInput wrong = in;
+  wrong.source_label.pop_back();
+  CHECK_THROWS_AS(blend_frame(wrong), Error);
+  wrong = in;
+  wrong.aligned_source = cv::Mat(10, 10, CV_8UC3);
+  CHECK_THROWS_AS(blend_frame(wrong), Error);
+  wrong = in;
+  wrong.topology = nullptr;
+  CHECK_THROWS_AS(blend_frame(wrong), Error);
+  wrong = in;
+  wrong.seam_loops = {{0, 1, 100000}};
+  CHECK_THROWS_AS(blend_frame(wrong), Error);
+  wrong = in;
+  std::fill(wrong.source_label.begin(), wrong.source_label.end(), 0);
+  const BlendOutput none = blend_frame(wrong);  // nothing source-labelled: the target
+  CHECK(cv::countNonZero(none.region) == 0);
+  CHECK(cv::norm(none.image, target, cv::NORM_INF) == 0);
+}
+
+TEST_CASE("blend: draw_membrane shows |r| inside the region and the dimmed frame outside") {
+  const cv::Mat target = textured_target();
+  const BlendOutput out = blend_frame(face_input(offset(target, linear_offset), target));
+  const cv::Mat pic = draw_membrane(out);
+  REQUIRE(pic.size() == target.size());
+  REQUIRE(pic.type() == CV_8UC3);
+  // Far from the region and the label: 40 % of the composite.
+  const cv::Vec3b far = pic.at<cv::Vec3b>(470, 630), src = out.image.at<cv::Vec3b>(470, 630);
+  for (int c = 0; c < 3; ++c) CHECK(std::abs(far[c] - 0.4 * src[c]) <= 1);
+  // Inside: the colour map differs from the dimmed composite.
+  cv::Mat inner;
+  cv::erode(out.region, inner, cv::Mat(), cv::Point(-1, -1), 3);
+  cv::Mat dimmed;
+  out.image.convertTo(dimmed, -1, 0.4);
+  cv::Mat changed;
+  cv::absdiff(pic, dimmed, changed);
+  cv::cvtColor(changed, changed, cv::COLOR_BGR2GRAY);
+  changed &= inner;
+  CHECK(cv::countNonZero(changed > 10) > 0.9 * cv::countNonZero(inner));
+  if (const char* dir = std::getenv("FACEBOOTH_BLEND_DEBUG_DIR")) cv::imwrite(std::string(dir) + "/membrane_linear.png", pic);
+}

@@ -1,0 +1,143 @@
+// On generated frames of a real face (fixtures): comparator (c), temporal
+// flicker, and blend_frame with the model mesh fitted to the face.
+#include <catch2/catch.hpp>
+
+#include <cstdlib>
+#include <filesystem>
+#include <random>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "blend_test_util.h"
+#include "fixtures/fixtures.h"
+#include "pipeline/blend/blend.h"
+#include "pipeline/common/error.h"
+
+using namespace facebooth;
+using facebooth::fixtures::Points68;
+
+namespace {
+
+LandmarkDetector& detector() {
+  static LandmarkDetector d(FACEBOOTH_DLIB_LANDMARKS);
+  return d;
+}
+
+fixtures::FixtureSpec spec() {
+  fixtures::FixtureSpec s;
+  s.photo = std::string(FACEBOOTH_CACHE_DIR) + "/photos/astronaut.png";
+  if (!std::filesystem::is_regular_file(s.photo)) FAIL(s.photo << " is missing: run scripts/setup");
+  return s;
+}
+
+const fixtures::FaceRig& rig() {
+  static const fixtures::FaceRig r(spec(), detector());
+  return r;
+}
+
+void debug_png(const std::string& name, const cv::Mat& img) {
+  if (const char* dir = std::getenv("FACEBOOTH_BLEND_DEBUG_DIR")) cv::imwrite(std::string(dir) + "/" + name, img);
+}
+
+// The default mesh fitted to 68 image points (pose + all attributes), every vertex projected.
+Eigen::Matrix2Xf fitted_mesh(const Points68& lm) {
+  const FaceModel& m = fbblend::default_model();
+  const std::vector<int32_t> ids(m.topology().landmarks.begin(), m.topology().landmarks.end());
+  Eigen::Matrix2Xd markers(2, 68);
+  for (int i = 0; i < 68; ++i) markers.col(i) = Eigen::Vector2d(lm[static_cast<size_t>(i)].x, lm[static_cast<size_t>(i)].y);
+  const MarkerFit fit = fit_markers(m, ids, markers);
+  std::vector<int32_t> all(static_cast<size_t>(m.vertex_count()));
+  for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int32_t>(i);
+  return project(fit.pose, m.face(fit.weights), all).cast<float>();
+}
+
+}  // namespace
+
+TEST_CASE("classic swap of the same face between two poses matches the target inside the hull") {
+  Points68 lm_s, lm_t;
+  // Same mouth state: the mouth opening is drawn fresh per frame, not warped, so it could not match.
+  const cv::Mat source = rig().render({4.0, {5, -3}, 1.04}, 0.4, &lm_s);
+  const cv::Mat target = rig().render({-3.0, {-4, 2}, 0.97}, 0.4, &lm_t);
+  const cv::Mat hull = landmark_hull_mask(target.size(), lm_t);
+  const cv::Mat swapped = classic_swap(source, lm_s, target, lm_t);
+  cv::Mat brighter;
+  source.convertTo(brighter, -1, 1, 25);  // a source 25 levels brighter: Poisson cloning removes the offset
+  const cv::Mat swapped_bright = classic_swap(brighter, lm_s, target, lm_t);
+  const double p_swap = psnr_inside(swapped, target, hull), p_raw = psnr_inside(source, target, hull);
+  const double p_bright = psnr_inside(swapped_bright, target, hull);
+  INFO("PSNR in the hull (" << cv::countNonZero(hull) << " px): swap " << p_swap << " dB, brighter source swapped "
+       << p_bright << " dB, unwarped source " << p_raw << " dB");
+  CHECK(p_swap >= 25);
+  CHECK(p_bright >= 25);
+  CHECK(p_raw < p_swap - 5);
+  cv::Mat outside_diff;
+  cv::absdiff(swapped_bright, target, outside_diff);
+  cv::cvtColor(outside_diff, outside_diff, cv::COLOR_BGR2GRAY);
+  outside_diff.setTo(0, hull);
+  CHECK(cv::countNonZero(outside_diff) == 0);
+  debug_png("classic_swap.png", swapped_bright);
+}
+
+TEST_CASE("temporal flicker: the target is 1, per-frame brightness noise is > 1.5, a constant offset about 1") {
+  fixtures::FixtureSpec s = spec();
+  s.frames = 12;
+  const fixtures::Sequence seq = fixtures::generate(s, detector());
+  std::vector<cv::Mat> masks, noisy, offset;
+  std::mt19937 rng(5);
+  std::normal_distribution<double> brightness(0, 8);
+  for (size_t t = 0; t < seq.images.size(); ++t) {
+    masks.push_back(landmark_hull_mask(seq.images[t].size(), seq.truth[t].landmarks));
+    cv::Mat n, o;
+    seq.images[t].convertTo(n, -1, 1, brightness(rng));
+    seq.images[t].convertTo(o, -1, 1, 12);
+    noisy.push_back(n);
+    offset.push_back(o);
+  }
+  const double self = temporal_flicker(seq.images, seq.images, masks);
+  const double flicker = temporal_flicker(noisy, seq.images, masks);
+  const double steady = temporal_flicker(offset, seq.images, masks);
+  const double whole = temporal_flicker(noisy, seq.images, {});
+  INFO("flicker: target " << self << ", brightness noise " << flicker << " (whole frame " << whole << "), constant +12 " << steady);
+  CHECK(self == Approx(1).margin(0.01));
+  CHECK(flicker > 1.5);
+  CHECK(whole > 1.5);
+  CHECK(steady == Approx(1).margin(0.15));
+}
+
+TEST_CASE("blend with the mesh fitted to a real face: a lighting change between source and target is blended away") {
+  Points68 lm;
+  const cv::Mat target = rig().render({2.0, {0, 0}, 1.0}, 0.3, &lm);
+  BlendInput in;
+  const FaceModel& m = fbblend::default_model();
+  in.topology = &m.topology();
+  in.xy = fitted_mesh(lm);
+  in.source_label.assign(static_cast<size_t>(m.vertex_count()), 1);
+  for (int32_t v : m.topology().boundary_loop) in.source_label[static_cast<size_t>(v)] = 0;
+  in.target = target;
+
+  in.aligned_source = target.clone();
+  const BlendOutput self = blend_frame(in);
+  CHECK(cv::countNonZero(self.region) > 5000);
+  CHECK(psnr_inside(self.image, target, self.region) >= 40);
+
+  // Another light: 8 % brighter, warmer to one side (a smooth, non-linear change).
+  cv::Mat relit = target.clone();
+  for (int y = 0; y < relit.rows; ++y)
+    for (int x = 0; x < relit.cols; ++x)
+      for (int c = 0; c < 3; ++c) {
+        const double cast = c == 2 ? 18 + 0.12 * (x - 160) : c == 0 ? -10.0 : 0.0;
+        relit.at<cv::Vec3b>(y, x)[c] = cv::saturate_cast<uint8_t>(1.08 * target.at<cv::Vec3b>(y, x)[c] + cast);
+      }
+  in.aligned_source = relit;
+  const BlendOutput out = blend_frame(in);
+  const double p_blend = psnr_inside(out.image, target, out.region), p_raw = psnr_inside(relit, target, out.region);
+  INFO("PSNR inside the blended region (" << cv::countNonZero(out.region) << " px): blended " << p_blend
+       << " dB, pasted source " << p_raw << " dB; " << out.seam_vertices << " seam vertices");
+  CHECK(p_blend >= 30);
+  CHECK(p_raw < 25);
+  debug_png("fitted_target.png", target);
+  debug_png("fitted_source.png", relit);
+  debug_png("fitted_blend.png", out.image);
+  debug_png("fitted_membrane.png", draw_membrane(out));
+}
