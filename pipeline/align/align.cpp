@@ -59,6 +59,23 @@ float far_depth(const cv::Mat& depth, float x, float y, int r) {
   return far;
 }
 
+// Bilinear sample at (x, y) ∈ [0, cols−1] × [0, rows−1]. Done here rather than
+// by cv::remap because only the covered pixels need it: remap's per-pixel
+// border handling of the uncovered rest cost more than the whole rasterisation.
+cv::Vec3b bilinear(const cv::Mat& img, float x, float y) {
+  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+  const int x1 = std::min(x0 + 1, img.cols - 1), y1 = std::min(y0 + 1, img.rows - 1);
+  const float fx = x - static_cast<float>(x0), fy = y - static_cast<float>(y0);
+  const cv::Vec3b *r0 = img.ptr<cv::Vec3b>(y0), *r1 = img.ptr<cv::Vec3b>(y1);
+  cv::Vec3b out;
+  for (int c = 0; c < 3; ++c) {
+    const float top = r0[x0][c] + fx * (static_cast<float>(r0[x1][c]) - r0[x0][c]);
+    const float bottom = r1[x0][c] + fx * (static_cast<float>(r1[x1][c]) - r1[x0][c]);
+    out[c] = cv::saturate_cast<uint8_t>(top + fy * (bottom - top));
+  }
+  return out;
+}
+
 }  // namespace
 
 AlignedFrame align_frame(const Topology& topo, const Eigen::VectorXf& source_face, const Pose& source_pose,
@@ -84,26 +101,30 @@ AlignedFrame align_frame(const Topology& topo, const Eigen::VectorXf& source_fac
 
   AlignedFrame out;
   out.coverage = cv::Mat::zeros(target_size, CV_8U);
-  cv::Mat map(target_size, CV_32FC2, cv::Scalar(-1, -1));
+  out.image = cv::Mat::zeros(target_size, CV_8UC3);
   const float max_u = static_cast<float>(source_image.cols - 1), max_v = static_cast<float>(source_image.rows - 1);
-  for (int y = 0; y < target_size.height; ++y) {
+  // Only the face's bounding box can be covered.
+  const Eigen::Vector3f lo = tgt.rowwise().minCoeff(), hi = tgt.rowwise().maxCoeff();
+  const int bx0 = std::clamp(static_cast<int>(std::floor(lo.x())), 0, target_size.width);
+  const int bx1 = std::clamp(static_cast<int>(std::ceil(hi.x())) + 1, 0, target_size.width);
+  const int by0 = std::clamp(static_cast<int>(std::floor(lo.y())), 0, target_size.height);
+  const int by1 = std::clamp(static_cast<int>(std::ceil(hi.y())) + 1, 0, target_size.height);
+  for (int y = by0; y < by1; ++y) {
     const int32_t* tp = zt.tri.ptr<int32_t>(y);
     const cv::Vec2f* bp = zt.bary.ptr<cv::Vec2f>(y);
-    cv::Vec2f* mp = map.ptr<cv::Vec2f>(y);
+    cv::Vec3b* ip = out.image.ptr<cv::Vec3b>(y);
     uint8_t* cp = out.coverage.ptr<uint8_t>(y);
-    for (int x = 0; x < target_size.width; ++x) {
+    for (int x = bx0; x < bx1; ++x) {
       if (tp[x] < 0 || !source_front[static_cast<size_t>(tp[x])]) continue;
       const auto& tri = topo.triangles[static_cast<size_t>(tp[x])];
       const float b1 = bp[x][0], b2 = bp[x][1], b0 = 1 - b1 - b2;
       const Eigen::Vector3f s = b0 * src.col(tri[0]) + b1 * src.col(tri[1]) + b2 * src.col(tri[2]);
       if (!(s.x() >= 0 && s.y() >= 0 && s.x() <= max_u && s.y() <= max_v)) continue;
       if (s.z() > far_depth(zs.depth, s.x(), s.y(), 1) + tol_s) continue;  // hidden in the source frame
-      mp[x] = cv::Vec2f(s.x(), s.y());
+      ip[x] = bilinear(source_image, s.x(), s.y());
       cp[x] = 255;
     }
   }
-  cv::remap(source_image, out.image, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(0));
-  out.image.setTo(cv::Scalar::all(0), out.coverage == 0);
 
   out.target_xy = tgt.topRows<2>();
   std::vector<uint8_t> on_front(static_cast<size_t>(k), 0);

@@ -7,7 +7,7 @@
 //   - align_frame(): Eq. 5, f'_S = s_T R_T (c + k (f_S − c)) + t_T with c the
 //     centroid of f_S and k = AlignOptions::cover_scale (the paper's single
 //     global scale, Limitations). Texture coordinates are f_S in the SOURCE
-//     pose projected into the source frame, sampled bilinearly (cv::remap).
+//     pose projected into the source frame, sampled bilinearly.
 //     A target pixel is drawn (coverage 255) only if its nearest triangle is
 //     front-facing in the target pose (z-buffer) AND the same surface point is
 //     front-facing and unoccluded in the source frame (a source z-buffer), so

@@ -63,6 +63,19 @@ std::multimap<int32_t, int32_t> boundary_edges(const Topology& topo, const Mask&
 Mask close_mask(const Topology& topo, Mask m) {
   const size_t k = m.size();
   const auto nb = neighbours(topo, k);
+  // One majority pass smooths the boundary: fill notches (≥ 3/4 of the
+  // neighbours masked), cut spikes (≤ 1/3 masked). Mesh-border vertices
+  // have half a ring, so they only follow the rule for filling.
+  {
+    const Mask before = m;
+    for (size_t v = 0; v < k; ++v) {
+      if (nb[v].empty()) continue;
+      size_t in = 0;
+      for (int32_t u : nb[v]) in += before[static_cast<size_t>(u)];
+      if (!before[v] && 4 * in >= 3 * nb[v].size()) m[v] = 1;
+      if (before[v] && 3 * in <= nb[v].size()) m[v] = 0;
+    }
+  }
   // Fill holes of at most 3 vertices: unmasked components with every neighbour masked.
   std::vector<uint8_t> seen(k, 0);
   for (size_t v = 0; v < k; ++v) {

@@ -14,8 +14,7 @@ ZBuffer rasterise(const std::vector<std::array<int32_t, 3>>& triangles, const Ei
   z.depth.setTo(std::numeric_limits<float>::infinity());
   z.tri.create(size, CV_32S);
   z.tri.setTo(-1);
-  z.bary.create(size, CV_32FC2);
-  z.bary.setTo(cv::Scalar(0, 0));
+  z.bary.create(size, CV_32FC2);  // only read where tri ≥ 0
   for (size_t t = 0; t < triangles.size(); ++t) {
     const Eigen::Vector3f a = screen.col(triangles[t][0]), b = screen.col(triangles[t][1]), c = screen.col(triangles[t][2]);
     // Twice the signed area; front-facing triangles have area2 < 0.

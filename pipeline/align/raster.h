@@ -13,8 +13,8 @@
 //   triangle whose outside faces the camera has a negative 2D cross product)
 //   or degenerate are skipped. For every pixel centre inside (edges
 //   inclusive) a front-facing triangle, the nearest triangle wins.
-// Guarantees: depth = +inf and tri = −1 where nothing is drawn; bary holds
-//   (b1, b2) of the winning triangle (b0 = 1 − b1 − b2).
+// Guarantees: depth = +inf and tri = −1 where nothing is drawn; elsewhere
+//   bary holds (b1, b2) of the winning triangle (b0 = 1 − b1 − b2).
 // Cost: O(Σ bounding-box area of the triangles).
 #pragma once
 
@@ -30,7 +30,7 @@ namespace facebooth::raster {
 struct ZBuffer {
   cv::Mat depth;  // CV_32F
   cv::Mat tri;    // CV_32S, triangle index or −1
-  cv::Mat bary;   // CV_32FC2, (b1, b2)
+  cv::Mat bary;   // CV_32FC2, (b1, b2); undefined where tri = −1
 };
 
 // True when the triangle (a, b, c) faces the camera (negative 2D cross product).

@@ -36,14 +36,19 @@ void draw_panel(cv::Mat& img, cv::Rect box, const std::string& title, const std:
     cv::putText(img, std::to_string(s) + "s", {static_cast<int>(p.x) + 2, box.y + box.height + 14},
                 cv::FONT_HERSHEY_SIMPLEX, 0.38, cv::Scalar(90, 90, 90), 1, cv::LINE_AA);
   }
-  int legend_x = box.x + box.width - 260;
+  int legend_x = box.x + box.width - 8;
+  for (const Curve& c : curves) {
+    int base = 0;
+    legend_x -= 34 + cv::getTextSize(c.label, cv::FONT_HERSHEY_SIMPLEX, 0.45, 1, &base).width;
+  }
   for (const Curve& c : curves) {
     for (size_t i = 1; i < c.y.size(); ++i)
       cv::line(img, px(c.t[i - 1], c.y[i - 1]), px(c.t[i], c.y[i]), c.colour, 2, cv::LINE_AA);
     cv::line(img, {legend_x, box.y + 15}, {legend_x + 20, box.y + 15}, c.colour, 2, cv::LINE_AA);
     cv::putText(img, c.label, {legend_x + 24, box.y + 20}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(40, 40, 40), 1,
                 cv::LINE_AA);
-    legend_x += 130;
+    int base = 0;
+    legend_x += 34 + cv::getTextSize(c.label, cv::FONT_HERSHEY_SIMPLEX, 0.45, 1, &base).width;
   }
 }
 
