@@ -9,5 +9,6 @@ namespace facebooth::cli {
 
 void add_probe_command(CLI::App& app);
 void add_model_command(CLI::App& app);
+void add_track_command(CLI::App& app);
 
 }  // namespace facebooth::cli

@@ -10,6 +10,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   facebooth::cli::add_probe_command(app);
   facebooth::cli::add_model_command(app);
+  facebooth::cli::add_track_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -190,6 +190,27 @@ Eigen::VectorXf fit_attribute_2d(const FaceModel& model, Attribute a, const Weig
                                  const Pose& pose, const std::vector<int32_t>& vertices,
                                  const Eigen::Matrix2Xd& markers, float ridge = 1e-3f);
 
+// Eq. 4's normal equations on 2D markers for one attribute and one frame,
+// with per-marker weights: sum them over frames to fit an attribute that a
+// whole sequence shares (identity), then solve_attribute(). `weight_sum` is
+// Σ marker weights (for people; the solve does not need it).
+struct AttributeSystem {
+  Eigen::MatrixXf ata;  // Bᵀ W B, rank(a) × rank(a)
+  Eigen::VectorXf atg;  // Bᵀ W y
+  double weight_sum = 0;
+  AttributeSystem& operator+=(const AttributeSystem& o);
+};
+AttributeSystem attribute_system_2d(const FaceModel& model, Attribute a, const Weights& w, const Pose& pose,
+                                    const std::vector<int32_t>& vertices, const Eigen::Matrix2Xd& markers,
+                                    const Eigen::VectorXd& marker_weights = {});
+// argmin of the system plus μ‖w − mean‖² (μ = ridge·tr(AᵀA)/rank, as fit_attribute)
+// plus, when `prior` is given, τ‖w − prior‖² with τ = prior_weight·tr(AᵀA)/rank
+// (a temporal smoothness term: prior = the previous frame's weights), under
+// the affine gauge constraint meanᵀw = meanᵀmean. An empty system (no
+// markers) returns the prior, or the mean.
+Eigen::VectorXf solve_attribute(const FaceModel& model, Attribute a, const AttributeSystem& system, float ridge,
+                                const Eigen::VectorXf* prior = nullptr, float prior_weight = 0);
+
 struct MarkerFit {
   Pose pose;
   Weights weights;

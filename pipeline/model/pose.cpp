@@ -9,7 +9,8 @@
 namespace facebooth {
 
 Eigen::VectorXf ridge_solve_for_fit(const Eigen::MatrixXf& ata, const Eigen::VectorXf& atg,
-                                    const Eigen::VectorXf& mean, float ridge);  // tensor.cpp
+                                    const Eigen::VectorXf& mean, float ridge, const Eigen::VectorXf* prior = nullptr,
+                                    float prior_weight = 0);  // tensor.cpp
 
 Pose Pose::frontal(double s, Eigen::Vector2d t) {
   Pose p;
@@ -123,22 +124,57 @@ Pose fit_pose(const Eigen::Matrix3Xd& X, const Eigen::Matrix2Xd& p, const Eigen:
   return pose;
 }
 
-Eigen::VectorXf fit_attribute_2d(const FaceModel& model, Attribute a, const Weights& w, const Pose& pose,
-                                 const std::vector<int32_t>& vertices, const Eigen::Matrix2Xd& markers,
-                                 float ridge) {
+AttributeSystem& AttributeSystem::operator+=(const AttributeSystem& o) {
+  if (ata.size() == 0) {
+    ata = o.ata;
+    atg = o.atg;
+  } else if (o.ata.size() != 0) {
+    ata += o.ata;
+    atg += o.atg;
+  }
+  weight_sum += o.weight_sum;
+  return *this;
+}
+
+AttributeSystem attribute_system_2d(const FaceModel& model, Attribute a, const Weights& w, const Pose& pose,
+                                    const std::vector<int32_t>& vertices, const Eigen::Matrix2Xd& markers,
+                                    const Eigen::VectorXd& marker_weights) {
   const Eigen::Index n = static_cast<Eigen::Index>(vertices.size());
   if (markers.cols() != n)
-    throw Error("fit_attribute_2d", std::to_string(markers.cols()) + " markers for " + std::to_string(n) + " vertices");
+    throw Error("attribute_system_2d", std::to_string(markers.cols()) + " markers for " + std::to_string(n) + " vertices");
+  if (marker_weights.size() != 0 && marker_weights.size() != n)
+    throw Error("attribute_system_2d", std::to_string(marker_weights.size()) + " weights for " + std::to_string(n) + " markers");
   const Eigen::MatrixXf A = model.attribute_matrix(a, w, vertices);
   // Image rows of the model: B = s · P R A (per vertex), y = markers − t.
   const Eigen::Matrix<float, 2, 3> sPR = (pose.s * pose.R.topRows<2>()).cast<float>();
   Eigen::MatrixXf B(2 * n, A.cols());
   Eigen::VectorXf y(2 * n);
+  AttributeSystem sys;
   for (Eigen::Index k = 0; k < n; ++k) {
-    B.middleRows<2>(2 * k) = sPR * A.middleRows<3>(3 * k);
-    y.segment<2>(2 * k) = (markers.col(k) - pose.t).cast<float>();
+    const float wk = marker_weights.size() ? static_cast<float>(std::sqrt(std::max(0.0, marker_weights[k]))) : 1.0f;
+    B.middleRows<2>(2 * k) = wk * (sPR * A.middleRows<3>(3 * k));
+    y.segment<2>(2 * k) = wk * (markers.col(k) - pose.t).cast<float>();
+    sys.weight_sum += static_cast<double>(wk) * wk;
   }
-  return ridge_solve_for_fit(B.transpose() * B, B.transpose() * y, model.mean_weights(a), ridge);
+  sys.ata = B.transpose() * B;
+  sys.atg = B.transpose() * y;
+  return sys;
+}
+
+Eigen::VectorXf solve_attribute(const FaceModel& model, Attribute a, const AttributeSystem& system, float ridge,
+                                const Eigen::VectorXf* prior, float prior_weight) {
+  if (system.ata.size() == 0 || !(system.ata.trace() > 0)) return prior ? *prior : model.mean_weights(a);
+  return ridge_solve_for_fit(system.ata, system.atg, model.mean_weights(a), ridge, prior, prior_weight);
+}
+
+Eigen::VectorXf fit_attribute_2d(const FaceModel& model, Attribute a, const Weights& w, const Pose& pose,
+                                 const std::vector<int32_t>& vertices, const Eigen::Matrix2Xd& markers,
+                                 float ridge) {
+  if (markers.cols() != static_cast<Eigen::Index>(vertices.size()))
+    throw Error("fit_attribute_2d", std::to_string(markers.cols()) + " markers for " +
+                                        std::to_string(vertices.size()) + " vertices");
+  const AttributeSystem sys = attribute_system_2d(model, a, w, pose, vertices, markers);
+  return ridge_solve_for_fit(sys.ata, sys.atg, model.mean_weights(a), ridge);
 }
 
 MarkerFit fit_markers(const FaceModel& model, const std::vector<int32_t>& vertices, const Eigen::Matrix2Xd& markers,

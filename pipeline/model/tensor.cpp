@@ -209,13 +209,16 @@ namespace {
 // pose scale s trade freely. w̄ = U_iᵀ1/D, so the constraint says the weights
 // are an affine combination of the attribute's scans (exact with full rank).
 Eigen::VectorXf ridge_solve(const Eigen::MatrixXf& ata, const Eigen::VectorXf& atg, const Eigen::VectorXf& mean,
-                            float ridge) {
+                            float ridge, const Eigen::VectorXf* prior = nullptr, float prior_weight = 0) {
   const Eigen::Index r = ata.rows();
-  const double mu = static_cast<double>(ridge) * std::max(ata.trace(), 1e-12f) / static_cast<double>(r);
+  const double scale = std::max(ata.trace(), 1e-12f) / static_cast<double>(r);
+  const double mu = static_cast<double>(ridge) * scale;
+  const double tau = prior ? static_cast<double>(prior_weight) * scale : 0.0;
   Eigen::MatrixXd lhs = ata.cast<double>();
-  lhs.diagonal().array() += mu;
+  lhs.diagonal().array() += mu + tau;
   const Eigen::VectorXd m = mean.cast<double>();
-  const Eigen::VectorXd rhs = atg.cast<double>() + mu * m;
+  Eigen::VectorXd rhs = atg.cast<double>() + mu * m;
+  if (prior) rhs += tau * prior->cast<double>();
   const auto ldlt = lhs.ldlt();
   const Eigen::VectorXd w0 = ldlt.solve(rhs), h = ldlt.solve(m);
   const double denom = m.dot(h);
@@ -236,8 +239,9 @@ Eigen::VectorXf FaceModel::fit_attribute(Attribute a, const Weights& w, const Ei
 
 // Used by pose.cpp's 2D fit; declared there.
 Eigen::VectorXf ridge_solve_for_fit(const Eigen::MatrixXf& ata, const Eigen::VectorXf& atg,
-                                    const Eigen::VectorXf& mean, float ridge) {
-  return ridge_solve(ata, atg, mean, ridge);
+                                    const Eigen::VectorXf& mean, float ridge, const Eigen::VectorXf* prior,
+                                    float prior_weight) {
+  return ridge_solve(ata, atg, mean, ridge, prior, prior_weight);
 }
 
 }  // namespace facebooth

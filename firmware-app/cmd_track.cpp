@@ -1,0 +1,78 @@
+// `facebooth track VIDEO -o TRACK [--keyframes FILE] [--json] [--overlay OUT.mp4]`:
+// the offline tracker (pipeline/track) over a video file, with progress.
+#include <cstdio>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "firmware-app/commands.h"
+#include "pipeline/common/error.h"
+#include "pipeline/common/progress.h"
+#include "pipeline/media/media.h"
+#include "pipeline/track/track.h"
+
+namespace facebooth::cli {
+
+namespace {
+
+struct TrackArgs {
+  std::string video, output, keyframes, overlay, model, predictor = LandmarkDetector::kDefaultPredictor;
+  bool json = false, quiet = false;
+};
+
+void run(const TrackArgs& a) {
+  if (a.output.empty() && a.overlay.empty() && !a.json)
+    throw Error("track", "nothing to do: give -o TRACK, --overlay OUT.mp4 or --json");
+  const FaceModel model = FaceModel::load(a.model.empty() ? FaceModel::default_path() : a.model);
+  const LandmarkDetector detector(a.predictor);
+  const std::vector<Keyframe> keys = a.keyframes.empty() ? std::vector<Keyframe>{} : load_keyframes(a.keyframes);
+  const VideoInfo info = probe(a.video);
+  std::vector<Frame> frames;
+  Track track;
+  {
+    Progress progress("track " + a.video, info.frame_count, a.quiet);
+    track = track_video(a.video, model, detector, {}, keys, &progress, a.overlay.empty() ? nullptr : &frames);
+    progress.finish();
+  }
+  if (!a.output.empty()) track.save(a.output);
+  if (!a.overlay.empty()) {
+    Progress progress("overlay " + a.overlay, static_cast<int64_t>(frames.size()), a.quiet);
+    VideoWriterOptions vo;
+    vo.fps = track.fps > 0 ? track.fps : 30;
+    VideoWriter writer(a.overlay, track.width & ~1, track.height & ~1, vo);
+    for (size_t t = 0; t < frames.size(); ++t) {
+      const cv::Mat o = draw_track_overlay(frames[t].image, model, track, t);
+      writer.write(o(cv::Rect(0, 0, track.width & ~1, track.height & ~1)));
+      progress.advance();
+    }
+    writer.finish();
+    progress.finish();
+  }
+  if (a.json) {
+    const nlohmann::json j = {{"frames", track.frames.size()},
+                              {"tracked", track.tracked_count()},
+                              {"mean_confidence", track.mean_confidence()},
+                              {"landmark_error_iod", track.mean_landmark_error_iod()},
+                              {"fps", track.fps},
+                              {"model_hash", track.model_hash}};
+    std::printf("%s\n", j.dump().c_str());
+  }
+}
+
+}  // namespace
+
+void add_track_command(CLI::App& app) {
+  auto args = std::make_shared<TrackArgs>();
+  CLI::App* cmd = app.add_subcommand("track", "Track the face in a video: pose, expression, viseme, identity per frame");
+  cmd->add_option("VIDEO", args->video, "video file")->required();
+  cmd->add_option("-o,--output", args->output, "track file to write (JSON, carries the model's hash)");
+  cmd->add_option("--keyframes", args->keyframes, "JSON of user-corrected landmarks for some frames");
+  cmd->add_option("--overlay", args->overlay, "write the video with mesh and landmarks drawn on it (MP4)");
+  cmd->add_option("--model", args->model, "face model file (default: the installed default.fbm)");
+  cmd->add_option("--landmarks", args->predictor, "dlib 68-point shape predictor");
+  cmd->add_flag("--json", args->json, "print a summary: frames, tracked, mean_confidence, landmark_error_iod");
+  cmd->add_flag("-q,--quiet", args->quiet, "no progress output");
+  cmd->callback([args] { run(*args); });
+}
+
+}  // namespace facebooth::cli

@@ -1,0 +1,176 @@
+// Offline tracking: the on-the-fly pass, then identity over the whole
+// sequence, key frames and a forward–backward refinement (track.h).
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include "pipeline/common/error.h"
+#include "pipeline/common/progress.h"
+#include "pipeline/media/media.h"
+#include "pipeline/track/track_internal.h"
+
+namespace facebooth {
+
+using namespace track_detail;
+
+namespace {
+
+std::vector<int32_t> first68(const FrameMarkers& m) {
+  return {m.vertices.begin(), m.vertices.begin() + kNumLandmarks};
+}
+
+// Zero-lag smoothing of one tracked run: One-Euro forward, then backward over the result.
+void smooth_run(std::vector<FitResult>& fits, size_t begin, size_t end, const TrackOptions& o, double dt,
+                const std::vector<double>& face_px) {
+  for (int pass = 0; pass < 2; ++pass) {
+    StateFilter f(o);
+    for (size_t k = 0; k < end - begin; ++k) {
+      const size_t t = pass == 0 ? begin + k : end - 1 - k;
+      f.apply(fits[t], dt, face_px[t]);
+    }
+  }
+}
+
+}  // namespace
+
+Track track_frames(const std::vector<Frame>& frames, double fps, const FaceModel& model,
+                   const LandmarkDetector& detector, const TrackOptions& options,
+                   const std::vector<Keyframe>& keyframes, Progress* progress) {
+  const size_t T = frames.size();
+  std::map<int, const Keyframe*> keys;
+  for (const Keyframe& k : keyframes) {
+    if (k.frame < 0 || static_cast<size_t>(k.frame) >= T)
+      throw Error("keyframes", "frame " + std::to_string(k.frame) + " is outside the video (0.." +
+                                   std::to_string(static_cast<int64_t>(T) - 1) + ")");
+    keys[k.frame] = &k;
+  }
+  // 1. On the fly, keeping every frame's markers.
+  OnlineTracker online(model, detector.clone(), options);
+  online.keep_markers(true);
+  for (size_t t = 0; t < T; ++t) {
+    const auto it = keys.find(static_cast<int>(t));
+    online.push(frames[t], it != keys.end() ? &it->second->landmarks : nullptr);
+    if (progress) progress->advance();
+  }
+  Track track = online.track();
+  if (fps > 0) track.fps = fps;
+  std::vector<FrameMarkers> markers = online.markers();
+  const JawContour contour(model);
+  std::vector<double> iod(T, 1.0);
+  std::vector<char> tracked(T, 0);
+  std::vector<FitResult> fits(T);
+  for (size_t t = 0; t < T; ++t) {
+    const FaceState& s = track.frames[t];
+    tracked[t] = s.tracked;
+    iod[t] = inter_ocular(s.landmarks);
+    fits[t].pose = s.pose;
+    fits[t].expr = s.expr;
+    fits[t].vis = s.vis;
+  }
+  // 2. Identity from frames spread over the whole sequence (confident ones first).
+  std::vector<size_t> good;
+  for (size_t t = 0; t < T; ++t)
+    if (tracked[t] && (track.frames[t].landmark_error_iod <= kIdentitySampleIod || track.frames[t].keyframe))
+      good.push_back(t);
+  const size_t want = static_cast<size_t>(std::max(1, 2 * options.identity_frames));
+  std::vector<size_t> picks;
+  for (size_t i = 0; i < std::min(want, good.size()); ++i) picks.push_back(good[i * good.size() / std::min(want, good.size())]);
+  Identity identity{track.identity, track.identity_offsets};
+  TrackOptions free_fit = options;
+  free_fit.expression_prior = 0;
+  {
+    std::vector<IdentitySample> samples;
+    for (size_t t : picks) samples.push_back({markers[t], fits[t], iod[t]});
+    refine_identity(model, samples, identity, options, &contour);
+  }
+  // 3. Forward and backward refits with that identity; key frames pinned.
+  std::vector<FitResult> fwd(T), bwd(T);
+  std::vector<char> fwd_ok(T, 0), bwd_ok(T, 0);
+  for (int dir = 0; dir < 2; ++dir) {
+    std::vector<FitResult>& out = dir == 0 ? fwd : bwd;
+    std::vector<char>& ok = dir == 0 ? fwd_ok : bwd_ok;
+    const FitResult* prev = nullptr;
+    for (size_t k = 0; k < T; ++k) {
+      const size_t t = dir == 0 ? k : T - 1 - k;
+      if (!tracked[t]) {
+        if (prev) out[t] = *prev, ok[t] = 2;  // held across a gap (used only between key frames)
+        continue;
+      }
+      const bool key = track.frames[t].keyframe;
+      const FitResult warm = prev ? *prev : fits[t];
+      out[t] = fit_frame(model, identity, markers[t], kNumLandmarks, &warm, &contour, key || !prev ? free_fit : options,
+                         iod[t], key ? 4 : 2);
+      ok[t] = 1;
+      prev = &out[t];
+    }
+  }
+  std::vector<int> key_frames;
+  for (const auto& [f, k] : keys) key_frames.push_back(f);
+  for (size_t t = 0; t < T; ++t) {
+    const auto next = std::upper_bound(key_frames.begin(), key_frames.end(), static_cast<int>(t));
+    const bool bracketed = next != key_frames.end() && next != key_frames.begin() && *(next - 1) < static_cast<int>(t);
+    double alpha = 0.5;  // no key frames around: the mean of both directions
+    if (bracketed) {
+      const int a = *(next - 1), b = *next;
+      alpha = static_cast<double>(static_cast<int>(t) - a) / (b - a);
+    }
+    if (tracked[t]) {
+      fits[t] = blend(fwd[t], bwd[t], alpha);
+    } else if (bracketed && fwd_ok[t] && bwd_ok[t]) {
+      fits[t] = blend(fwd[t], bwd[t], alpha);  // a lost stretch between key frames: interpolated
+      tracked[t] = 1;
+      track.frames[t].tracked = true;
+      track.frames[t].confidence = 0.25f;
+    }
+  }
+  // 4. Refine over the whole sequence: zero-lag smoothing of each tracked run.
+  const double dt = track.fps > 0 ? 1.0 / track.fps : 1.0 / 30.0;
+  std::vector<double> face_px(T);
+  for (size_t t = 0; t < T; ++t) face_px[t] = 2.5 * iod[t];
+  if (options.filter) {
+    for (size_t t = 0; t < T;) {
+      if (!tracked[t]) { ++t; continue; }
+      size_t e = t;
+      while (e < T && tracked[e]) ++e;
+      smooth_run(fits, t, e, options, dt, face_px);
+      t = e;
+    }
+  }
+  track.identity = identity.w;
+  track.identity_offsets = identity.offsets;
+  for (size_t t = 0; t < T; ++t) {
+    FaceState& s = track.frames[t];
+    if (!tracked[t]) continue;
+    if (s.keyframe) fits[t] = fwd[t];  // pinned exactly
+    s.pose = fits[t].pose;
+    s.expr = fits[t].expr;
+    s.vis = fits[t].vis;
+    if (markers[t].vertices.size() >= kNumLandmarks) {
+      const Eigen::Matrix3Xd X = face_points(model, identity, s.expr, s.vis, first68(markers[t]));
+      double sum = 0;
+      for (int i = 0; i < kNumLandmarks; ++i) sum += (s.pose.project(X.col(i)) - markers[t].points.col(i)).norm();
+      s.landmark_error_iod = sum / kNumLandmarks / std::max(iod[t], 1.0);
+      if (s.confidence > 0.25f || s.keyframe) s.confidence = confidence_from_error(s.landmark_error_iod * 1.25);
+    }
+  }
+  return track;
+}
+
+Track track_video(const std::string& video, const FaceModel& model, const LandmarkDetector& detector,
+                  const TrackOptions& options, const std::vector<Keyframe>& keyframes, Progress* progress,
+                  std::vector<Frame>* frames_out) {
+  VideoReader reader(video);
+  const VideoInfo info = reader.info();
+  std::vector<Frame> frames;
+  frames.reserve(static_cast<size_t>(std::max<int64_t>(0, info.frame_count)));
+  Frame f;
+  while (reader.read(f)) frames.push_back(f);
+  if (frames.empty()) throw Error(video, "no frames");
+  if (progress) progress->set_total(static_cast<int64_t>(frames.size()));
+  Track track = track_frames(frames, info.fps, model, detector, options, keyframes, progress);
+  track.video = video;
+  if (frames_out) *frames_out = std::move(frames);
+  return track;
+}
+
+}  // namespace facebooth
