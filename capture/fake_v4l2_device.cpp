@@ -62,16 +62,22 @@ FakeV4l2Device::FakeV4l2Device(FakeV4l2Script script) : script_(std::move(script
 FakeV4l2Device::~FakeV4l2Device() { close(); }
 
 cv::Mat FakeV4l2Device::pattern(cv::Size size, int64_t sequence) {
+  // Separable: one sine per column and per row, so a frame costs W + H sines
+  // (the fake must keep up with 100 fps even under a sanitizer).
   cv::Mat img(size, CV_8UC3);
   const double phase = 0.15 * static_cast<double>(sequence);
+  std::vector<uint8_t> blue(size.width), green(size.height);
+  for (int x = 0; x < size.width; ++x) {
+    blue[x] = static_cast<uint8_t>(128 + 90 * std::sin(6.2832 * x / size.width + phase));
+  }
+  for (int y = 0; y < size.height; ++y) {
+    green[y] = static_cast<uint8_t>(128 + 90 * std::cos(6.2832 * y / size.height - phase));
+  }
   for (int y = 0; y < size.height; ++y) {
     auto* p = img.ptr<cv::Vec3b>(y);
-    const double v = static_cast<double>(y) / size.height;
     for (int x = 0; x < size.width; ++x) {
-      const double u = static_cast<double>(x) / size.width;
-      p[x][0] = static_cast<uint8_t>(128 + 90 * std::sin(6.2832 * u + phase));
-      p[x][1] = static_cast<uint8_t>(128 + 90 * std::cos(6.2832 * v - phase));
-      p[x][2] = static_cast<uint8_t>(40 + 170 * (0.5 * u + 0.5 * v));
+      const int red = 40 + 85 * x / size.width + 85 * y / size.height;
+      p[x] = {blue[x], green[y], static_cast<uint8_t>(red)};
     }
   }
   return img;
@@ -139,10 +145,11 @@ void FakeV4l2Device::advance() {
   }
   const int64_t now = steady_now_us();
   while (due_us(sequence_) <= now) {
+    if (queued_.empty() && !script_.lose_when_full && !listed(script_.drop, sequence_)) return;
     const int64_t s = sequence_++;
     if (listed(script_.drop, s)) continue;
     if (queued_.empty()) {
-      ++lost_no_buffer_;
+      lost_.push_back(s);
       continue;
     }
     const uint32_t i = queued_.front();
@@ -241,10 +248,10 @@ int FakeV4l2Device::reqbufs(void* arg) {
 
 int FakeV4l2Device::dqbuf(void* arg) {
   auto* b = static_cast<v4l2_buffer*>(arg);
-  if (unplugged_) return -ENODEV;
+  if (unplugged_) return -script_.unplug_error;
   if (!streaming_) return -EINVAL;
   advance();
-  if (unplugged_) return -ENODEV;
+  if (unplugged_) return -script_.unplug_error;
   if (done_.empty()) return -EAGAIN;
   Buffer& buf = buffers_[done_.front()];
   if (listed(script_.eagain, buf.sequence) && !listed(eagain_done_, buf.sequence)) {

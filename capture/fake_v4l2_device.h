@@ -15,8 +15,11 @@
 //   that time (V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC). Its content is
 //   pattern(size, s) (below), YUYV BT.601 limited range (what OpenCV's
 //   COLOR_YUV2BGR_YUYV assumes) or JPEG quality 90. Exposed frames fill queued
-//   buffers in order; with no buffer queued the frame is lost, as in a driver.
-//   poll() sleeps until a frame is due (real time) — tests pick a high fps.
+//   buffers in order; with no buffer queued the frame is lost, as in a driver
+//   (lost_sequences()) — unless lose_when_full is false: then the sensor
+//   waits for a buffer and the frame keeps its scheduled timestamp, so tests
+//   are exact however late their thread runs. poll() sleeps until a frame is
+//   due (real time) — tests pick a high fps.
 // - Faults (all by sequence number or count, so tests are exact):
 //   open_error      open() fails with it (EBUSY, ENOENT, EACCES).
 //   capabilities    what QUERYCAP says (drop V4L2_CAP_STREAMING etc.).
@@ -26,8 +29,9 @@
 //                   (poll already said ready: a racing driver).
 //   corrupt         MJPEG payloads of these sequences are garbage.
 //   unplug_after    N >= 0: after N frames dequeued in a stream, the device is
-//                   gone: poll() is ready at once, DQBUF/QBUF/STREAMOFF say
-//                   -ENODEV, and open() says -ENOENT until replug().
+//                   gone: poll() is ready at once, DQBUF says -unplug_error
+//                   (ENODEV by default), QBUF/STREAMOFF -ENODEV, and open()
+//                   says -ENOENT until replug().
 // - Checks a driver makes: REQBUFS(0) with buffers still mapped is -EBUSY;
 //   S_FMT/REQBUFS while streaming is -EBUSY; QBUF of a queued buffer -EINVAL;
 //   mmap must match a QUERYBUF offset and length.
@@ -39,6 +43,7 @@
 //   its description() and errors say "v4l2:<name>".
 #pragma once
 
+#include <cerrno>
 #include <cstdint>
 #include <deque>
 #include <string>
@@ -58,6 +63,7 @@ struct FakeV4l2Script {
   std::vector<int> rates = {30, 15};
   int stride_pad = 0;
   uint32_t max_buffers = 8;
+  bool lose_when_full = true;
 
   int open_error = 0;
   uint32_t capabilities = 0;  // 0: VIDEO_CAPTURE | STREAMING
@@ -65,6 +71,7 @@ struct FakeV4l2Script {
   std::vector<int64_t> eagain;
   std::vector<int64_t> corrupt;
   int64_t unplug_after = -1;
+  int unplug_error = ENODEV;  // uvcvideo's DQBUF may say EIO (5) instead
 };
 
 class FakeV4l2Device final : public V4l2Device {
@@ -87,7 +94,8 @@ class FakeV4l2Device final : public V4l2Device {
   bool is_open() const { return open_; }
   bool streaming() const { return streaming_; }
   int mapped() const;                       // buffers mapped now
-  int64_t lost_no_buffer() const { return lost_no_buffer_; }  // frames lost for want of a queued buffer
+  // Frames lost for want of a queued buffer, by sequence.
+  const std::vector<int64_t>& lost_sequences() const { return lost_; }
   int opens() const { return opens_; }
   void replug() { unplugged_ = false; }
 
@@ -124,7 +132,7 @@ class FakeV4l2Device final : public V4l2Device {
   int64_t t0_us_ = 0;
   int64_t sequence_ = 0;  // next frame the sensor exposes
   int64_t dequeued_ = 0;  // this stream
-  int64_t lost_no_buffer_ = 0;
+  std::vector<int64_t> lost_;
   std::vector<int64_t> eagain_done_;
 };
 

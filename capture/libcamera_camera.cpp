@@ -123,9 +123,6 @@ std::string LibcameraCamera::description() const {
 
 void LibcameraCamera::start() {
   if (impl_) throw std::logic_error(description() + ": start() on a started camera");
-  // libcamera logs INFO lines to stderr by default; keep the daemon's log for
-  // warnings unless the user asked for more through libcamera's own variable.
-  if (!std::getenv("LIBCAMERA_LOG_LEVELS")) lc::logSetLevel("*", "WARN");
   auto impl = std::make_unique<Impl>();
   Impl& m = *impl;
   const auto check = [this](int rc, const char* call) {
@@ -134,6 +131,11 @@ void LibcameraCamera::start() {
   try {
     m.manager = std::make_unique<lc::CameraManager>();
     check(m.manager->start(), "CameraManager::start");
+    // libcamera logs INFO lines (each configure, each start) to stderr; keep
+    // the daemon's log to warnings unless LIBCAMERA_LOG_LEVELS asks for more.
+    // Its categories exist only once used, so the version line at start()
+    // still shows; setting the variable in the unit silences that too.
+    if (!std::getenv("LIBCAMERA_LOG_LEVELS")) lc::logSetLevel("*", "WARN");
     const auto cameras = m.manager->cameras();
     m.camera = options_.id.empty() ? (cameras.empty() ? nullptr : cameras.front()) : m.manager->get(options_.id);
     if (!m.camera) {
@@ -192,8 +194,10 @@ void LibcameraCamera::start() {
     double fps = options_.fps;
     int64_t frame_us = std::llround(1e6 / fps);
     const auto& infos = m.camera->controls();
-    if (const auto it = infos.find(&lc::controls::FrameDurationLimits); it != infos.end()) {
-      const int64_t lo = it->second.min().get<int64_t>(), hi = it->second.max().get<int64_t>();
+    const auto limits_info = infos.find(&lc::controls::FrameDurationLimits);
+    const bool rate_control = limits_info != infos.end();
+    if (rate_control) {
+      const int64_t lo = limits_info->second.min().get<int64_t>(), hi = limits_info->second.max().get<int64_t>();
       if (lo > 0 && hi >= lo) frame_us = std::clamp(frame_us, lo, hi);
       fps = 1e6 / static_cast<double>(frame_us);
     }
@@ -203,7 +207,7 @@ void LibcameraCamera::start() {
     m.camera->disconnected.connect(&m, &Impl::on_disconnect);
     lc::ControlList controls(lc::controls::controls);
     const int64_t limits[2] = {frame_us, frame_us};
-    controls.set(lc::controls::FrameDurationLimits, lc::Span<const int64_t, 2>(limits));
+    if (rate_control) controls.set(lc::controls::FrameDurationLimits, lc::Span<const int64_t, 2>(limits));
     origin_us_ = steady_now_us();
     check(m.camera->start(&controls), "Camera::start");
     m.running = true;
@@ -271,7 +275,10 @@ CameraResult LibcameraCamera::next(std::chrono::microseconds timeout) {
     }
     const uint32_t sequence = meta.sequence;
     const auto sensor_ns = request->metadata().get(lc::controls::SensorTimestamp);
-    const int64_t ts_us = static_cast<int64_t>(sensor_ns ? *sensor_ns : static_cast<int64_t>(meta.timestamp)) / 1000;
+    int64_t ts_us = static_cast<int64_t>(sensor_ns ? *sensor_ns : static_cast<int64_t>(meta.timestamp)) / 1000;
+    // libcamera documents CLOCK_BOOTTIME, which is CLOCK_MONOTONIC on a box
+    // that never suspends; a stamp 10 s away from now is on neither: use now.
+    if (const int64_t now = steady_now_us(); std::llabs(ts_us - now) > 10'000'000) ts_us = now;
     request->reuse(lc::Request::ReuseBuffers);
     if (const int rc = m.camera->queueRequest(request); rc < 0) {
       return fail("Camera::queueRequest failed: " + errno_name(-rc));

@@ -10,17 +10,19 @@
 //   stream offers of RGB888 (BGR in memory: no conversion), BGR888, YUYV,
 //   MJPEG, and validated — format() is what validate() left (sizes get
 //   adjusted), fps the asked rate clamped to the camera's FrameDurationLimits
-//   (the sensor's actual rate is not read back in 0.0.3). A
+//   (set at start when the camera has that control; a camera without it —
+//   UVC in 0.0.3 — runs at its own rate, and format().fps is then only the
+//   asked one: the rate is not read back). A
 //   FrameBufferAllocator gives the buffers, each plane is mmapped through its
-//   dmabuf fd, one Request per buffer is queued, and FrameDurationLimits is
-//   set at camera start.
+//   dmabuf fd, one Request per buffer is queued.
 //   Errors: "libcamera:<id>: no such camera (cameras found: none)" (or the
 //   list of ids), "...: camera busy (acquired by another program?)",
 //   "...: offers none of RGB888, BGR888, YUYV, MJPEG", "...: <call> failed: <errno name>".
 // - next(): waits for a completed Request (libcamera's thread hands it over
 //   through a mutex and condition variable), converts its buffer to BGR,
-//   re-queues it. pts_us from the SensorTimestamp metadata (CLOCK_MONOTONIC
-//   ns; the buffer timestamp if absent) - clock_origin_us(), forced strictly
+//   re-queues it. pts_us from the SensorTimestamp metadata (ns, documented as
+//   CLOCK_BOOTTIME = CLOCK_MONOTONIC without suspend; the buffer timestamp if
+//   absent; the dequeue time if 10 s off) - clock_origin_us(), forced strictly
 //   increasing; index = sequence - the stream's first. A buffer with
 //   FrameError or a corrupt JPEG is skipped (skipped_frames()). The camera's
 //   `disconnected` signal makes next() return Error "libcamera:<id>: camera

@@ -233,6 +233,8 @@ CameraResult V4l2Camera::next(std::chrono::microseconds timeout) {
     if (const int rc = dev_->ioctl(VIDIOC_DQBUF, &b); rc < 0) {
       if (rc == -EAGAIN) return CameraResult::timeout();
       if (rc == -ENODEV) return fail("device disconnected (ENODEV) after " + std::to_string(delivered_) + " frames");
+      // uvcvideo errors the queue (EIO) when the camera is pulled mid-stream.
+      if (rc == -EIO) return fail("device disconnected or failed (EIO) after " + std::to_string(delivered_) + " frames");
       return fail("VIDIOC_DQBUF: " + errno_name(-rc) + " after " + std::to_string(delivered_) + " frames");
     }
     if (b.index >= maps_.size()) return fail("VIDIOC_DQBUF: buffer index " + std::to_string(b.index) + " out of range");

@@ -24,13 +24,14 @@
 //   (counted in skipped_frames(), a warning on stderr for the first and every
 //   100th) and next() goes on waiting within its timeout — the index gap shows
 //   it. Error (sticky): the device is gone or failed, "v4l2:/dev/video0:
-//   device disconnected (ENODEV) after N frames", or "...: VIDIOC_DQBUF: EIO".
+//   device disconnected (ENODEV) after N frames", "...: device disconnected
+//   or failed (EIO) after N frames", or "...: VIDIOC_DQBUF: <errno name> ...".
 // - stop(): STREAMOFF, munmap, REQBUFS(0), close; errors ignored (an unplugged
 //   device fails them all). start() may follow.
 // Spec: v4l2:<device>[?width=W&height=H&fps=F&format=yuyv|mjpeg&buffers=N]
 //   defaults 640x480, 30 fps, yuyv, 4 buffers (parse_v4l2_camera_spec).
-// Cost: one BGR conversion per frame (YUYV 640x480 ~1 ms, MJPEG decode ~3 ms);
-// no copies besides.
+// Cost: one BGR conversion per frame (cvtColor for YUYV, a JPEG decode for
+// MJPEG), no copies besides; ioctls: DQBUF + QBUF per frame.
 #pragma once
 
 #include <memory>
