@@ -20,20 +20,25 @@
 //     seam polygon, computed per VERTEX, not per pixel), r interpolated
 //     barycentrically across each region triangle, out = S + r composited into
 //     T with an inward feather: α = min(1, dist/(feather_px + 1)) with dist the
-//     L2 distance to the nearest pixel outside the region (≥ 1 inside), so
-//     pixels outside `region` are the target's bit for bit. The region is the
+//     chessboard distance to the nearest pixel outside the region (1 on its
+//     edge; the frame edge does not count), so pixels outside `region` are the
+//     target's bit for bit. The region is the
 //     union of the triangles whose three vertices are source-labelled and
 //     visible (pixel centres at integer coordinates). Where S ≡ T the output
 //     is T exactly; where S − T is linear in x, y the membrane cancels it.
 //   - classic_swap(): piecewise-affine warp of the source's 68 landmarks onto
 //     the target's (Delaunay of the target points, cv::Subdiv2D), then
 //     cv::seamlessClone(NORMAL_CLONE) inside their convex hull (kept ≥ 2 px off
-//     the frame edge); outside the hull the target is returned untouched.
+//     the frame edge; the solve domain padded to DFT-friendly sides, see
+//     classic_swap.cpp); outside the hull the target is returned untouched.
 //   - psnr_inside(), temporal_flicker(): see each.
-// Cost: blend_frame of 640×480 with the 469-vertex default mesh ≈ 1–2 ms on one
-//   core (bench/bench_blend); MVC is O(seam vertices) per region vertex.
-//   classic_swap ≈ 10–30 ms (seamlessClone dominates). temporal_flicker: one
-//   DIS optical flow (medium preset) per frame pair, ≈ 10 ms at 640×480.
+// Cost: blend_frame of 640×480 with the 469-vertex default mesh and a 60 k px
+//   face ≈ 5 ms on one core of the (loaded) 2-core dev machine (bench/bench_blend);
+//   MVC is O(seam vertices) per region vertex, the rest O(region pixels).
+//   classic_swap ≈ 60 ms for a 280 px face (seamlessClone's DST solve
+//   dominates). temporal_flicker: one DIS optical flow (medium preset: the
+//   fast one is 3× quicker but biased by ~0.05 px) per frame pair, ≈ 60 ms
+//   at 640×480 on the loaded dev machine.
 // Errors: facebooth::Error "blend: <problem>" for wrong sizes, types, counts.
 // Thread-safety: every function is pure; call concurrently on different data.
 #pragma once
@@ -132,5 +137,26 @@ double psnr_inside(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask);
 // skipped. Error if E(target) = 0 (a perfectly still target).
 double temporal_flicker(const std::vector<cv::Mat>& output, const std::vector<cv::Mat>& target,
                         const std::vector<cv::Mat>& masks);
+
+// The same measure streamed frame by frame for several outputs at once (the
+// methods of one eval run), so no video is held in memory and the target's
+// flow is computed once per frame pair for all of them. add() frame t: the
+// target, one frame per output (always `outputs` of them), the mask of frame t
+// (empty = whole frame). flicker(i) = E(output i) / E(target) over the frames
+// so far; it equals temporal_flicker() on the same frames. Errors as there.
+class FlickerMeter {
+ public:
+  explicit FlickerMeter(int outputs = 1);
+  void add(const cv::Mat& target, const std::vector<cv::Mat>& outputs, const cv::Mat& mask = cv::Mat());
+  int frames() const { return frames_; }
+  double flicker(int output = 0) const;
+
+ private:
+  int frames_ = 0;
+  cv::Mat prev_target_, prev_grey_;
+  std::vector<cv::Mat> prev_outputs_;
+  double target_sum_ = 0, target_count_ = 0;
+  std::vector<double> sum_, count_;
+};
 
 }  // namespace facebooth

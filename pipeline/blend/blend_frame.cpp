@@ -194,37 +194,59 @@ BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
     if (x0 > x1 || y0 > y1) continue;
     box |= cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
     const cv::Vec3f ra = r[static_cast<size_t>(t[0])], rb = r[static_cast<size_t>(t[1])], rc = r[static_cast<size_t>(t[2])];
+    // Barycentric λ_i(x, y) = α_i(y) + β_i x; per row, the span where all three
+    // are ≥ kEdge, so the inner loop only writes.
+    const double beta[3] = {(b.y() - c.y()) / area, (c.y() - a.y()) / area, (a.y() - b.y()) / area};
     constexpr double kEdge = -1e-7;  // shared edges are covered by both triangles (same values there)
     for (int y = y0; y <= y1; ++y) {
+      const double alpha[3] = {(b.x() * (c.y() - y) - (b.y() - y) * c.x()) / area,
+                               (c.x() * (a.y() - y) - (c.y() - y) * a.x()) / area,
+                               (a.x() * (b.y() - y) - (a.y() - y) * b.x()) / area};
+      double lo = x0, hi = x1;
+      for (int i = 0; i < 3; ++i) {
+        if (beta[i] > 0) lo = std::max(lo, (kEdge - alpha[i]) / beta[i]);
+        else if (beta[i] < 0) hi = std::min(hi, (kEdge - alpha[i]) / beta[i]);
+        else if (alpha[i] < kEdge) hi = lo - 1;
+      }
+      const int xs = static_cast<int>(std::ceil(lo)), xe = static_cast<int>(std::floor(hi));
       auto* m = out.membrane.ptr<cv::Vec3f>(y);
       auto* g = out.region.ptr<uint8_t>(y);
-      for (int x = x0; x <= x1; ++x) {
-        const double l0 = ((b.x() - x) * (c.y() - y) - (b.y() - y) * (c.x() - x)) / area;
-        const double l1 = ((c.x() - x) * (a.y() - y) - (c.y() - y) * (a.x() - x)) / area;
-        const double l2 = 1 - l0 - l1;
-        if (l0 < kEdge || l1 < kEdge || l2 < kEdge) continue;
-        m[x] = static_cast<float>(l0) * ra + static_cast<float>(l1) * rb + static_cast<float>(l2) * rc;
+      for (int x = xs; x <= xe; ++x) {
+        const float l0 = static_cast<float>(alpha[0] + beta[0] * x), l1 = static_cast<float>(alpha[1] + beta[1] * x);
+        const float l2 = static_cast<float>(alpha[2] + beta[2] * x);
+        m[x] = l0 * ra + l1 * rb + l2 * rc;
         g[x] = 255;
       }
     }
   }
   if (box.empty()) return out;
 
-  // Inward feather: α = min(1, dist / (feather + 1)), dist ≥ 1 inside the region.
-  const int pad = static_cast<int>(std::ceil(options.feather_px)) + 2;
-  const cv::Rect roi = cv::Rect(box.x - pad, box.y - pad, box.width + 2 * pad, box.height + 2 * pad) & cv::Rect(0, 0, w, h);
+  // Inward feather: α = min(1, dist / (feather + 1)), dist = 1 + the number of
+  // 3×3 erosions a pixel survives (chessboard distance to the outside; for a
+  // 1–3 px ramp the metric hardly shows, and erosion costs a tenth of a
+  // distance transform).
+  const int rings = static_cast<int>(std::ceil(std::max(0.0f, options.feather_px)));
+  const cv::Rect roi = cv::Rect(box.x - 1, box.y - 1, box.width + 2, box.height + 2) & cv::Rect(0, 0, w, h);
   cv::Mat dist;
-  if (options.feather_px > 0) cv::distanceTransform(out.region(roi), dist, cv::DIST_L2, cv::DIST_MASK_5);
+  if (rings > 0) {
+    cv::Mat inside = out.region(roi) / 255, eroded = out.region(roi).clone();
+    dist = inside.clone();
+    for (int i = 0; i < rings; ++i) {
+      // Outside the frame counts as inside: the frame edge is no seam.
+      cv::erode(eroded, eroded, cv::Mat(), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+      dist += eroded / 255;
+    }
+  }
   const float ramp = options.feather_px + 1;
   for (int y = roi.y; y < roi.y + roi.height; ++y) {
     const auto* g = out.region.ptr<uint8_t>(y);
     const auto* m = out.membrane.ptr<cv::Vec3f>(y);
     const auto* s = in.aligned_source.ptr<cv::Vec3b>(y);
     auto* o = out.image.ptr<cv::Vec3b>(y);
-    const float* dr = options.feather_px > 0 ? dist.ptr<float>(y - roi.y) : nullptr;
+    const uint8_t* dr = rings > 0 ? dist.ptr<uint8_t>(y - roi.y) : nullptr;
     for (int x = roi.x; x < roi.x + roi.width; ++x) {
       if (!g[x]) continue;
-      const float alpha = dr ? std::min(1.0f, dr[x - roi.x] / ramp) : 1.0f;
+      const float alpha = dr ? std::min(1.0f, static_cast<float>(dr[x - roi.x]) / ramp) : 1.0f;
       for (int c = 0; c < 3; ++c) {
         const float blended = static_cast<float>(s[x][c]) + m[x][c];
         o[x][c] = cv::saturate_cast<uint8_t>(o[x][c] + alpha * (blended - o[x][c]));

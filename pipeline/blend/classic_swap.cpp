@@ -42,6 +42,27 @@ std::vector<std::array<int, 3>> delaunay(const Points& pts) {
   return tris;
 }
 
+// The smallest n ≥ len whose DST length 2(n − 1) is a product of 2, 3 and 5.
+int dft_friendly(int len) {
+  int n = std::max(len, 3);
+  while (cv::getOptimalDFTSize(2 * (n - 1)) != 2 * (n - 1)) ++n;
+  return n;
+}
+
+// `box` grown (about its centre, then shifted to fit) to DFT-friendly sides
+// inside `frame`; per side, the original where the grown one cannot fit.
+cv::Rect padded_box(const cv::Rect& box, const cv::Rect& frame) {
+  auto side = [](int pos, int len, int lo, int hi) {  // [lo, hi) the allowed range
+    const int n = dft_friendly(len);
+    if (n > hi - lo) return std::pair{pos, len};
+    const int start = std::clamp(pos - (n - len) / 2, lo, hi - n);
+    return std::pair{start, n};
+  };
+  const auto [x, w] = side(box.x, box.width, frame.x, frame.x + frame.width);
+  const auto [y, h] = side(box.y, box.height, frame.y, frame.y + frame.height);
+  return {x, y, w, h};
+}
+
 void check_image(const cv::Mat& m, const char* what) {
   if (m.empty() || m.type() != CV_8UC3) throw Error("classic swap", std::string(what) + " is not an 8-bit BGR image");
 }
@@ -93,12 +114,19 @@ cv::Mat classic_swap(const cv::Mat& source, const Points& source_landmarks, cons
   cv::Mat keep = cv::Mat::zeros(mask.size(), CV_8U);
   keep(inset).setTo(255);
   mask &= keep;
-  const cv::Rect roi = cv::boundingRect(mask);
-  if (roi.empty()) return target.clone();
+  if (cv::countNonZero(mask) == 0) return target.clone();
+  // OpenCV solves the Poisson equation on the mask's bounding box with DSTs of
+  // length 2(n − 1); for a prime factor there the DFT is slow (275×272: 0.4 s,
+  // 289×289: 0.06 s). Two mask pixels at the corners of a friendlier box widen
+  // the solve domain; the cloner erodes them away and their output is dropped.
+  cv::Mat clone_mask = mask.clone();
+  const cv::Rect roi = padded_box(cv::boundingRect(mask), inset);
+  clone_mask.at<uint8_t>(roi.y, roi.x) = 255;
+  clone_mask.at<uint8_t>(roi.y + roi.height - 1, roi.x + roi.width - 1) = 255;
   // seamlessClone puts the mask's bounding box at p − (w/2, h/2): this p maps it onto itself.
   const cv::Point centre(roi.x + roi.width / 2, roi.y + roi.height / 2);
   cv::Mat cloned;
-  cv::seamlessClone(warped, target, mask, centre, cloned, cv::NORMAL_CLONE);
+  cv::seamlessClone(warped, target, clone_mask, centre, cloned, cv::NORMAL_CLONE);
   cv::Mat out = target.clone();
   cloned.copyTo(out, mask);
   return out;

@@ -70,33 +70,59 @@ double psnr_inside(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask) {
   return 10 * std::log10(255.0 * 255.0 / (sq / n));
 }
 
+FlickerMeter::FlickerMeter(int outputs) {
+  if (outputs < 1) throw Error("flicker", "need at least one output, got " + std::to_string(outputs));
+  sum_.assign(static_cast<size_t>(outputs), 0);
+  count_.assign(static_cast<size_t>(outputs), 0);
+}
+
+void FlickerMeter::add(const cv::Mat& target, const std::vector<cv::Mat>& outputs, const cv::Mat& mask) {
+  const std::string frame = "frame " + std::to_string(frames_);
+  if (outputs.size() != sum_.size())
+    throw Error("flicker", frame + ": " + std::to_string(outputs.size()) + " outputs for a meter of " + std::to_string(sum_.size()));
+  const cv::Size size = frames_ ? prev_target_.size() : target.size();
+  if (target.type() != CV_8UC3 || target.size() != size) throw Error("flicker", frame + ": target is not 8-bit BGR of the first frame's size");
+  for (const auto& o : outputs)
+    if (o.type() != CV_8UC3 || o.size() != size) throw Error("flicker", frame + ": output is not 8-bit BGR of the target's size");
+  if (!mask.empty() && (mask.type() != CV_8U || mask.size() != size)) throw Error("flicker", frame + ": mask is not CV_8U of the frame size");
+  cv::Mat grey;
+  cv::cvtColor(target, grey, cv::COLOR_BGR2GRAY);
+  if (frames_ > 0) {
+    cv::Mat flow;
+    cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM)->calc(grey, prev_grey_, flow);  // p in t  <->  p + F(p) in t-1
+    Residual tr;
+    accumulate(prev_target_, target, flow, mask, tr);
+    target_sum_ += tr.sum, target_count_ += tr.count;
+    for (size_t i = 0; i < outputs.size(); ++i) {
+      Residual r;
+      accumulate(prev_outputs_[i], outputs[i], flow, mask, r);
+      sum_[i] += r.sum, count_[i] += r.count;
+    }
+  }
+  prev_target_ = target;
+  prev_grey_ = grey;
+  prev_outputs_ = outputs;
+  ++frames_;
+}
+
+double FlickerMeter::flicker(int output) const {
+  if (output < 0 || static_cast<size_t>(output) >= sum_.size()) throw Error("flicker", "no output " + std::to_string(output));
+  if (frames_ < 2) throw Error("flicker", "need at least 2 frames, got " + std::to_string(frames_));
+  if (target_count_ == 0 || target_sum_ == 0)
+    throw Error("flicker", "the target does not change inside the mask (nothing to compare with)");
+  const size_t i = static_cast<size_t>(output);
+  return (sum_[i] / count_[i]) / (target_sum_ / target_count_);
+}
+
 double temporal_flicker(const std::vector<cv::Mat>& output, const std::vector<cv::Mat>& target,
                         const std::vector<cv::Mat>& masks) {
   const size_t n = target.size();
   if (n < 2) throw Error("flicker", "need at least 2 frames, got " + std::to_string(n));
   if (output.size() != n) throw Error("flicker", std::to_string(output.size()) + " output frames for " + std::to_string(n) + " target frames");
   if (!masks.empty() && masks.size() != n) throw Error("flicker", std::to_string(masks.size()) + " masks for " + std::to_string(n) + " frames");
-  const cv::Size size = target[0].size();
-  for (size_t t = 0; t < n; ++t) {
-    if (target[t].type() != CV_8UC3 || target[t].size() != size || output[t].type() != CV_8UC3 || output[t].size() != size)
-      throw Error("flicker", "frame " + std::to_string(t) + " is not 8-bit BGR of the first frame's size");
-    if (!masks.empty() && (masks[t].type() != CV_8U || masks[t].size() != size))
-      throw Error("flicker", "mask " + std::to_string(t) + " is not CV_8U of the frame size");
-  }
-  auto dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
-  Residual out_r, tgt_r;
-  cv::Mat prev_grey, next_grey, flow;
-  cv::cvtColor(target[0], prev_grey, cv::COLOR_BGR2GRAY);
-  for (size_t t = 0; t + 1 < n; ++t) {
-    cv::cvtColor(target[t + 1], next_grey, cv::COLOR_BGR2GRAY);
-    dis->calc(next_grey, prev_grey, flow);  // p in t+1  ↔  p + F(p) in t
-    const cv::Mat mask = masks.empty() ? cv::Mat() : masks[t + 1];
-    accumulate(output[t], output[t + 1], flow, mask, out_r);
-    accumulate(target[t], target[t + 1], flow, mask, tgt_r);
-    std::swap(prev_grey, next_grey);
-  }
-  if (tgt_r.count == 0 || tgt_r.sum == 0) throw Error("flicker", "the target does not change inside the mask (nothing to compare with)");
-  return (out_r.sum / out_r.count) / (tgt_r.sum / tgt_r.count);
+  FlickerMeter meter(1);
+  for (size_t t = 0; t < n; ++t) meter.add(target[t], {output[t]}, masks.empty() ? cv::Mat() : masks[t]);
+  return meter.flicker(0);
 }
 
 }  // namespace facebooth

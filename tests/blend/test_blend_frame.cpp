@@ -141,6 +141,25 @@ TEST_CASE("blend: pixels outside the region are never changed; the region is the
     for (int k = 0; k < 3; ++k) p[k] = cv::Point(cvRound(in.xy(0, t[static_cast<size_t>(k)]) * 16), cvRound(in.xy(1, t[static_cast<size_t>(k)]) * 16));
     cv::fillConvexPoly(twin, p, 3, cv::Scalar(255), cv::LINE_8, 4);
   }
+  // The feather: α = min(1, d / 3) with d OpenCV's chessboard distance to the outside.
+  cv::Mat d;
+  cv::distanceTransform(out.region, d, cv::DIST_C, 3);
+  double worst_feather = 0;
+  int ring1 = 0;
+  for (int y = 0; y < kSize.height; ++y)
+    for (int x = 0; x < kSize.width; ++x) {
+      if (!out.region.at<uint8_t>(y, x)) continue;
+      const double alpha = std::min(1.0, d.at<float>(y, x) / 3.0);
+      ring1 += d.at<float>(y, x) == 1;
+      for (int c = 0; c < 3; ++c) {
+        const double t = target.at<cv::Vec3b>(y, x)[c];
+        const double want = cv::saturate_cast<uint8_t>(t + alpha * (noise.at<cv::Vec3b>(y, x)[c] + out.membrane.at<cv::Vec3f>(y, x)[c] - t));
+        worst_feather = std::max(worst_feather, std::abs(out.image.at<cv::Vec3b>(y, x)[c] - want));
+      }
+    }
+  INFO("feather: " << ring1 << " px on the outer ring, max error " << worst_feather);
+  CHECK(ring1 > 500);
+  CHECK(worst_feather <= 1);
   const int ours = cv::countNonZero(out.region), theirs = cv::countNonZero(twin);
   cv::Mat sym;
   cv::bitwise_xor(out.region, twin, sym);

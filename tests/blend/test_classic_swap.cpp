@@ -103,6 +103,15 @@ TEST_CASE("temporal flicker: the target is 1, per-frame brightness noise is > 1.
   CHECK(flicker > 1.5);
   CHECK(whole > 1.5);
   CHECK(steady == Approx(1).margin(0.15));
+  // The streaming meter, three methods at once, gives the same numbers.
+  FlickerMeter meter(3);
+  for (size_t t = 0; t < seq.images.size(); ++t) meter.add(seq.images[t], {seq.images[t], noisy[t], offset[t]}, masks[t]);
+  CHECK(meter.frames() == 12);
+  CHECK(meter.flicker(0) == Approx(self).epsilon(1e-12));
+  CHECK(meter.flicker(1) == Approx(flicker).epsilon(1e-12));
+  CHECK(meter.flicker(2) == Approx(steady).epsilon(1e-12));
+  CHECK_THROWS_AS(meter.flicker(3), Error);
+  CHECK_THROWS_AS(meter.add(seq.images[0], {seq.images[0]}, masks[0]), Error);
 }
 
 TEST_CASE("blend with the mesh fitted to a real face: a lighting change between source and target is blended away") {
