@@ -10,5 +10,6 @@ namespace facebooth::cli {
 void add_probe_command(CLI::App& app);
 void add_model_command(CLI::App& app);
 void add_track_command(CLI::App& app);
+void add_replay_commands(CLI::App& app);  // prepare, replay, align, eval
 
 }  // namespace facebooth::cli

@@ -11,6 +11,7 @@ int main(int argc, char** argv) {
   facebooth::cli::add_probe_command(app);
   facebooth::cli::add_model_command(app);
   facebooth::cli::add_track_command(app);
+  facebooth::cli::add_replay_commands(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,0 +1,108 @@
+// Tracked clips: prepared targets and sources (replay.h).
+#include <filesystem>
+
+#include "pipeline/common/error.h"
+#include "pipeline/common/progress.h"
+#include "pipeline/media/media.h"
+#include "pipeline/replay/replay.h"
+
+namespace facebooth {
+
+namespace fs = std::filesystem;
+
+AudioChoice parse_audio_choice(const std::string& s) {
+  if (s == "target") return AudioChoice::Target;
+  if (s == "source") return AudioChoice::Source;
+  if (s == "none") return AudioChoice::None;
+  throw Error("audio \"" + s + "\"", "expected target, source or none");
+}
+
+BlendMethod parse_blend_method(const std::string& s) {
+  if (s == "seam") return BlendMethod::Seam;
+  if (s == "mask") return BlendMethod::MaskSeam;
+  if (s == "frame") return BlendMethod::FrameSeam;
+  if (s == "classic") return BlendMethod::Classic;
+  throw Error("method \"" + s + "\"", "expected seam, mask, frame or classic");
+}
+
+RetimeDirection parse_retime_direction(const std::string& s) {
+  if (s == "source") return RetimeDirection::SourceToTarget;
+  if (s == "target") return RetimeDirection::TargetToSource;
+  if (s == "off") return RetimeDirection::Off;
+  throw Error("retime \"" + s + "\"", "expected source, target or off");
+}
+
+const char* to_string(BlendMethod m) {
+  switch (m) {
+    case BlendMethod::Seam: return "seam";
+    case BlendMethod::MaskSeam: return "mask";
+    case BlendMethod::FrameSeam: return "frame";
+    case BlendMethod::Classic: return "classic";
+  }
+  return "?";
+}
+
+void TrackedClip::load_frames() {
+  if (!frames.empty()) return;
+  VideoReader reader(video);
+  Frame f;
+  while (reader.read(f)) frames.push_back(f);
+  if (frames.empty()) throw Error(video, "no frames");
+  if (!track.frames.empty() && track.frames.size() != frames.size())
+    throw Error(video, "has " + std::to_string(frames.size()) + " frames but its track has " +
+                           std::to_string(track.frames.size()));
+}
+
+namespace {
+TrackedClip track_now(const std::string& video, const FaceModel& model, const LandmarkDetector& detector, bool quiet) {
+  TrackedClip clip;
+  clip.video = video;
+  const VideoInfo info = probe(video);
+  Progress progress("track " + video, info.frame_count, quiet);
+  clip.track = track_video(video, model, detector, {}, {}, &progress, &clip.frames);
+  progress.finish();
+  if (clip.track.tracked_count() == 0) throw Error(video, "no face found in any frame");
+  return clip;
+}
+}  // namespace
+
+void prepare_target(const std::string& video, const std::string& dir, const FaceModel& model,
+                    const LandmarkDetector& detector, Progress* progress) {
+  const VideoInfo info = probe(video);
+  Track track = track_video(video, model, detector, {}, {}, progress);
+  if (track.tracked_count() == 0) throw Error(video, "no face found in any frame");
+  track.video = fs::absolute(video).lexically_normal().string();
+  (void)info;
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw Error(dir, "cannot create the folder (" + ec.message() + ")");
+  track.save((fs::path(dir) / "target.json").string());
+}
+
+TrackedClip load_target(const std::string& dir_or_video, const FaceModel& model, const LandmarkDetector& detector,
+                        bool quiet) {
+  if (fs::is_directory(dir_or_video)) {
+    const fs::path json = fs::path(dir_or_video) / "target.json";
+    if (!fs::exists(json)) throw Error(dir_or_video, "not a prepared target (no target.json; run facebooth prepare)");
+    TrackedClip clip;
+    clip.track = Track::load(json.string(), &model);
+    clip.video = clip.track.video;
+    if (!fs::exists(clip.video)) throw Error(json.string(), "its video " + clip.video + " is missing");
+    return clip;
+  }
+  return track_now(dir_or_video, model, detector, quiet);
+}
+
+TrackedClip load_source(const std::string& video, const FaceModel& model, const LandmarkDetector& detector,
+                        const Track* track, bool quiet) {
+  if (!track) return track_now(video, model, detector, quiet);
+  if (track->model_hash != model.hash())
+    throw Error(video, "its track was made with model " + track->model_hash + ", not " + model.hash());
+  if (track->tracked_count() == 0) throw Error(video, "no face found in any frame");
+  TrackedClip clip;
+  clip.video = video;
+  clip.track = *track;
+  return clip;
+}
+
+}  // namespace facebooth

@@ -1,0 +1,281 @@
+// The whole pipeline (replay.h): retime, align, seam, blend, encode.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "pipeline/align/align.h"
+#include "pipeline/blend/blend.h"
+#include "pipeline/common/atomic_file.h"
+#include "pipeline/common/error.h"
+#include "pipeline/common/progress.h"
+#include "pipeline/media/media.h"
+#include "pipeline/replay/replay.h"
+#include "pipeline/seam/seam.h"
+
+namespace facebooth {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// Per sequence: the lip loop of every frame, holding the last tracked one over gaps.
+std::vector<Eigen::Matrix3Xf> lips_of(const Track& track, const FaceModel& model) {
+  std::vector<Eigen::Matrix3Xf> out(track.frames.size());
+  const Eigen::Matrix3Xf neutral = lip_loop(model.topology().inner_lip_loop, track.neutral_face(model));
+  Eigen::Matrix3Xf last = neutral;
+  for (size_t t = 0; t < track.frames.size(); ++t) {
+    if (track.frames[t].tracked) last = lip_loop(model.topology().inner_lip_loop, track.face(model, t));
+    out[t] = last;
+  }
+  return out;
+}
+
+std::vector<float> lower_lip_y(const std::vector<Eigen::Matrix3Xf>& lips, const Topology& topo) {
+  const auto it = std::find(topo.inner_lip_loop.begin(), topo.inner_lip_loop.end(), topo.lower_lip_centre);
+  const Eigen::Index k = it == topo.inner_lip_loop.end() ? 0 : it - topo.inner_lip_loop.begin();
+  std::vector<float> y;
+  for (const auto& l : lips) y.push_back(l(1, k));
+  return y;
+}
+
+struct Pairing {
+  int source = 0, target = 0;
+};
+
+void write_png(const std::string& dir, const std::string& name, const cv::Mat& img) {
+  std::vector<uchar> buf;
+  cv::imencode(".png", img, buf);
+  write_file_atomically((fs::path(dir) / name).string(), std::string(buf.begin(), buf.end()));
+}
+
+}  // namespace
+
+ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string& output, const ReplayOptions& o,
+                    const FaceModel& model) {
+  ReplayResult result;
+  result.output = output;
+  const Topology& topo = model.topology();
+  auto stage = [&](const std::string& name, double fraction) {
+    if (o.on_progress) o.on_progress(name, fraction);
+  };
+  Clock::time_point t0 = Clock::now();
+  source.load_frames();
+  target.load_frames();
+  result.stage_seconds["decode"] = seconds_since(t0);
+  if (source.track.tracked_count() == 0) throw Error(source.video, "no face found in any frame");
+  if (target.track.tracked_count() == 0) throw Error(target.video, "no face found in any frame");
+  const cv::Size size = target.frames[0].image.size();
+  if ((size.width & 1) || (size.height & 1))
+    throw Error(target.video, "odd frame size " + std::to_string(size.width) + "x" + std::to_string(size.height) +
+                                  " (H.264 4:2:0 needs even sizes)");
+
+  // --- retime (Eq. 6) ----------------------------------------------------------
+  t0 = Clock::now();
+  stage("retime", 0);
+  const std::vector<Eigen::Matrix3Xf> slips = lips_of(source.track, model), tlips = lips_of(target.track, model);
+  RetimeOptions ro;
+  ro.direction = o.retime;
+  ro.source_fps = source.track.fps > 0 ? source.track.fps : 30;
+  ro.target_fps = target.track.fps > 0 ? target.track.fps : 30;
+  result.retime = retime(slips, tlips, ro);
+  std::vector<Pairing> pairs;
+  if (o.retime == RetimeDirection::TargetToSource) {
+    for (size_t s = 0; s < result.retime.map.size(); ++s) pairs.push_back({static_cast<int>(s), result.retime.map[s]});
+  } else {
+    for (size_t t = 0; t < result.retime.map.size(); ++t) pairs.push_back({result.retime.map[t], static_cast<int>(t)});
+  }
+  result.stage_seconds["retime"] = seconds_since(t0);
+  const double out_fps = o.retime == RetimeDirection::TargetToSource ? ro.source_fps : ro.target_fps;
+  const size_t T = pairs.size();
+
+  // --- mask on the mesh --------------------------------------------------------
+  auto tracked = [&](const Pairing& p) {
+    return source.track.frames[static_cast<size_t>(p.source)].tracked &&
+           target.track.frames[static_cast<size_t>(p.target)].tracked;
+  };
+  std::vector<uint8_t> mask;
+  const bool painted = o.mask.size() > 4 && o.mask.substr(o.mask.size() - 4) == ".png";
+  if (painted) {
+    const cv::Mat png = cv::imread(o.mask, cv::IMREAD_GRAYSCALE);
+    if (png.empty()) throw Error(o.mask, "cannot read the painted mask (PNG)");
+    if (png.size() != size)
+      throw Error(o.mask, "painted mask is " + std::to_string(png.cols) + "x" + std::to_string(png.rows) +
+                              ", the target is " + std::to_string(size.width) + "x" + std::to_string(size.height));
+    size_t first = 0;
+    while (first < target.track.frames.size() && !target.track.frames[first].tracked) ++first;
+    const Track& tt = target.track;
+    const AlignedFrame self = align_frame(topo, tt.face(model, first), tt.frames[first].pose,
+                                          target.frames[first].image, tt.frames[first].pose, size);
+    mask = painted_mask(topo, png, self.target_xy, self.visible);
+  } else {
+    mask = region_mask(topo, o.mask);
+  }
+  const std::vector<int32_t> boundary = mask_boundary(topo, mask);
+  std::vector<int32_t> core;
+  if (o.mask == "face") {
+    for (int32_t v : default_core(model))
+      if (mask[static_cast<size_t>(v)]) core.push_back(v);
+  }
+  if (core.empty()) core = mask_core(topo, mask);
+  const double scale = cover_scale(topo, source.track.neutral_face(model), target.track.neutral_face(model));
+  AlignOptions ao;
+  ao.cover_scale = scale;
+  auto align_pair = [&](const Pairing& p) {
+    const size_t s = static_cast<size_t>(p.source), t = static_cast<size_t>(p.target);
+    return align_frame(topo, source.track.face(model, s), source.track.frames[s].pose, source.frames[s].image,
+                       target.track.frames[t].pose, size, ao);
+  };
+
+  // --- align + seam problem (Eq. 5, 7, 8) --------------------------------------
+  t0 = Clock::now();
+  SeamProblem problem;
+  problem.vertex_count = model.vertex_count();
+  problem.edges = mesh_edges(topo);
+  problem.target_hard = boundary;
+  problem.source_hard = {core};
+  problem.temporal = o.method != BlendMethod::FrameSeam;
+  problem.source.resize(T);
+  problem.target.resize(T);
+  problem.active.resize(T);
+  std::vector<Eigen::Matrix2Xf> xy(T);
+  std::vector<std::vector<uint8_t>> visible(T);
+  double align_s = 0;
+  for (size_t k = 0; k < T; ++k) {
+    const cv::Mat& timg = target.frames[static_cast<size_t>(pairs[k].target)].image;
+    std::vector<uint8_t>& act = problem.active[k];
+    act.assign(static_cast<size_t>(problem.vertex_count), 0);
+    if (tracked(pairs[k])) {
+      const Clock::time_point ta = Clock::now();
+      const AlignedFrame a = align_pair(pairs[k]);
+      align_s += seconds_since(ta);
+      problem.source[k] = sample_colours(a.image, a.target_xy);
+      problem.target[k] = sample_colours(timg, a.target_xy);
+      for (size_t v = 0; v < act.size(); ++v) act[v] = mask[v] && a.visible[v];
+      xy[k] = a.target_xy;
+      visible[k] = a.visible;
+    } else {
+      problem.source[k].assign(static_cast<size_t>(problem.vertex_count), cv::Vec3f(0, 0, 0));
+      problem.target[k] = problem.source[k];
+    }
+    stage("align", static_cast<double>(k + 1) / static_cast<double>(T));
+  }
+  result.stage_seconds["align"] = align_s;
+  t0 = Clock::now();
+  SeamLabels labels;
+  if (o.method == BlendMethod::MaskSeam) {
+    labels = mask_seam(problem);
+  } else {
+    labels = solve_seam(problem);
+  }
+  result.stage_seconds["seam"] = seconds_since(t0);
+  stage("seam", 1);
+  if (o.method != BlendMethod::Classic) {
+    result.metrics["seam_colour_difference"] = seam_colour_difference(problem, labels);
+    result.metrics["label_change_rate"] = label_change_rate(problem, labels);
+    result.metrics["lambda"] = labels.lambda;
+  }
+
+  // --- blend + encode ----------------------------------------------------------
+  VideoWriterOptions vo;
+  vo.fps = out_fps;
+  vo.crf = o.crf;
+  if (o.audio == AudioChoice::Target && probe(target.video).audio) {
+    vo.audio_from = target.video;
+    vo.audio_offset_s = o.retime == RetimeDirection::TargetToSource ? pairs[0].target / ro.target_fps : 0.0;
+  } else if (o.audio == AudioChoice::Source && probe(source.video).audio) {
+    vo.audio_from = source.video;
+    vo.audio_offset_s = o.retime == RetimeDirection::TargetToSource ? 0.0 : pairs[0].source / ro.source_fps;
+  }
+  if (!o.debug_dir.empty()) {
+    std::error_code ec;
+    fs::create_directories(o.debug_dir, ec);
+    if (ec) throw Error(o.debug_dir, "cannot create the debug folder (" + ec.message() + ")");
+    write_png(o.debug_dir, "retime.png",
+              retime_plot(lower_lip_y(slips, topo), lower_lip_y(tlips, topo), result.retime));
+  }
+  const bool self = fs::weakly_canonical(source.video) == fs::weakly_canonical(target.video);
+  const int flicker_step = 2;  // flicker and PSNR on half-size frames: a quarter of the memory
+  std::vector<cv::Mat> small_out, small_tgt, small_mask;
+  double psnr_sum = 0;
+  int psnr_n = 0;
+  double blend_s = 0, encode_s = 0;
+  Progress progress("blend " + output, static_cast<int64_t>(T), o.quiet);
+  {
+    VideoWriter writer(output, size.width, size.height, vo);
+    for (size_t k = 0; k < T; ++k) {
+      const cv::Mat& timg = target.frames[static_cast<size_t>(pairs[k].target)].image;
+      cv::Mat out = timg;
+      cv::Mat region = cv::Mat::zeros(size, CV_8U);
+      const Clock::time_point tb = Clock::now();
+      if (tracked(pairs[k])) {
+        if (o.method == BlendMethod::Classic) {
+          const auto& sl = source.track.frames[static_cast<size_t>(pairs[k].source)].landmarks.pt;
+          const auto& tl = target.track.frames[static_cast<size_t>(pairs[k].target)].landmarks.pt;
+          out = classic_swap(source.frames[static_cast<size_t>(pairs[k].source)].image, sl, timg, tl);
+          region = landmark_hull_mask(size, tl);
+        } else {
+          const Clock::time_point ta = Clock::now();
+          const AlignedFrame a = align_pair(pairs[k]);
+          const double da = seconds_since(ta);
+          align_s += da;
+          blend_s -= da;
+          BlendInput in;
+          in.topology = &topo;
+          in.xy = a.target_xy;
+          in.visible = a.visible;
+          in.source_label = labels.source[k];
+          in.aligned_source = a.image;
+          in.target = timg;
+          BlendOutput b = blend_frame(in);
+          out = b.image;
+          region = b.region;
+          if (!o.debug_dir.empty() && (k % std::max<size_t>(1, T / 6) == 0)) {
+            const std::string n = std::to_string(k);
+            write_png(o.debug_dir, "seam_" + n + ".png",
+                      draw_seam(timg, topo, a.target_xy, problem.active[k], labels.source[k], core));
+            write_png(o.debug_dir, "aligned_" + n + ".png", preview_frame(timg, a, topo, mask, true));
+            write_png(o.debug_dir, "membrane_" + n + ".png", draw_membrane(b));
+            write_png(o.debug_dir, "result_" + n + ".png", out);
+          }
+        }
+        if (self) {
+          psnr_sum += psnr_inside(out, timg, region);
+          ++psnr_n;
+        }
+      }
+      blend_s += seconds_since(tb);
+      cv::Mat so, st, sm;
+      cv::resize(out, so, size / flicker_step, 0, 0, cv::INTER_AREA);
+      cv::resize(timg, st, size / flicker_step, 0, 0, cv::INTER_AREA);
+      cv::resize(region, sm, size / flicker_step, 0, 0, cv::INTER_NEAREST);
+      small_out.push_back(so);
+      small_tgt.push_back(st);
+      small_mask.push_back(sm);
+      const Clock::time_point te = Clock::now();
+      writer.write(out);
+      encode_s += seconds_since(te);
+      progress.advance();
+      stage("blend", static_cast<double>(k + 1) / static_cast<double>(T));
+    }
+    const Clock::time_point te = Clock::now();
+    result.frames = writer.finish();
+    encode_s += seconds_since(te);
+  }
+  progress.finish();
+  result.stage_seconds["align"] = align_s;
+  result.stage_seconds["blend"] = blend_s;
+  result.stage_seconds["encode"] = encode_s;
+  result.metrics["flicker"] = temporal_flicker(small_out, small_tgt, small_mask);
+  if (psnr_n) result.metrics["psnr_face"] = psnr_sum / psnr_n;
+  result.metrics["cover_scale"] = scale;
+  return result;
+}
+
+}  // namespace facebooth

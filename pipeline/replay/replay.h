@@ -1,0 +1,98 @@
+// facebooth replay: the whole pipeline, source take → composited target video
+// (paper Fig. 2: track, retime, align, seam, blend), shared by the CLI
+// (`facebooth replay`, `prepare`, `align`) and the daemon — one path, not two.
+//
+// Takes: a source (a video file, optionally already tracked — the daemon
+//   tracks while recording), a target (a video file, or a folder made by
+//   prepare_target(): the target clip's track is then not recomputed), an
+//   output path and ReplayOptions; the FaceModel and LandmarkDetector.
+// Guarantees:
+//   - Output: H.264 MP4 (yuv420p) of the target's size and frame rate; with
+//     retime SourceToTarget/Off one frame per target frame, TargetToSource one
+//     per source frame. Audio as asked (target's, source's — for dubbing, cut
+//     to the source frames the retime map shows first —, or none). Written to
+//     a temporary name and renamed: a failed replay leaves no output and an
+//     existing file untouched.
+//   - Frames where either face is not tracked are the target frame unchanged.
+//   - Method::Seam is the paper (§6: graph cut over vertices × frames with
+//     spatial and temporal edges, MVC blending); MaskSeam, FrameSeam and
+//     Classic are the issue's comparators (a) mask boundary as the seam, (b)
+//     per-frame seams without temporal edges, (c) 68-landmark Delaunay warp +
+//     cv::seamlessClone.
+//   - ReplayResult: per-stage wall times and the eval metrics (seam colour
+//     difference, label change rate, temporal flicker, PSNR inside the face
+//     when source == target).
+//   - debug_dir: PNGs of mask boundary / seam / source region (Fig. 5), the
+//     aligned source, the membrane, and the retime plot (Fig. 4).
+// Errors: facebooth::Error naming the input ("<source.mp4>: no face found in
+//   any frame", "<dir>: not a prepared target (no target.json)", …).
+// Cost: dominated by tracking (~10 ms a frame) unless the tracks are given;
+//   then align + seam + blend + encode ≈ 10–15 ms a frame at 640×480.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "pipeline/common/frame.h"
+#include "pipeline/landmarks/landmarks.h"
+#include "pipeline/model/model.h"
+#include "pipeline/retime/retime.h"
+#include "pipeline/track/track.h"
+
+namespace facebooth {
+
+class Progress;
+
+enum class AudioChoice { Target, Source, None };
+enum class BlendMethod { Seam, MaskSeam, FrameSeam, Classic };
+AudioChoice parse_audio_choice(const std::string& s);      // "target" | "source" | "none"
+BlendMethod parse_blend_method(const std::string& s);      // "seam" | "mask" | "frame" | "classic"
+RetimeDirection parse_retime_direction(const std::string& s);  // "source" | "target" | "off"
+const char* to_string(BlendMethod m);
+
+struct ReplayOptions {
+  std::string mask = "face";  // "face" | "eyes" | "eyes-nose" | "mouth" | a PNG painted on the first target frame
+  RetimeDirection retime = RetimeDirection::SourceToTarget;
+  AudioChoice audio = AudioChoice::Target;
+  BlendMethod method = BlendMethod::Seam;
+  std::string debug_dir;      // empty: no debug PNGs
+  int crf = 18;
+  bool quiet = false;         // no progress lines
+  std::function<void(const std::string& stage, double fraction)> on_progress;  // e.g. the daemon's status
+};
+
+// A tracked clip: its file, its track, and (once loaded) its frames.
+struct TrackedClip {
+  std::string video;
+  Track track;
+  std::vector<Frame> frames;  // decoded; empty until load_frames()
+  void load_frames();         // decodes `video` (throws Error on a bad file)
+};
+
+// Tracks `video` once and writes DIR/target.json (the track, with the video's
+// absolute path and size) so replays into it skip tracking. Atomic per file.
+void prepare_target(const std::string& video, const std::string& dir, const FaceModel& model,
+                    const LandmarkDetector& detector, Progress* progress = nullptr);
+// A prepared folder (checks the model hash), or a plain video (tracked now).
+TrackedClip load_target(const std::string& dir_or_video, const FaceModel& model, const LandmarkDetector& detector,
+                        bool quiet = false);
+// A source video, tracked now unless `track` is given (the daemon's on-the-fly track).
+TrackedClip load_source(const std::string& video, const FaceModel& model, const LandmarkDetector& detector,
+                        const Track* track = nullptr, bool quiet = false);
+
+struct ReplayResult {
+  std::string output;
+  int64_t frames = 0;
+  std::map<std::string, double> stage_seconds;  // track, retime, align, seam, blend, encode
+  std::map<std::string, double> metrics;        // seam_colour_difference, label_change_rate, flicker, psnr_face
+  RetimeMap retime;
+};
+
+ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string& output,
+                    const ReplayOptions& options, const FaceModel& model);
+
+}  // namespace facebooth
