@@ -132,8 +132,9 @@ AlignedFrame align_frame(const Topology& topo, const Eigen::VectorXf& source_fac
     if (raster::front_facing(tgt.col(tri[0]), tgt.col(tri[1]), tgt.col(tri[2])))
       for (int32_t v : tri) on_front[static_cast<size_t>(v)] = 1;
   out.visible.assign(static_cast<size_t>(k), 0);
+  const float max_x = static_cast<float>(target_size.width - 1), max_y = static_cast<float>(target_size.height - 1);
   for (int v = 0; v < k; ++v)
-    if (on_front[static_cast<size_t>(v)])
+    if (on_front[static_cast<size_t>(v)] && tgt(0, v) >= 0 && tgt(1, v) >= 0 && tgt(0, v) <= max_x && tgt(1, v) <= max_y)
       out.visible[static_cast<size_t>(v)] = tgt(2, v) <= far_depth(zt.depth, tgt(0, v), tgt(1, v), 2) + tol_t;
   return out;
 }

@@ -52,7 +52,7 @@ struct AlignedFrame {
   cv::Mat image;                 // CV_8UC3, target size: the source face rendered in the target pose, black elsewhere
   cv::Mat coverage;              // CV_8U, 255 where a visible source triangle was drawn
   Eigen::Matrix2Xf target_xy;    // 2 × K: every vertex of f_S in the target pose (Eq. 5), pixels
-  std::vector<uint8_t> visible;  // K: 1 = on a target-front-facing triangle and passes the target depth test
+  std::vector<uint8_t> visible;  // K: 1 = inside the frame, on a target-front-facing triangle, passes the depth test
 };
 
 // Eq. 5 (see the contract). source_image: CV_8UC3.

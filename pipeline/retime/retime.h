@@ -22,7 +22,8 @@
 //     mapped back to the driving sequence's frames and rounded. The smoothed
 //     map is non-decreasing, hence so is the rounded one; a step exceeds 2
 //     frames only where the smoothed slope exceeds 2 (a warp that fast).
-//     Off: identity by time, map[k] = round(k · other_fps / own_fps), clamped.
+//     Off: one entry per target frame, the source frame at the same time,
+//     map[k] = round(k · source_fps / target_fps), clamped; no DTW, cost 0.
 //   - retime_plot(): the paper's Fig. 4 (before / after panels).
 // Cost: the cost matrix is O(N_S · N_T · L²) (≈ 60 ms for 300 × 300 frames,
 //   L ≈ 20); DTW is O(N_S · N_T) time and memory (bench/bench_align).
@@ -53,7 +54,7 @@ struct RetimeMap {
   RetimeDirection direction = RetimeDirection::SourceToTarget;
   // SourceToTarget: one entry per TARGET frame = the source frame shown there (the
   // output keeps the target's length and timing). TargetToSource: one entry per
-  // SOURCE frame = the target frame used there. Off: identity by time, clamped.
+  // SOURCE frame = the target frame used there. Off: per target frame, identity by time, clamped.
   std::vector<int> map;
   std::vector<double> smooth;            // the low-passed mapping before rounding (same frames as map)
   std::vector<std::pair<int, int>> path; // the raw DTW path (source frame, target frame), original frames

@@ -228,3 +228,20 @@ TEST_CASE("align_frame rejects inputs that do not fit") {
   o.cover_scale = 0;
   CHECK_THROWS_AS(align_frame(topo, face(), p, img, p, {100, 100}, o), Error);
 }
+
+TEST_CASE("visible vertices: inside the frame only; a face half off the frame keeps the rest") {
+  const Topology& topo = test::face_model().topology();
+  const Pose p = pose(0, 0, 0, 14, {0, 170});  // the face's midline on the left edge
+  const Drawn src = draw(topo, face(), pose(0, 0, 0, 14, {320, 170}));
+  const AlignedFrame a = align_frame(topo, face(), pose(0, 0, 0, 14, {320, 170}), src.image, p, kSize);
+  int in = 0, out = 0;
+  for (Eigen::Index v = 0; v < a.target_xy.cols(); ++v) {
+    const bool inside = a.target_xy(0, v) >= 0;
+    if (!inside) CHECK_FALSE(a.visible[static_cast<size_t>(v)]);
+    (inside ? in : out) += a.visible[static_cast<size_t>(v)];
+  }
+  CHECK(out == 0);
+  CHECK(in > 150);
+  const Drawn truth = draw(topo, face(), p);
+  CHECK(psnr(a.image, truth.image, a.coverage & truth.mask) >= 30);
+}

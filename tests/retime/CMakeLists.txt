@@ -1,3 +1,3 @@
 fb_add_test(test_retime
-  SOURCES test_retime.cpp ../align/test_face.cpp
-  LIBS fb_retime fb_model)
+  SOURCES test_retime.cpp test_retime_tracked.cpp ../align/test_face.cpp
+  LIBS fb_retime fb_model fb_track fb_fixtures)
