@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
@@ -15,16 +16,26 @@ using namespace facebooth;
 using Clock = std::chrono::steady_clock;
 
 namespace {
-void emit(const std::string& metric, double value, const std::string& unit, nlohmann::json context) {
-  nlohmann::json j = {{"bench", "align"}, {"metric", metric}, {"value", value}, {"unit", unit}, {"threads", 1}};
-  j.update(context);
-  std::printf("%s\n", j.dump().c_str());
+struct Timing {
+  double wall_ms = 0, cpu_ms = 0;  // per call; on a busy shared machine wall also counts waits for a core
+};
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
 }
 template <typename F>
-double time_ms(int n, F&& f) {
+Timing time_ms(int n, F&& f) {
   const auto t0 = Clock::now();
+  const double c0 = thread_cpu_ms();
   for (int i = 0; i < n; ++i) f();
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count() / n;
+  return {std::chrono::duration<double, std::milli>(Clock::now() - t0).count() / n, (thread_cpu_ms() - c0) / n};
+}
+void emit(const std::string& metric, Timing t, nlohmann::json context) {
+  nlohmann::json j = {{"bench", "align"}, {"metric", metric}, {"value", t.wall_ms}, {"unit", "ms"},
+                      {"cpu_ms", t.cpu_ms}, {"threads", 1}};
+  j.update(context);
+  std::printf("%s\n", j.dump().c_str());
 }
 }  // namespace
 
@@ -40,12 +51,12 @@ int main(int argc, char** argv) try {
   cv::randu(frame, cv::Scalar::all(0), cv::Scalar::all(255));
   volatile int sink = 0;
   const int n1 = 200;
-  const double ms = time_ms(n1, [&] { sink = sink + align_frame(topo, f, source, frame, target, frame.size()).coverage.rows; });
+  const Timing ms = time_ms(n1, [&] { sink = sink + align_frame(topo, f, source, frame, target, frame.size()).coverage.rows; });
   const AlignedFrame a = align_frame(topo, f, source, frame, target, frame.size());
-  emit("align_frame_640x480", ms, "ms", {{"vertices", m.vertex_count()}, {"triangles", topo.triangles.size()},
+  emit("align_frame_640x480", ms, {{"vertices", m.vertex_count()}, {"triangles", topo.triangles.size()},
                                         {"covered_px", cv::countNonZero(a.coverage)}, {"iterations", n1}});
   const auto mask = region_mask(topo, "mouth");
-  emit("preview_frame_640x480", time_ms(n1, [&] { sink = sink + preview_frame(frame, a, topo, mask, true).rows; }), "ms",
+  emit("preview_frame_640x480", time_ms(n1, [&] { sink = sink + preview_frame(frame, a, topo, mask, true).rows; }),
        {{"iterations", n1}});
 
   // 300 × 300 frames of lip motion (10 s at 30 fps), a warped copy as the target.
@@ -61,11 +72,10 @@ int main(int argc, char** argv) try {
     }
   const int n2 = 10;
   const nlohmann::json ctx = {{"frames", {300, 300}}, {"loop_vertices", topo.inner_lip_loop.size()}, {"iterations", n2}};
-  emit("retime_cost_matrix_300x300", time_ms(n2, [&] { sink = sink + static_cast<int>(retime_cost_matrix(s, t).rows()); }),
-       "ms", ctx);
+  emit("retime_cost_matrix_300x300", time_ms(n2, [&] { sink = sink + static_cast<int>(retime_cost_matrix(s, t).rows()); }), ctx);
   const Eigen::MatrixXd c = retime_cost_matrix(s, t);
-  emit("dtw_300x300", time_ms(n2, [&] { sink = sink + static_cast<int>(dtw(c).path.size()); }), "ms", ctx);
-  emit("retime_300x300", time_ms(n2, [&] { sink = sink + static_cast<int>(retime(s, t, {}).map.size()); }), "ms", ctx);
+  emit("dtw_300x300", time_ms(n2, [&] { sink = sink + static_cast<int>(dtw(c).path.size()); }), ctx);
+  emit("retime_300x300", time_ms(n2, [&] { sink = sink + static_cast<int>(retime(s, t, {}).map.size()); }), ctx);
   return 0;
 } catch (const Error& e) {
   std::fprintf(stderr, "bench_align: %s\n", e.what());

@@ -25,8 +25,10 @@
 //   - mask_core(): masked vertices at least `rings_inside` edges from the
 //     boundary; if none is that deep, the deepest non-boundary vertices.
 // Cost: align_frame is two z-buffer passes (source and target frame) over the
-//   triangles' bounding boxes plus one remap: ≈ 1–2 ms at 640×480 for the
-//   469-vertex default model (bench/bench_align). Masks are O(K + triangles).
+//   triangles' bounding boxes plus bilinear sampling of the covered pixels:
+//   7.5 ms CPU at 640×480 for the 469-vertex default model, measured on a
+//   busy shared 2-core machine (bench/bench_align); preview ≈ 1 ms. Masks
+//   are O(K + triangles).
 // Errors: facebooth::Error "align: …" / "mask …: …" for inputs that do not fit
 //   the topology (wrong vertex count, empty or non-BGR frame, painted mask of
 //   another size, unknown region name).

@@ -82,7 +82,7 @@ Mask close_mask(const Topology& topo, Mask m) {
     if (m[v] || seen[v]) continue;
     std::vector<size_t> comp{v};
     seen[v] = 1;
-    for (size_t i = 0; i < comp.size() && comp.size() <= 3; ++i)
+    for (size_t i = 0; i < comp.size(); ++i)  // the whole component, so no vertex of it is judged twice
       for (int32_t u : nb[comp[i]])
         if (!m[static_cast<size_t>(u)] && !seen[static_cast<size_t>(u)]) {
           seen[static_cast<size_t>(u)] = 1;

@@ -25,8 +25,8 @@
 //     Off: one entry per target frame, the source frame at the same time,
 //     map[k] = round(k · source_fps / target_fps), clamped; no DTW, cost 0.
 //   - retime_plot(): the paper's Fig. 4 (before / after panels).
-// Cost: the cost matrix is O(N_S · N_T · L²) (≈ 60 ms for 300 × 300 frames,
-//   L ≈ 20); DTW is O(N_S · N_T) time and memory (bench/bench_align).
+// Cost: the cost matrix is O(N_S · N_T · L²) (62 ms CPU for 300 × 300 frames,
+//   L = 20); DTW is O(N_S · N_T) time and memory (0.4 ms); bench/bench_align.
 // Errors: facebooth::Error "retime: …" for empty sequences, frames whose loop
 //   size changes, non-positive fps or σ.
 // Thread-safety: pure functions; no state.

@@ -188,3 +188,30 @@ TEST_CASE("preview: aligned source inside the masked coverage, the target elsewh
   CHECK(cv::countNonZero(diff) > 200);
   CHECK_THROWS_AS(preview_frame(cv::Mat(10, 10, CV_8UC3), a, topo(), mouth, false), Error);
 }
+
+TEST_CASE("painted masks are closed: a one-vertex hole is filled, a real hole is kept") {
+  const FaceModel& model = test::face_model();
+  const Eigen::VectorXf f = model.face(model.mean());
+  const Pose p = Pose::frontal(20, {320, 200});
+  const cv::Mat frame(480, 640, CV_8UC3, cv::Scalar(90, 90, 90));
+  const AlignedFrame a = align_frame(topo(), f, p, frame, p, frame.size());
+  const int32_t nose = topo().landmarks[30];
+  const cv::Point at(static_cast<int>(std::lround(a.target_xy(0, nose))), static_cast<int>(std::lround(a.target_xy(1, nose))));
+  cv::Mat painted(frame.size(), CV_8U, cv::Scalar(255));
+  cv::circle(painted, at, 1, cv::Scalar(0), -1);  // misses only the nose-tip vertex
+  const auto pin = painted_mask(topo(), painted, a.target_xy, a.visible);
+  CHECK(pin[static_cast<size_t>(nose)]);
+  CHECK(loops_of(mask_boundary(topo(), pin)).size() == 1);
+
+  painted.setTo(255);
+  cv::circle(painted, at, 40, cv::Scalar(0), -1);  // a 2 cm hole around the nose tip
+  const auto holed = painted_mask(topo(), painted, a.target_xy, a.visible);
+  int inside = 0, kept = 0;
+  for (Eigen::Index v = 0; v < a.target_xy.cols(); ++v)
+    if (cv::norm(cv::Point2f(a.target_xy(0, v), a.target_xy(1, v)) - cv::Point2f(at)) < 35 && a.visible[static_cast<size_t>(v)])
+      ++inside, kept += !holed[static_cast<size_t>(v)];
+  CHECK(inside > 4);
+  CHECK(kept == inside);
+  check_closed(holed);
+  CHECK(loops_of(mask_boundary(topo(), holed)).size() == 2);  // the outer loop and the hole's
+}
