@@ -85,7 +85,9 @@ struct BlendInput {
   // are skipped (the polygon runs straight past them); a loop left with < 3
   // vertices is dropped.
   std::vector<std::vector<int32_t>> seam_loops;
-  cv::Mat aligned_source;              // CV_8UC3 BGR, target size
+  // CV_8UC3 BGR, target size; must be valid within 1 px of every seam vertex
+  // and inside the region (the seam lies inside the rendered source face).
+  cv::Mat aligned_source;
   cv::Mat target;                      // CV_8UC3 BGR target frame
 };
 
