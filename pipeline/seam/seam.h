@@ -25,9 +25,12 @@
 //     vertices are source-labelled (seam_mask draws it, seam_loops bounds it,
 //     the blend stage composites it).
 //   - Metrics (issue 6 item 5): seam_colour_difference(), label_change_rate().
-// Cost: one graph of (active, free vertex-frames) nodes; 300 frames × 469
-//   vertices ≈ 0.1–0.3 s on one core (bench/bench_seam). seam_loops / seam_mask
-//   are O(triangles) per frame.
+// Cost: one graph whose nodes are the free vertex-frames (active, not hard),
+//   built and cut in one call; peak memory ≈ 300 bytes a vertex-frame with the
+//   problem itself (47 MB for 300 × 469). bench_seam, CPU time on one core:
+//   300 frames × 469 vertices 0.14 s (per-frame, no temporal edges: 0.04 s);
+//   × 2025 vertices 2.5 s (0.5 s per-frame): BK's augmenting paths grow long
+//   along the temporal chains. seam_loops / seam_mask: O(triangles) a frame.
 // Errors: facebooth::Error "seam problem: <problem>" for inconsistent sizes,
 //   indices out of range, or a vertex hard-labelled both source and target.
 // Thread-safety: every function is pure; call concurrently on different data.
@@ -57,7 +60,8 @@ struct SeamProblem {
   // 0 = outside, always target.
   std::vector<std::vector<uint8_t>> active;
   std::vector<int32_t> target_hard;              // target in every frame (the mask's boundary loop)
-  std::vector<std::vector<int32_t>> source_hard; // the core: per frame (T lists) or one list for all (1 list)
+  // The core: one list a frame (T lists), one list for all frames, or none.
+  std::vector<std::vector<int32_t>> source_hard;
   bool temporal = true;  // false = comparator (b): each frame cut on its own
   // ε inside each inverse of Eq. 8, in 8-bit colour units: about the noise
   // floor of ‖ΔI‖ between two frames of compressed video (σ ≈ 1–1.5 per

@@ -29,7 +29,7 @@ const FaceScene& face_scene() {
     const std::set<int32_t> loop(sc.topo.boundary_loop.begin(), sc.topo.boundary_loop.end());
     for (int i = 0; i < m.vertex_count(); ++i) {
       const float h = (sc.P(1, i) - ycore) / (ytop - ycore);
-      if (h > 0.4f && h < 0.65f && !loop.count(i)) sc.bar.push_back(i);
+      if (h > 0.35f && h < 0.75f && !loop.count(i)) sc.bar.push_back(i);
     }
     return sc;
   }();

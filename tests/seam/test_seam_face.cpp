@@ -17,11 +17,11 @@ using namespace facebooth::test;
 
 TEST_CASE("the default model's face scene: core inside, bar across the forehead to the mask's edge") {
   const FaceScene& s = face_scene();
-  INFO("vertices " << s.topo.landmarks.size() << " landmarks, core " << s.core.size() << ", bar " << s.bar.size()
+  INFO("vertices " << s.xy.cols() << ", core " << s.core.size() << ", bar " << s.bar.size()
                    << ", boundary " << s.topo.boundary_loop.size());
   CHECK(s.xy.cols() >= 468);
   CHECK(s.core.size() >= 40);
-  CHECK(s.bar.size() >= 6);
+  CHECK(s.bar.size() >= 15);
   // The bar reaches vertices next to the boundary loop on both sides, so the
   // mask boundary itself crosses it, and never touches the core.
   const std::set<int32_t> loop(s.topo.boundary_loop.begin(), s.topo.boundary_loop.end());
