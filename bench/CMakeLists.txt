@@ -7,3 +7,11 @@ foreach(b ${_benches})
   add_executable(${n} ${b})
   target_link_libraries(${n} PRIVATE fb_common nlohmann_json::nlohmann_json ${FACEBOOTH_LIBS})
 endforeach()
+# bench_daemon drives the daemon library (firmware-app/daemon) and the fixtures.
+if(TARGET bench_daemon)
+  target_link_libraries(bench_daemon PRIVATE fb_daemon fb_fixtures)
+endif()
+# bench_track reads a ../shared/media clip by default.
+if(TARGET bench_track)
+  target_compile_definitions(bench_track PRIVATE FACEBOOTH_BENCH_SHARED="${FACEBOOTH_SHARED_DIR}")
+endif()

@@ -132,7 +132,7 @@ void refine_identity(const FaceModel& model, std::vector<IdentitySample>& sample
     const Eigen::VectorXf mean = model.face(model.mean());
     auto pos = [&](int32_t v) { return mean.segment<3>(3 * v).cast<double>(); };
     const double height = (pos(topo.landmarks[19]) - pos(topo.landmarks[8])).norm();
-    const double sigma2 = std::pow(0.25 * height, 2);
+    const double sigma2 = std::pow(options.identity_offset_radius * height, 2);
     Eigen::MatrixXd Phi(kNumLandmarks, kNumLandmarks);
     for (int i = 0; i < kNumLandmarks; ++i)
       for (int j = 0; j < kNumLandmarks; ++j)

@@ -62,6 +62,13 @@ struct OnlineTracker::Impl {
   bool keep = false;
   std::vector<FrameMarkers> markers;
 
+  // Fewer than half the landmarks followed by LK: not the same face any more.
+  static bool flow_lost(const std::vector<uchar>& status) {
+    int ok = 0;
+    for (int i = 0; i < kNumLandmarks && i < static_cast<int>(status.size()); ++i) ok += status[static_cast<size_t>(i)] != 0;
+    return ok < kNumLandmarks / 2;
+  }
+
   void lose() {
     have_prev = false;
     filter.reset();
@@ -99,6 +106,9 @@ struct OnlineTracker::Impl {
       lm.box = box_from_landmarks(lm);
       have_lm = true;
       st.keyframe = true;
+    } else if (use_prev && flow_lost(status)) {
+      // The image under the face stopped matching the last frame (cut, occlusion,
+      // the face left): only a detection may say the face is still there.
     } else if (use_prev) {
       Landmarks68 predicted = prev_lm;
       for (int i = 0; i < kNumLandmarks; ++i)

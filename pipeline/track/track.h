@@ -72,15 +72,16 @@ struct TrackOptions {
   bool use_flow = true;           // LK flow of mesh vertices as soft markers
   float flow_weight = 0.1f;       // per flow marker, relative to a landmark's 1
   float jaw_weight = 0.5f;        // jaw-line landmarks are the least reliable
-  float expression_prior = 0.01f; // temporal prior toward the previous weights (solve_attribute)
+  float expression_prior = 0.002f; // temporal prior toward the previous weights (solve_attribute)
   float ridge = 1e-4f;             // expression and viseme (Eq. 4's ridge toward the mean)
   float identity_ridge = 1e-3f;
   // Ridge of the identity's corrective offsets (relative to the data): 0 = none,
   // only the model's identity space; larger = offsets held closer to zero.
   double identity_offsets = 0.05;
+  double identity_offset_radius = 0.1;  // RBF width that spreads them, × face height (brow–chin)
   double lost_iod = 0.12;         // landmark RMS residual / inter-ocular distance that means lost
   // One-Euro filter (Casiez et al. 2012) on pose and weights, cut-offs in Hz.
-  double filter_min_cutoff = 3.0;
+  double filter_min_cutoff = 8.0;
   double filter_beta = 0.02;      // per unit of the signal's speed (pixels/s for translation)
   bool filter = true;
 };

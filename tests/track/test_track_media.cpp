@@ -2,6 +2,7 @@
 #include <catch2/catch.hpp>
 
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 
 #include "pipeline/media/media.h"
@@ -20,6 +21,18 @@ const LandmarkDetector& detector() {
 }
 std::string media(const std::string& name) { return std::string(FACEBOOTH_SHARED_DIR) + "/media/" + name; }
 }  // namespace
+
+TEST_CASE("every ../shared/media clip: the track holds on >= 95 % of frames, landmark error <= 0.03 IOD") {
+  for (const char* clip : {"clip_lp_d18_man_greybg_expressions.mp4", "clip_lp_d10_woman_selfie_talking.mp4",
+                           "clip_vr_4_woman_bluebg_talking.mp4", "clip_grid_swiz3n_man_bluebg_talking_lowres.mpg"}) {
+    const Track t = track_video(media(clip), model(), detector());
+    const double held = static_cast<double>(t.tracked_count()) / static_cast<double>(t.frames.size());
+    std::printf("%s: %zu frames, held %.1f %%, landmark_error_iod %.4f, mean confidence %.2f\n", clip,
+                t.frames.size(), 100 * held, t.mean_landmark_error_iod(), t.mean_confidence());
+    CHECK(held >= 0.95);
+    CHECK(t.mean_landmark_error_iod() <= 0.03);
+  }
+}
 
 TEST_CASE("measure: model fit floor on a real frame", "[.measure]") {
   VideoReader r(media("clip_lp_d18_man_greybg_expressions.mp4"));
@@ -50,21 +63,21 @@ TEST_CASE("measure: model fit floor on a real frame", "[.measure]") {
   }
 }
 
-TEST_CASE("measure: tracker variants on d18", "[.measure2]") {
-  VideoReader r(media("clip_lp_d18_man_greybg_expressions.mp4"));
+TEST_CASE("measure: tracker variants", "[.measure2]") {
+  const char* clip = std::getenv("CLIP") ? std::getenv("CLIP") : "clip_lp_d18_man_greybg_expressions.mp4";
+  VideoReader r(media(clip));
   std::vector<Frame> frames;
   Frame f;
-  while (r.read(f) && frames.size() < 60) frames.push_back(f);
+  while (r.read(f) && frames.size() < 150) frames.push_back(f);
   struct V { const char* name; TrackOptions o; };
   std::vector<V> vs;
   TrackOptions base;
-  vs.push_back({"default", base});
-  { TrackOptions o = base; o.filter = false; vs.push_back({"no filter", o}); }
-  { TrackOptions o = base; o.use_flow = false; vs.push_back({"no flow", o}); }
-  { TrackOptions o = base; o.flow_weight = 0.1f; vs.push_back({"flow 0.1", o}); }
-  { TrackOptions o = base; o.flow_weight = 0.1f; o.filter_min_cutoff = 3; vs.push_back({"fl.1 cut3", o}); }
-  { TrackOptions o = base; o.flow_weight = 0.1f; o.filter_min_cutoff = 5; vs.push_back({"fl.1 cut5", o}); }
-  { TrackOptions o = base; o.flow_weight = 0.1f; o.filter_min_cutoff = 3; o.expression_prior = 0.01f; vs.push_back({"fl.1 c3 p.01", o}); }
+  base.identity_offset_radius = 0.1;
+  vs.push_back({"r.1", base});
+  { TrackOptions o = base; o.filter_min_cutoff = 6; vs.push_back({"cut6", o}); }
+  { TrackOptions o = base; o.filter_min_cutoff = 10; vs.push_back({"cut10", o}); }
+  { TrackOptions o = base; o.filter_min_cutoff = 6; o.filter_beta = 0.2; vs.push_back({"cut6 b.2", o}); }
+  { TrackOptions o = base; o.filter_min_cutoff = 6; o.expression_prior = 0.002f; vs.push_back({"cut6 p.002", o}); }
   for (const V& v : vs) {
     OnlineTracker on(model(), detector().clone(), v.o);
     for (const Frame& fr : frames) on.push(fr);
