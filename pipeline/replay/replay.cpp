@@ -273,7 +273,8 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   result.stage_seconds["blend"] = blend_s;
   result.stage_seconds["encode"] = encode_s;
   result.metrics["flicker"] = temporal_flicker(small_out, small_tgt, small_mask);
-  if (psnr_n) result.metrics["psnr_face"] = psnr_sum / psnr_n;
+  // Identical pixels give +inf; JSON has no infinity, and 100 dB is "exact" for 8 bits.
+  if (psnr_n) result.metrics["psnr_face"] = std::min(100.0, psnr_sum / psnr_n);
   result.metrics["cover_scale"] = scale;
   return result;
 }

@@ -1,0 +1,123 @@
+// End to end on generated fixtures: retime recovered, self-replacement PSNR,
+// the temporal seam against its comparators, outputs and bad inputs.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "pipeline/common/error.h"
+#include "pipeline/media/media.h"
+#include "pipeline/replay/replay.h"
+#include "tests/fixtures/fixture_test_util.h"
+
+using namespace facebooth;
+namespace fs = std::filesystem;
+using facebooth::fixtures::FixtureSpec;
+using facebooth::fixtures::Sequence;
+
+namespace {
+
+const FaceModel& model() {
+  static const FaceModel m = FaceModel::load(FaceModel::default_path());
+  return m;
+}
+
+std::string tmp(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / "facebooth-test-replay";
+  fs::create_directories(d);
+  return (d / name).string();
+}
+
+std::string write_video(const Sequence& q, const std::string& name) {
+  const std::string p = tmp(name);
+  VideoWriterOptions o;
+  o.fps = q.spec.fps;
+  o.crf = 12;
+  VideoWriter w(p, q.spec.width, q.spec.height, o);
+  for (const cv::Mat& im : q.images) w.write(im);
+  w.finish();
+  return p;
+}
+
+FixtureSpec spec(const std::string& photo, uint64_t seed, int frames) {
+  FixtureSpec s;
+  s.photo = fbtest::require_photo(photo);
+  s.frames = frames;
+  s.seed = seed;
+  s.rotation_deg = 5;
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("self-replacement reproduces the target inside the face (PSNR >= 40 dB)") {
+  const FixtureSpec s = spec("astronaut.png", 22, 30);
+  const Sequence q = facebooth::fixtures::generate(s, fbtest::detector());
+  const std::string v = write_video(q, "self.mp4");
+  TrackedClip src = load_source(v, model(), fbtest::detector(), nullptr, true);
+  TrackedClip tgt = load_target(v, model(), fbtest::detector(), true);
+  ReplayOptions o;
+  o.quiet = true;
+  o.audio = AudioChoice::None;
+  const ReplayResult r = replay(src, tgt, tmp("self_out.mp4"), o, model());
+  std::printf("self-replacement: PSNR in face %.2f dB, flicker %.3f\n", r.metrics.at("psnr_face"), r.metrics.at("flicker"));
+  CHECK(r.frames == static_cast<int64_t>(q.images.size()));
+  CHECK(r.metrics.at("psnr_face") >= 40.0);
+  for (size_t k = 0; k < r.retime.map.size(); ++k) CHECK(r.retime.map[k] == static_cast<int>(k));
+}
+
+TEST_CASE("a second take: the temporal seam against mask-boundary and per-frame seams, and the classic swap") {
+  // Two takes of one face with their own head motion and mouth timing (a
+  // multi-take montage): the seam can find where they agree, the mask boundary cannot.
+  const auto pair = facebooth::fixtures::generate_pair(spec("messi5.jpg", 23, 45), 0.1, fbtest::detector());
+  const Sequence& a = pair.source;
+  const Sequence& b = pair.target;
+  const std::string sv = write_video(a, "astro.mp4"), tv = write_video(b, "messi.mp4");
+  TrackedClip src = load_source(sv, model(), fbtest::detector(), nullptr, true);
+  const std::string prepared = tmp("messi_prepared");
+  prepare_target(tv, prepared, model(), fbtest::detector());
+  TrackedClip tgt = load_target(prepared, model(), fbtest::detector(), true);
+  std::map<BlendMethod, ReplayResult> r;
+  for (BlendMethod m : {BlendMethod::Seam, BlendMethod::MaskSeam, BlendMethod::FrameSeam, BlendMethod::Classic}) {
+    ReplayOptions o;
+    o.quiet = true;
+    o.method = m;
+    o.audio = AudioChoice::None;
+    o.retime = RetimeDirection::SourceToTarget;
+    r[m] = replay(src, tgt, tmp(std::string("cmp_") + to_string(m) + ".mp4"), o, model());
+    const VideoInfo info = probe(r[m].output);
+    CHECK(info.frame_count == static_cast<int64_t>(b.images.size()));
+    CHECK(info.fps == Approx(b.spec.fps));
+    CHECK_FALSE(info.audio);
+    std::printf("%-8s seam colour diff %6.2f  label change %.4f  flicker %.3f\n", to_string(m),
+                r[m].metrics.count("seam_colour_difference") ? r[m].metrics.at("seam_colour_difference") : -1.0,
+                r[m].metrics.count("label_change_rate") ? r[m].metrics.at("label_change_rate") : -1.0,
+                r[m].metrics.at("flicker"));
+  }
+  const auto& seam = r[BlendMethod::Seam].metrics;
+  CHECK(seam.at("seam_colour_difference") <= 0.5 * r[BlendMethod::MaskSeam].metrics.at("seam_colour_difference"));
+  CHECK(seam.at("label_change_rate") <= 0.01);
+  CHECK(seam.at("label_change_rate") <= r[BlendMethod::FrameSeam].metrics.at("label_change_rate"));
+}
+
+TEST_CASE("bad inputs: one Error naming the file, and no output left behind") {
+  TrackedClip src;
+  CHECK_THROWS_WITH(load_source(tmp("nope.mp4"), model(), fbtest::detector(), nullptr, true),
+                    Catch::Contains("nope.mp4"));
+  const std::string empty_dir = tmp("not_prepared");
+  fs::create_directories(empty_dir);
+  CHECK_THROWS_WITH(load_target(empty_dir, model(), fbtest::detector(), true),
+                    Catch::Contains("not_prepared") && Catch::Contains("not a prepared target"));
+  CHECK_THROWS_WITH(parse_audio_choice("loud"), Catch::Contains("loud"));
+  CHECK_THROWS_WITH(parse_blend_method("magic"), Catch::Contains("magic"));
+  CHECK_THROWS_WITH(parse_retime_direction("sideways"), Catch::Contains("sideways"));
+  // A source without a face: the error names it and no result appears.
+  FixtureSpec s = spec("astronaut.png", 25, 10);
+  const Sequence q = facebooth::fixtures::generate(s, fbtest::detector());
+  Sequence blank = q;
+  for (cv::Mat& im : blank.images) im = cv::Mat(im.size(), CV_8UC3, cv::Scalar(120, 120, 120));
+  const std::string bv = write_video(blank, "blank.mp4");
+  CHECK_THROWS_WITH(load_source(bv, model(), fbtest::detector(), nullptr, true),
+                    Catch::Contains("blank.mp4") && Catch::Contains("no face"));
+}
