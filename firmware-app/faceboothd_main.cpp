@@ -1,19 +1,56 @@
 // faceboothd: the appliance daemon (button -> record take -> composite).
-//
-// Not built yet: the state machine, GPIO trigger, V4L2/libcamera capture and
-// systemd integration are issue 7. Until then the daemon refuses to start with
-// a clear message instead of pretending to run.
+// A thin program over firmware-app/daemon (daemon.h): config, signals, exit codes.
+//   faceboothd [-c CONFIG] [--check]
+// Exit: 0 after SIGTERM/SIGINT, 1 on an Error (one line on stderr), 2 on bad arguments.
+#include <pthread.h>
+#include <signal.h>
+
+#include <atomic>
 #include <cstdio>
+#include <thread>
 
 #include <CLI/CLI.hpp>
 
+#include "firmware-app/daemon/config.h"
+#include "firmware-app/daemon/daemon.h"
+#include "pipeline/common/error.h"
+
 int main(int argc, char** argv) {
-  CLI::App app{"faceboothd: the facebooth appliance daemon"};
+  CLI::App app{"faceboothd: the facebooth appliance daemon (docs/daemon.md)"};
   std::string config = "/etc/facebooth/faceboothd.toml";
-  app.add_option("-c,--config", config, "configuration file (TOML)");
+  bool check = false;
+  app.add_option("-c,--config", config, "configuration file (TOML)")->capture_default_str();
+  app.add_flag("--check", check, "read and check the configuration, print nothing, exit 0 if it is good");
   CLI11_PARSE(app, argc, argv);
-  std::fprintf(stderr,
-               "faceboothd: the daemon is not implemented yet (capture, trigger and the "
-               "record/composite state machine are still to come); use 'facebooth' for offline work\n");
-  return 3;
+
+  // SIGTERM/SIGINT are taken by a thread with sigwait (blocked everywhere
+  // else, inherited by every thread made after this).
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGTERM);
+  sigaddset(&set, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+
+  try {
+    facebooth::daemon::Config cfg = facebooth::daemon::load_config(config);
+    if (check) return 0;
+    facebooth::daemon::Daemon daemon(std::move(cfg));
+    std::atomic<bool> stop{false};
+    std::thread signals([&] {
+      int sig = 0;
+      sigwait(&set, &sig);
+      if (sig == SIGTERM || sig == SIGINT) {
+        std::fprintf(stderr, "faceboothd: %s: stopping after the current step\n", sig == SIGTERM ? "SIGTERM" : "SIGINT");
+        stop.store(true);
+        daemon.wake();
+      }
+    });
+    const int rc = daemon.run(stop);
+    if (!stop.load()) pthread_kill(signals.native_handle(), SIGTERM);  // run() ended by itself: free the thread
+    signals.join();
+    return rc;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "faceboothd: %s\n", e.what());
+    return 1;
+  }
 }

@@ -1,0 +1,88 @@
+// bench_daemon: end of a take -> composited result on disk, the booth's wait.
+// A 10 s 640x480 take (fake camera playing a generated fixture in real time,
+// tracked on the fly by the daemon's recorder) into a prepared 10 s target,
+// through Daemon::take_now() — the same path a button press takes.
+// Prints JSON lines; the target is <= 5 s (issue 7).
+//   bench_daemon [--frames N] [--width W] [--height H]
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <thread>
+#include <unistd.h>
+
+#include <nlohmann/json.hpp>
+
+#include "firmware-app/daemon/config.h"
+#include "firmware-app/daemon/daemon.h"
+#include "fixtures/fixtures.h"
+#include "pipeline/common/paths.h"
+#include "pipeline/media/media.h"
+#include "pipeline/model/model.h"
+#include "pipeline/replay/replay.h"
+
+using namespace facebooth;
+namespace fs = std::filesystem;
+
+int main(int argc, char** argv) {
+  int frames = 300, width = 640, height = 480;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (!std::strcmp(argv[i], "--frames")) frames = std::atoi(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--width")) width = std::atoi(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--height")) height = std::atoi(argv[i + 1]);
+  }
+  try {
+    const fs::path dir = fs::temp_directory_path() / ("facebooth-bench-daemon-" + std::to_string(getpid()));
+    fs::create_directories(dir);
+    LandmarkDetector detector;
+    fixtures::FixtureSpec spec;
+    spec.width = width;
+    spec.height = height;
+    spec.frames = frames;
+    spec.fps = 30;
+    const fixtures::Pair pair = fixtures::generate_pair(spec, 0.1 * (frames - 1) / spec.fps, detector);
+    for (const auto* q : {&pair.source, &pair.target}) {
+      VideoWriterOptions o;
+      o.fps = spec.fps;
+      VideoWriter w((dir / (q == &pair.source ? "source.mp4" : "target.mp4")).string(), width, height, o);
+      for (const auto& img : q->images) w.write(img);
+      w.finish();
+    }
+    const FaceModel model = FaceModel::load(FaceModel::default_path());
+    prepare_target((dir / "target.mp4").string(), (dir / "prepared").string(), model, detector);
+    std::FILE* f = std::fopen((dir / "presses.txt").c_str(), "w");
+    std::fclose(f);
+
+    daemon::Config cfg = daemon::parse_config(
+        "[camera]\nspec = \"file:" + (dir / "source.mp4").string() + "?pace=real\"\n[trigger]\nspec = \"script:" +
+            (dir / "presses.txt").string() + "\"\n[targets]\nfolders = [\"" + (dir / "prepared").string() +
+            "\"]\n[paths]\noutput = \"" + (dir / "output").string() + "\"\nstate = \"" + (dir / "state").string() +
+            "\"\n[replay]\naudio = \"none\"\n",
+        "bench.toml");
+    daemon::Daemon d(cfg);
+    const daemon::Job job = d.take_now();
+    if (job.state != daemon::Job::State::Done) {
+      std::fprintf(stderr, "bench_daemon: take failed: %s\n", job.error.c_str());
+      return 1;
+    }
+    const VideoInfo out = probe(job.output);
+    const nlohmann::json j = {{"bench", "daemon"},
+                              {"metric", "take_end_to_result_s"},
+                              {"value", job.processing_s},
+                              {"unit", "s"},
+                              {"target_s", 5.0},
+                              {"take_frames", job.frames},
+                              {"tracked_live", job.tracked_live},
+                              {"output_frames", out.frame_count},
+                              {"width", width},
+                              {"height", height},
+                              {"hardware_threads", std::thread::hardware_concurrency()}};
+    std::printf("%s\n", j.dump().c_str());
+    fs::remove_all(dir);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_daemon: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

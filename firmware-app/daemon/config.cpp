@@ -1,0 +1,248 @@
+// faceboothd config: TOML (toml++) -> Config, every key checked (config.h).
+#include "firmware-app/daemon/config.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include <toml++/toml.h>
+
+#include "pipeline/common/error.h"
+
+namespace facebooth::daemon {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+// The schema: table -> keys. Anything else in the file is an error.
+const std::map<std::string, std::set<std::string>>& schema() {
+  static const std::map<std::string, std::set<std::string>> s = {
+      {"camera", {"spec", "timeout_s"}},
+      {"trigger", {"spec"}},
+      {"led", {"spec"}},
+      {"targets", {"folders", "active"}},
+      {"take", {"length_s", "track_queue_frames"}},
+      {"paths", {"output", "state", "model", "predictor"}},
+      {"replay", {"mask", "retime", "audio", "method", "crf"}},
+      {"audio", {"capture"}},
+      {"status", {"listen"}},
+  };
+  return s;
+}
+
+class Reader {
+ public:
+  Reader(const toml::table& root, std::string file) : root_(root), file_(std::move(file)) {}
+
+  [[noreturn]] void fail(const std::string& key, const std::string& problem, const toml::node* n = nullptr) const {
+    const int line = n ? static_cast<int>(n->source().begin.line) : 0;
+    throw Error(file_ + ":" + std::to_string(line), key + ": " + problem);
+  }
+
+  const toml::node* node(const std::string& table, const std::string& key) const {
+    const toml::table* t = root_[table].as_table();
+    return t ? t->get(key) : nullptr;
+  }
+
+  void string(const std::string& table, const std::string& key, std::string& out, bool required = false) const {
+    const toml::node* n = node(table, key);
+    if (!n) {
+      if (required) fail(table + "." + key, "missing (required)");
+      return;
+    }
+    const auto v = n->value<std::string>();
+    if (!n->is_string() || !v) fail(table + "." + key, "must be a string", n);
+    out = *v;
+  }
+
+  void number(const std::string& table, const std::string& key, double& out, double lo, double hi) const {
+    const toml::node* n = node(table, key);
+    if (!n) return;
+    if (!n->is_number()) fail(table + "." + key, "must be a number", n);
+    const double v = n->value<double>().value_or(NAN);
+    if (!(v >= lo && v <= hi)) {
+      std::ostringstream m;
+      m << v << " is out of range [" << lo << ", " << hi << "]";
+      fail(table + "." + key, m.str(), n);
+    }
+    out = v;
+  }
+
+  void integer(const std::string& table, const std::string& key, int& out, int lo, int hi) const {
+    const toml::node* n = node(table, key);
+    if (!n) return;
+    if (!n->is_integer()) fail(table + "." + key, "must be an integer", n);
+    const int64_t v = n->value<int64_t>().value_or(0);
+    if (v < lo || v > hi) {
+      fail(table + "." + key, std::to_string(v) + " is out of range [" + std::to_string(lo) + ", " +
+                                  std::to_string(hi) + "]", n);
+    }
+    out = static_cast<int>(v);
+  }
+
+  // A string the pipeline parses (parse_audio_choice, ...): its Error becomes ours.
+  template <typename T, typename Parse>
+  void choice(const std::string& table, const std::string& key, T& out, Parse parse) const {
+    std::string s;
+    string(table, key, s);
+    if (s.empty() && !node(table, key)) return;
+    try {
+      out = parse(s);
+    } catch (const std::exception& e) {
+      fail(table + "." + key, "'" + s + "' is not valid (" + e.what() + ")", node(table, key));
+    }
+  }
+
+  void check_unknown() const {
+    for (const auto& [k, v] : root_) {
+      const std::string name(k.str());
+      const auto it = schema().find(name);
+      if (it == schema().end()) fail(name, "unknown table (known: camera, trigger, led, targets, take, paths, replay, audio, status)", &v);
+      const toml::table* t = v.as_table();
+      if (!t) fail(name, "must be a table ([" + name + "])", &v);
+      for (const auto& [kk, vv] : *t) {
+        if (!it->second.count(std::string(kk.str()))) {
+          std::string known;
+          for (const auto& s : it->second) known += (known.empty() ? "" : ", ") + s;
+          fail(name + "." + std::string(kk.str()), "unknown key (known in [" + name + "]: " + known + ")", &vv);
+        }
+      }
+    }
+  }
+
+ private:
+  const toml::table& root_;
+  std::string file_;
+};
+
+bool has_scheme(const std::string& s, const std::string& scheme) { return s.rfind(scheme, 0) == 0; }
+
+}  // namespace
+
+StatusEndpoint parse_status_endpoint(const std::string& text, const std::string& where) {
+  StatusEndpoint e;
+  if (text.empty() || text == "none") return e;
+  if (has_scheme(text, "unix:")) {
+    e.kind = StatusEndpoint::Kind::Unix;
+    e.path = text.substr(5);
+    if (e.path.empty() || e.path[0] != '/') throw Error(where, "'" + text + "': unix: needs an absolute socket path");
+    return e;
+  }
+  const size_t colon = text.rfind(':');
+  if (colon == std::string::npos) throw Error(where, "'" + text + "' is neither <host>:<port> nor unix:<path>");
+  e.kind = StatusEndpoint::Kind::Tcp;
+  e.host = text.substr(0, colon);
+  if (e.host == "localhost") e.host = "127.0.0.1";
+  if (e.host != "127.0.0.1") throw Error(where, "'" + text + "': only the loopback address 127.0.0.1 is served");
+  const std::string port = text.substr(colon + 1);
+  char* end = nullptr;
+  const long p = std::strtol(port.c_str(), &end, 10);
+  if (port.empty() || *end != '\0' || p < 1 || p > 65535) throw Error(where, "'" + text + "': port must be 1..65535");
+  e.port = static_cast<int>(p);
+  return e;
+}
+
+Config parse_config(const std::string& text, const std::string& name) {
+  toml::table root;
+  try {
+    root = toml::parse(text, name);
+  } catch (const toml::parse_error& e) {
+    throw Error(name + ":" + std::to_string(e.source().begin.line), std::string(e.description()));
+  }
+  const Reader r(root, name);
+  r.check_unknown();
+
+  Config c;
+  c.file = name;
+  r.string("camera", "spec", c.camera, true);
+  r.number("camera", "timeout_s", c.camera_timeout_s, 0.1, 60);
+  r.string("trigger", "spec", c.trigger, true);
+  r.string("led", "spec", c.led);
+
+  if (const toml::node* n = r.node("targets", "folders")) {
+    const toml::array* a = n->as_array();
+    if (!a || a->empty()) r.fail("targets.folders", "must be a non-empty array of folder paths", n);
+    for (const auto& item : *a) {
+      const auto s = item.value<std::string>();
+      if (!item.is_string() || !s || s->empty()) r.fail("targets.folders", "every entry must be a folder path (string)", &item);
+      c.targets.push_back(*s);
+    }
+  } else {
+    r.fail("targets.folders", "missing (required: prepared target folders, see `facebooth prepare`)");
+  }
+  c.active_target = c.targets.front();
+  if (const toml::node* n = r.node("targets", "active")) {
+    std::string a;
+    r.string("targets", "active", a);
+    bool found = false;
+    for (const auto& t : c.targets) {
+      if (t == a || fs::path(t).filename() == a || fs::path(t).parent_path().filename() == a) {
+        c.active_target = t;
+        found = true;
+      }
+    }
+    if (!found) r.fail("targets.active", "'" + a + "' is not one of targets.folders (by path or folder name)", n);
+  }
+
+  r.number("take", "length_s", c.take_length_s, 0, 600);
+  r.integer("take", "track_queue_frames", c.track_queue_frames, 1, 100000);
+
+  r.string("paths", "output", c.output_dir);
+  r.string("paths", "state", c.state_dir);
+  r.string("paths", "model", c.model);
+  r.string("paths", "predictor", c.predictor);
+  for (const auto& [key, v] : {std::pair{"paths.output", &c.output_dir}, std::pair{"paths.state", &c.state_dir}}) {
+    if (v->empty()) r.fail(key, "must not be empty", r.node("paths", std::string(key).substr(6)));
+  }
+
+  r.string("replay", "mask", c.mask);
+  if (c.mask.empty()) r.fail("replay.mask", "must not be empty", r.node("replay", "mask"));
+  if (c.mask != "face" && c.mask != "eyes" && c.mask != "eyes-nose" && c.mask != "mouth" &&
+      fs::path(c.mask).extension() != ".png") {
+    r.fail("replay.mask", "'" + c.mask + "' is none of face, eyes, eyes-nose, mouth or a .png file", r.node("replay", "mask"));
+  }
+  r.choice("replay", "retime", c.retime, parse_retime_direction);
+  r.choice("replay", "audio", c.audio, parse_audio_choice);
+  r.choice("replay", "method", c.method, parse_blend_method);
+  r.integer("replay", "crf", c.crf, 0, 51);
+
+  r.string("audio", "capture", c.audio_capture);
+  if (!c.audio_capture.empty()) {
+    const toml::node* n = r.node("audio", "capture");
+    if (has_scheme(c.audio_capture, "alsa:")) {
+      if (c.audio_capture.size() == 5) r.fail("audio.capture", "alsa: needs a device (e.g. alsa:hw:1,0 or alsa:default)", n);
+    } else if (has_scheme(c.audio_capture, "test:")) {
+      char* end = nullptr;
+      const double hz = std::strtod(c.audio_capture.c_str() + 5, &end);
+      if (*end != '\0' || !(hz > 0 && hz < 20000)) r.fail("audio.capture", "test:<hz> needs a tone frequency in (0, 20000)", n);
+    } else {
+      r.fail("audio.capture", "'" + c.audio_capture + "' is neither alsa:<device> nor test:<hz>", n);
+    }
+  }
+  if (c.audio == AudioChoice::Source && c.audio_capture.empty()) {
+    r.fail("replay.audio", "'source' (dubbing) needs a sound to take: set audio.capture", r.node("replay", "audio"));
+  }
+
+  std::string listen;
+  r.string("status", "listen", listen);
+  try {
+    c.status = parse_status_endpoint(listen, "status.listen");
+  } catch (const Error& e) {
+    r.fail("status.listen", std::string(e.what()).substr(std::string("status.listen: ").size()), r.node("status", "listen"));
+  }
+  return c;
+}
+
+Config load_config(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(path, fs::exists(path) ? "cannot read the config file" : "config file does not exist");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return parse_config(ss.str(), path);
+}
+
+}  // namespace facebooth::daemon

@@ -1,0 +1,67 @@
+// faceboothd: the daemon's configuration (a TOML file, docs/daemon.md).
+//
+// Contract: load_config(path) reads and checks the whole file before the
+// daemon touches any device: every key has a default (docs/daemon.md lists
+// them), unknown tables or keys and bad values throw facebooth::Error with one
+// line "<file>:<line>: <key>: <problem>" (line 0 when the key is missing).
+// Checks are on the values only (a target folder is checked when the daemon
+// loads it; camera and trigger specs when they are built), so a config can be
+// validated on a machine without the booth's hardware (`faceboothd --check`).
+// Plain value type; no I/O besides reading the file.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "pipeline/replay/replay.h"
+
+namespace facebooth::daemon {
+
+struct StatusEndpoint {
+  enum class Kind { None, Tcp, Unix };
+  Kind kind = Kind::None;
+  std::string host = "127.0.0.1";  // Tcp: loopback only
+  int port = 0;                    // Tcp
+  std::string path;                // Unix
+};
+
+struct Config {
+  std::string file;  // where it was read from (subject of errors)
+
+  std::string camera;   // camera spec (capture/camera.h make_camera)
+  std::string trigger;  // trigger spec (capture/trigger.h make_trigger)
+  std::string led;      // status LED spec (capture/status_led.h), empty: none
+
+  std::vector<std::string> targets;  // prepared target folders (prepare_target)
+  std::string active_target;         // one of `targets`
+
+  double take_length_s = 0;     // 0: the active target's duration
+  int track_queue_frames = 90;  // frames waiting for the tracker before it falls back to the file
+  double camera_timeout_s = 2;  // no frame for this long mid-take: the camera failed
+
+  std::string output_dir = "/var/lib/facebooth/output";
+  std::string state_dir = "/var/lib/facebooth";
+  std::string model;      // empty: the installed default model
+  std::string predictor;  // empty: dlib's default 68-point predictor
+
+  // Replay (same meaning as `facebooth replay`'s options).
+  std::string mask = "face";
+  RetimeDirection retime = RetimeDirection::SourceToTarget;
+  AudioChoice audio = AudioChoice::Target;
+  BlendMethod method = BlendMethod::Seam;
+  int crf = 18;
+
+  // Audio recorded with the take: "" none, "alsa:<device>" (GStreamer's
+  // alsasrc), "test:<hz>" (a live audiotestsrc tone, for tests and demos).
+  std::string audio_capture;
+
+  StatusEndpoint status;  // GET /status server; None: only the status file
+};
+
+Config load_config(const std::string& path);
+// The same from text (tests); `name` is the file name used in errors.
+Config parse_config(const std::string& text, const std::string& name);
+
+StatusEndpoint parse_status_endpoint(const std::string& text, const std::string& where);
+
+}  // namespace facebooth::daemon

@@ -1,0 +1,298 @@
+// faceboothd state machine: idle -> recording -> processing -> idle (daemon.h).
+#include "firmware-app/daemon/daemon.h"
+
+#include <systemd/sd-daemon.h>
+
+#include <chrono>
+#include <condition_variable>
+#include <cstdio>
+#include <filesystem>
+#include <mutex>
+#include <optional>
+#include <thread>
+
+#include "capture/camera.h"
+#include "capture/clock.h"
+#include "capture/status_led.h"
+#include "capture/trigger.h"
+#include "firmware-app/daemon/audio_capture.h"
+#include "firmware-app/daemon/recorder.h"
+#include "firmware-app/daemon/status.h"
+#include "firmware-app/daemon/status_server.h"
+#include "pipeline/common/error.h"
+#include "pipeline/replay/replay.h"
+
+namespace facebooth::daemon {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const char* retime_name(RetimeDirection d) {
+  switch (d) {
+    case RetimeDirection::SourceToTarget: return "source";
+    case RetimeDirection::TargetToSource: return "target";
+    default: return "off";
+  }
+}
+const char* audio_name(AudioChoice a) {
+  return a == AudioChoice::Target ? "target" : a == AudioChoice::Source ? "source" : "none";
+}
+double seconds_since(int64_t us) { return static_cast<double>(steady_now_us() - us) * 1e-6; }
+
+// Feeds the systemd watchdog from its own thread while the state machine
+// shows signs of life (alive() within one watchdog interval): a replay stuck
+// for longer than WatchdogSec gets the daemon restarted, and the job record
+// lets the restart try again.
+class Watchdog {
+ public:
+  Watchdog() {
+    uint64_t usec = 0;
+    if (sd_watchdog_enabled(0, &usec) <= 0 || usec == 0) return;
+    interval_us_ = static_cast<int64_t>(usec);
+    alive();
+    thread_ = std::thread([this] { run(); });
+    std::fprintf(stderr, "faceboothd: watchdog every %.1f s\n", static_cast<double>(interval_us_) * 0.5e-6);
+  }
+  ~Watchdog() {
+    {
+      std::lock_guard lock(mu_);
+      quit_ = true;
+    }
+    cv_.notify_all();
+    if (thread_.joinable()) thread_.join();
+  }
+  void alive() { last_.store(steady_now_us()); }
+
+ private:
+  void run() {
+    std::unique_lock lock(mu_);
+    while (!cv_.wait_for(lock, std::chrono::microseconds(interval_us_ / 2), [&] { return quit_; })) {
+      if (steady_now_us() - last_.load() < interval_us_) sd_notify(0, "WATCHDOG=1");
+    }
+  }
+  int64_t interval_us_ = 0;
+  std::atomic<int64_t> last_{0};
+  std::mutex mu_;
+  std::condition_variable cv_;
+  bool quit_ = false;
+  std::thread thread_;
+};
+
+}  // namespace
+
+struct Daemon::Impl {
+  Config cfg;
+  FaceModel model;
+  LandmarkDetector detector;
+  std::unique_ptr<Camera> camera;
+  std::unique_ptr<Trigger> trigger;
+  std::unique_ptr<StatusLed> led;
+  StatusBoard status;
+  std::unique_ptr<StatusServer> server;
+  Watchdog watchdog;
+  double take_length_s = 0;
+
+  explicit Impl(Config c)
+      : cfg(std::move(c)),
+        model(FaceModel::load(cfg.model.empty() ? FaceModel::default_path() : cfg.model)),
+        detector(cfg.predictor.empty() ? LandmarkDetector::kDefaultPredictor : cfg.predictor),
+        status(cfg.state_dir) {
+    fs::create_directories(cfg.output_dir);
+    fs::create_directories(fs::path(cfg.state_dir) / "takes");
+    camera = make_camera(cfg.camera);
+    trigger = make_trigger(cfg.trigger);
+    if (!cfg.led.empty()) led = make_status_led(cfg.led);
+    if (!cfg.audio_capture.empty()) check_audio_capture(cfg.audio_capture);
+    // The active target must be a prepared folder (its track is not recomputed per take).
+    if (!fs::exists(fs::path(cfg.active_target) / "target.json")) {
+      throw Error(cfg.active_target, "not a prepared target (no target.json; run `facebooth prepare`)");
+    }
+    const TrackedClip target = load_target(cfg.active_target, model, detector, true);
+    const double fps = target.track.fps > 0 ? target.track.fps : 30;
+    take_length_s = cfg.take_length_s > 0 ? cfg.take_length_s : static_cast<double>(target.track.frames.size()) / fps;
+    if (cfg.status.kind != StatusEndpoint::Kind::None) {
+      server = std::make_unique<StatusServer>(cfg.status, [this] { return status.json(); });
+    }
+  }
+
+  void set_led(StatusLed::Mode m) {
+    if (led) led->set(m);
+  }
+
+  void fail(Job& job, const std::string& why) {
+    job.state = Job::State::Failed;
+    job.error = why;
+    job.finished = now_iso8601();
+    save_job(cfg.state_dir, job);
+    status.error(job.id + ": " + why);
+    status.set_state("error", why, job.id);
+  }
+
+  void process(Job& job, int64_t take_end_us) {
+    const int64_t t0 = take_end_us > 0 ? take_end_us : steady_now_us();
+    job.state = Job::State::Processing;
+    save_job(cfg.state_dir, job);
+    status.set_state("processing", "replay into " + job.target, job.id);
+    set_led(StatusLed::Mode::Blink);
+    watchdog.alive();
+    try {
+      std::optional<Track> track;
+      if (!job.track.empty() && fs::exists(job.track)) track = Track::load(job.track, &model);
+      if (track && track->tracked_count() == 0) throw Error(job.take, "no face found in any frame");
+      TrackedClip source = load_source(job.take, model, detector, track ? &*track : nullptr, true);
+      if (source.track.tracked_count() == 0) throw Error(job.take, "no face found in any frame");
+      TrackedClip target = load_target(job.target, model, detector, true);
+      ReplayOptions o;
+      o.mask = job.mask;
+      o.retime = parse_retime_direction(job.retime);
+      o.audio = parse_audio_choice(job.audio);
+      o.method = parse_blend_method(job.method);
+      o.crf = job.crf;
+      o.quiet = true;
+      o.on_progress = [this](const std::string& stage, double fraction) {
+        watchdog.alive();
+        status.set_progress(fraction, stage);
+      };
+      const ReplayResult rr = replay(source, target, job.output, o, model);
+      job.state = Job::State::Done;
+      job.error.clear();
+      job.finished = now_iso8601();
+      job.processing_s = seconds_since(t0);
+      save_job(cfg.state_dir, job);
+      std::fprintf(stderr, "faceboothd: %s done: %s (%lld frames, %.2f s after the take)\n", job.id.c_str(),
+                   job.output.c_str(), static_cast<long long>(rr.frames), job.processing_s);
+      status.result(job.output);
+    } catch (const std::exception& e) {
+      fail(job, e.what());
+    }
+    set_led(StatusLed::Mode::Off);
+    status.set_state("idle", "waiting for the button");
+  }
+
+  Job take(const TriggerEvent& press) {
+    Job job;
+    job.id = new_job_id(cfg.state_dir, cfg.output_dir);
+    job.take = (fs::path(cfg.state_dir) / "takes" / (job.id + ".mp4")).string();
+    job.track = (fs::path(cfg.state_dir) / "takes" / (job.id + ".track.json")).string();
+    job.target = cfg.active_target;
+    job.output = (fs::path(cfg.output_dir) / (job.id + ".mp4")).string();
+    job.mask = cfg.mask;
+    job.retime = retime_name(cfg.retime);
+    job.audio = audio_name(cfg.audio);
+    job.method = to_string(cfg.method);
+    job.crf = cfg.crf;
+    job.created = now_iso8601();
+    save_job(cfg.state_dir, job);
+    char detail[64];
+    std::snprintf(detail, sizeof detail, "%.1f s take", take_length_s);
+    status.set_state("recording", detail, job.id);
+    set_led(StatusLed::Mode::On);
+
+    TakeRequest rq;
+    rq.take_path = job.take;
+    rq.length_s = take_length_s;
+    rq.queue_frames = cfg.track_queue_frames;
+    rq.camera_timeout_s = cfg.camera_timeout_s;
+    rq.audio_capture = cfg.audio_capture;
+    rq.started_by_us = press.time_us;
+    rq.on_frame = [&](int64_t recorded, int64_t length) {
+      watchdog.alive();
+      const double fps = static_cast<double>(length) / take_length_s;
+      status.set_progress(static_cast<double>(recorded) / static_cast<double>(length), "recording",
+                          static_cast<double>(length - recorded) / fps);
+    };
+    const TakeResult r = record_take(*camera, *trigger, model, detector, rq);
+    set_led(StatusLed::Mode::Off);
+    job.frames = r.frames;
+    job.filled_frames = r.filled;
+    job.tracked_live = r.tracked_live;
+    if (!r.error.empty()) {
+      if (r.take.empty()) job.take.clear();
+      fail(job, r.error);
+      status.set_state("idle", "waiting for the button");
+      return job;
+    }
+    std::fprintf(stderr, "faceboothd: %s recorded: %lld frames at %.2f fps (%lld filled, %lld tracked live)\n",
+                 job.id.c_str(), static_cast<long long>(r.frames), r.fps, static_cast<long long>(r.filled),
+                 static_cast<long long>(r.tracked_live));
+    try {
+      r.track.save(job.track);
+    } catch (const std::exception& e) {
+      job.track.clear();  // replay then tracks the take from the file
+      std::fprintf(stderr, "faceboothd: warning: %s\n", e.what());
+    }
+    job.state = Job::State::Recorded;
+    save_job(cfg.state_dir, job);
+    process(job, r.take_end_us);
+    return job;
+  }
+
+  // Leftovers of a crash: AtomicFile/VideoWriter temporaries (".<name>.tmp-…").
+  void remove_temporaries() {
+    for (const fs::path& dir : {fs::path(cfg.output_dir), fs::path(cfg.state_dir) / "takes"}) {
+      std::error_code ec;
+      for (const auto& e : fs::directory_iterator(dir, ec)) {
+        const std::string n = e.path().filename().string();
+        if (n.rfind(".take-", 0) == 0 && n.find(".tmp") != std::string::npos) fs::remove_all(e.path(), ec);
+        if (n.rfind("take-", 0) == 0 && (n.ends_with(".video.mp4") || n.ends_with(".wav"))) fs::remove(e.path(), ec);
+      }
+    }
+  }
+
+  void recover() {
+    remove_temporaries();
+    for (Job& job : unfinished(cfg.state_dir)) {
+      if (job.state == Job::State::Recording) {
+        std::fprintf(stderr, "faceboothd: %s was interrupted while recording; the take is lost\n", job.id.c_str());
+        fail(job, "interrupted during recording (daemon stopped or power lost)");
+        continue;
+      }
+      std::fprintf(stderr, "faceboothd: finishing %s (%s when the daemon stopped)\n", job.id.c_str(),
+                   to_string(job.state));
+      process(job, 0);
+    }
+  }
+};
+
+Daemon::Daemon(Config config) : impl_(std::make_unique<Impl>(std::move(config))) {}
+Daemon::~Daemon() = default;
+
+void Daemon::wake() { impl_->trigger->stop(); }
+
+void Daemon::process(Job& job, int64_t take_end_us) { impl_->process(job, take_end_us); }
+
+Job Daemon::take_now() {
+  TriggerEvent press;
+  press.time_us = steady_now_us();
+  return impl_->take(press);
+}
+
+int Daemon::run(const std::atomic<bool>& stop) {
+  Impl& d = *impl_;
+  d.recover();
+  d.status.set_state("idle", "waiting for the button");
+  sd_notify(0, "READY=1");
+  int64_t idle_since = steady_now_us();
+  while (!stop.load()) {
+    d.watchdog.alive();
+    std::optional<TriggerEvent> ev;
+    try {
+      ev = d.trigger->wait(std::chrono::milliseconds(200));
+    } catch (const std::exception& e) {
+      d.status.error(e.what());
+      d.status.set_state("error", e.what());
+      return 1;  // a broken trigger: nothing to carry on with; systemd restarts us
+    }
+    if (stop.load()) break;
+    if (!ev || ev->kind != TriggerEvent::Kind::Press) continue;
+    if (ev->time_us < idle_since) continue;  // pressed while busy: not a request for the next take
+    d.take(*ev);
+    idle_since = steady_now_us();
+  }
+  sd_notify(0, "STOPPING=1");
+  d.status.set_state("stopped", "");
+  return 0;
+}
+
+}  // namespace facebooth::daemon

@@ -1,0 +1,132 @@
+// faceboothd job records: JSON files in <state>/jobs, written atomically (job.h).
+#include "firmware-app/daemon/job.h"
+
+#include <algorithm>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "pipeline/common/atomic_file.h"
+#include "pipeline/common/error.h"
+
+namespace facebooth::daemon {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+const char* to_string(Job::State s) {
+  switch (s) {
+    case Job::State::Recording: return "recording";
+    case Job::State::Recorded: return "recorded";
+    case Job::State::Processing: return "processing";
+    case Job::State::Done: return "done";
+    case Job::State::Failed: return "failed";
+  }
+  return "?";
+}
+
+Job::State parse_job_state(const std::string& s, const std::string& subject) {
+  for (const auto st : {Job::State::Recording, Job::State::Recorded, Job::State::Processing, Job::State::Done,
+                        Job::State::Failed}) {
+    if (s == to_string(st)) return st;
+  }
+  throw Error(subject, "unknown job state '" + s + "'");
+}
+
+std::string job_path(const std::string& state_dir, const std::string& id) {
+  return (fs::path(state_dir) / "jobs" / (id + ".json")).string();
+}
+
+void save_job(const std::string& state_dir, const Job& j) {
+  const json o = {{"version", 1},          {"id", j.id},
+                  {"state", to_string(j.state)},
+                  {"take", j.take},        {"track", j.track},
+                  {"target", j.target},    {"output", j.output},
+                  {"options", {{"mask", j.mask}, {"retime", j.retime}, {"audio", j.audio}, {"method", j.method},
+                               {"crf", j.crf}}},
+                  {"frames", j.frames},    {"filled_frames", j.filled_frames},
+                  {"tracked_live", j.tracked_live},
+                  {"error", j.error},      {"created", j.created},
+                  {"finished", j.finished}, {"processing_s", j.processing_s}};
+  fs::create_directories(fs::path(state_dir) / "jobs");
+  write_file_atomically(job_path(state_dir, j.id), o.dump(2) + "\n");
+}
+
+Job load_job(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw Error(path, "cannot read job record");
+  try {
+    const json o = json::parse(in);
+    Job j;
+    j.id = o.at("id").get<std::string>();
+    j.state = parse_job_state(o.at("state").get<std::string>(), path);
+    j.take = o.at("take").get<std::string>();
+    j.track = o.value("track", "");
+    j.target = o.at("target").get<std::string>();
+    j.output = o.at("output").get<std::string>();
+    const json& op = o.at("options");
+    j.mask = op.at("mask").get<std::string>();
+    j.retime = op.at("retime").get<std::string>();
+    j.audio = op.at("audio").get<std::string>();
+    j.method = op.at("method").get<std::string>();
+    j.crf = op.value("crf", 18);
+    j.frames = o.value("frames", int64_t{0});
+    j.filled_frames = o.value("filled_frames", int64_t{0});
+    j.tracked_live = o.value("tracked_live", int64_t{0});
+    j.error = o.value("error", "");
+    j.created = o.value("created", "");
+    j.finished = o.value("finished", "");
+    j.processing_s = o.value("processing_s", 0.0);
+    return j;
+  } catch (const json::exception& e) {
+    throw Error(path, std::string("bad job record (") + e.what() + ")");
+  }
+}
+
+std::vector<Job> load_jobs(const std::string& state_dir) {
+  std::vector<Job> out;
+  const fs::path dir = fs::path(state_dir) / "jobs";
+  if (!fs::is_directory(dir)) return out;
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string name = e.path().filename().string();
+    if (e.is_regular_file() && e.path().extension() == ".json" && name[0] != '.') files.push_back(e.path());
+  }
+  std::sort(files.begin(), files.end());
+  for (const auto& f : files) out.push_back(load_job(f.string()));
+  return out;
+}
+
+std::vector<Job> unfinished(const std::string& state_dir) {
+  std::vector<Job> out;
+  for (auto& j : load_jobs(state_dir)) {
+    if (j.state != Job::State::Done && j.state != Job::State::Failed) out.push_back(std::move(j));
+  }
+  return out;
+}
+
+std::string now_iso8601() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  localtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%S%z", &tm);
+  return buf;
+}
+
+std::string new_job_id(const std::string& state_dir, const std::string& output_dir) {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  localtime_r(&t, &tm);
+  char stamp[32];
+  std::strftime(stamp, sizeof stamp, "take-%Y%m%d-%H%M%S", &tm);
+  for (int n = 1;; ++n) {
+    const std::string id = std::string(stamp) + "-" + std::to_string(n);
+    if (!fs::exists(job_path(state_dir, id)) && !fs::exists(fs::path(output_dir) / (id + ".mp4"))) return id;
+  }
+}
+
+}  // namespace facebooth::daemon

@@ -1,0 +1,61 @@
+// faceboothd: the daemon's status — state machine position, progress, results.
+//
+// Contract: StatusBoard holds one Status and publishes every change
+//   - to <state>/status.json (atomic write; progress-only changes at most
+//     every 200 ms, state changes always),
+//   - to systemd: sd_notify "STATUS=<one line>" (a no-op outside systemd),
+//   - to stderr as one journal-friendly line per state change
+//     ("faceboothd: state recording: take-… (10.0 s)"),
+//   - to whoever calls json() (the GET /status server).
+// `history` keeps the last 32 state changes (state + time) so a reader that
+// polls slowly still sees every transition.
+// States: starting, idle, recording, processing, error (camera failed, no
+// face, trigger broken; the daemon goes back to idle after a failed take and
+// stays in error only while it cannot serve at all, e.g. a missing target).
+// Thread safety: every member may be called from any thread.
+#pragma once
+
+#include <cstdint>
+#include <deque>
+#include <mutex>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+namespace facebooth::daemon {
+
+struct Status {
+  std::string state = "starting";
+  std::string detail;        // what it is doing, one line
+  std::string take;          // current take id
+  std::string stage;         // replay stage while processing
+  double progress = 0;       // 0..1 of the current state (recording: time; processing: replay)
+  double countdown_s = 0;    // recording: seconds left in the take
+  std::string last_result;   // path of the last output
+  std::string last_error;    // one line
+  int64_t takes_done = 0, takes_failed = 0;
+};
+
+class StatusBoard {
+ public:
+  explicit StatusBoard(std::string state_dir);
+
+  void set_state(const std::string& state, const std::string& detail, const std::string& take = "");
+  void set_progress(double progress, const std::string& stage = "", double countdown_s = -1);
+  void result(const std::string& output);  // a take finished: last_result, takes_done++
+  void error(const std::string& message);  // last_error, takes_failed++ (state unchanged)
+  Status get() const;
+  std::string json() const;  // the status document (docs/daemon.md)
+
+ private:
+  nlohmann::json to_json_locked() const;
+  void publish_locked(bool state_changed);
+
+  const std::string file_;
+  mutable std::mutex mu_;
+  Status s_;
+  std::deque<nlohmann::json> history_;
+  int64_t last_write_us_ = 0;
+};
+
+}  // namespace facebooth::daemon

@@ -1,0 +1,301 @@
+// faceboothd config, job records and the status server, without a camera.
+#include <catch2/catch.hpp>
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <cstring>
+#include <filesystem>
+#include <set>
+
+#include <nlohmann/json.hpp>
+
+#include "firmware-app/daemon/config.h"
+#include "firmware-app/daemon/job.h"
+#include "firmware-app/daemon/status.h"
+#include "firmware-app/daemon/status_server.h"
+#include "pipeline/common/error.h"
+#include "tests/daemon/daemon_test_util.h"
+
+using namespace facebooth;
+using namespace facebooth::daemon;
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kMinimal = R"(
+[camera]
+spec = "file:clip.mp4?pace=real"
+[trigger]
+spec = "script:events.txt"
+[targets]
+folders = ["/t/a", "/t/kiosk"]
+)";
+
+std::string error_of(const std::string& text) {
+  try {
+    parse_config(text, "booth.toml");
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST_CASE("config: defaults of every optional key", "[daemon][config]") {
+  const Config c = parse_config(kMinimal, "booth.toml");
+  CHECK(c.camera == "file:clip.mp4?pace=real");
+  CHECK(c.trigger == "script:events.txt");
+  CHECK(c.led.empty());
+  REQUIRE(c.targets.size() == 2);
+  CHECK(c.active_target == "/t/a");
+  CHECK(c.take_length_s == 0);
+  CHECK(c.track_queue_frames == 90);
+  CHECK(c.camera_timeout_s == 2);
+  CHECK(c.output_dir == "/var/lib/facebooth/output");
+  CHECK(c.state_dir == "/var/lib/facebooth");
+  CHECK(c.mask == "face");
+  CHECK(c.retime == RetimeDirection::SourceToTarget);
+  CHECK(c.audio == AudioChoice::Target);
+  CHECK(c.method == BlendMethod::Seam);
+  CHECK(c.crf == 18);
+  CHECK(c.audio_capture.empty());
+  CHECK(c.status.kind == StatusEndpoint::Kind::None);
+}
+
+TEST_CASE("config: every key read", "[daemon][config]") {
+  const Config c = parse_config(kMinimal + R"(
+[led]
+spec = "gpio:gpiochip0:27"
+[take]
+length_s = 4.5
+track_queue_frames = 12
+[paths]
+output = "/o"
+state = "/s"
+model = "/m.fbm"
+predictor = "/p.dat"
+[replay]
+mask = "mouth"
+retime = "off"
+audio = "source"
+method = "classic"
+crf = 23
+[audio]
+capture = "test:440"
+[status]
+listen = "localhost:8631"
+)" + std::string(""), "booth.toml");
+  CHECK(c.led == "gpio:gpiochip0:27");
+  CHECK(c.take_length_s == 4.5);
+  CHECK(c.track_queue_frames == 12);
+  CHECK(c.output_dir == "/o");
+  CHECK(c.state_dir == "/s");
+  CHECK(c.model == "/m.fbm");
+  CHECK(c.predictor == "/p.dat");
+  CHECK(c.mask == "mouth");
+  CHECK(c.retime == RetimeDirection::Off);
+  CHECK(c.audio == AudioChoice::Source);
+  CHECK(c.method == BlendMethod::Classic);
+  CHECK(c.crf == 23);
+  CHECK(c.audio_capture == "test:440");
+  CHECK(c.status.kind == StatusEndpoint::Kind::Tcp);
+  CHECK(c.status.host == "127.0.0.1");
+  CHECK(c.status.port == 8631);
+}
+
+TEST_CASE("config: active target by folder name", "[daemon][config]") {
+  std::string text = kMinimal;
+  text.replace(text.find("folders"), 0, "active = \"kiosk\"\n");
+  CHECK(parse_config(text, "booth.toml").active_target == "/t/kiosk");
+}
+
+TEST_CASE("config: one-line errors name the file, the line and the key", "[daemon][config]") {
+  // Each case: the text appended (or the whole file) and what the message must say.
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {kMinimal + "[take]\nlength = 3\n", "booth.toml:9: take.length: unknown key"},
+      {kMinimal + "[cammera]\nspec = \"x\"\n", "booth.toml:8: cammera: unknown table"},
+      {kMinimal + "[take]\nlength_s = -1\n", "booth.toml:9: take.length_s: -1 is out of range"},
+      {kMinimal + "[take]\nlength_s = \"ten\"\n", "booth.toml:9: take.length_s: must be a number"},
+      {kMinimal + "[take]\ntrack_queue_frames = 1.5\n", "take.track_queue_frames: must be an integer"},
+      {kMinimal + "[replay]\naudio = \"both\"\n", "booth.toml:9: replay.audio: 'both' is not valid"},
+      {kMinimal + "[replay]\naudio = \"source\"\n", "replay.audio: 'source' (dubbing) needs a sound to take"},
+      {kMinimal + "[replay]\nretime = \"sideways\"\n", "replay.retime: 'sideways' is not valid"},
+      {kMinimal + "[replay]\nmask = \"nose\"\n", "replay.mask: 'nose' is none of"},
+      {kMinimal + "[replay]\ncrf = 99\n", "replay.crf: 99 is out of range [0, 51]"},
+      {kMinimal + "[audio]\ncapture = \"pulse:x\"\n", "audio.capture: 'pulse:x' is neither"},
+      {kMinimal + "[audio]\ncapture = \"test:abc\"\n", "audio.capture: test:<hz>"},
+      {kMinimal + "[status]\nlisten = \"0.0.0.0:80\"\n", "status.listen: '0.0.0.0:80': only the loopback"},
+      {kMinimal + "[status]\nlisten = \"127.0.0.1:0\"\n", "status.listen: '127.0.0.1:0': port must be"},
+      {kMinimal + "[status]\nlisten = \"unix:rel.sock\"\n", "needs an absolute socket path"},
+      {kMinimal + "[targets2]\n", "targets2: unknown table"},
+      {"[trigger]\nspec = \"script:x\"\n[targets]\nfolders=[\"/t\"]\n", "booth.toml:0: camera.spec: missing (required)"},
+      {"[camera]\nspec = \"file:x\"\n[trigger]\nspec = \"script:x\"\n", "targets.folders: missing"},
+      {"[camera]\nspec = \"file:x\"\n[trigger]\nspec = \"script:x\"\n[targets]\nfolders = []\n",
+       "targets.folders: must be a non-empty array"},
+      {kMinimal + "[targets]\n", "booth.toml:"},  // a redefined table: toml++'s own parse error
+      {"[camera\n", "booth.toml:1: "},
+  };
+  for (const auto& [text, expected] : cases) {
+    const std::string m = error_of(text);
+    INFO(text);
+    CHECK(m.find(expected) != std::string::npos);
+    CHECK(m.find('\n') == std::string::npos);  // one line
+  }
+  std::string active = kMinimal;
+  active.replace(active.find("folders"), 0, "active = \"nope\"\n");
+  CHECK(error_of(active).find("targets.active: 'nope' is not one of targets.folders") != std::string::npos);
+  CHECK_THROWS_WITH(load_config("/nonexistent/booth.toml"), "/nonexistent/booth.toml: config file does not exist");
+}
+
+TEST_CASE("config: the shipped default config is valid", "[daemon][config]") {
+  const Config c = load_config(std::string(FACEBOOTH_SOURCE_DIR) + "/systemd/faceboothd.toml");
+  CHECK(c.camera.rfind("v4l2:", 0) == 0);
+  CHECK(c.trigger.rfind("gpio:", 0) == 0);
+  CHECK(c.active_target == "/var/lib/facebooth/targets/default");
+  CHECK(c.status.port == 8631);
+}
+
+TEST_CASE("job records: round trip, unfinished, unique ids", "[daemon][job]") {
+  const std::string dir = test::fresh_dir("jobs");
+  Job j;
+  j.id = "take-20240101-120000-1";
+  j.state = Job::State::Processing;
+  j.take = "/s/takes/a.mp4";
+  j.track = "/s/takes/a.track.json";
+  j.target = "/t/a";
+  j.output = "/o/a.mp4";
+  j.mask = "mouth";
+  j.retime = "off";
+  j.audio = "none";
+  j.method = "seam";
+  j.crf = 20;
+  j.frames = 91;
+  j.filled_frames = 2;
+  j.tracked_live = 80;
+  j.processing_s = 1.25;
+  save_job(dir, j);
+  const Job k = load_job(job_path(dir, j.id));
+  CHECK(k.id == j.id);
+  CHECK(k.state == Job::State::Processing);
+  CHECK(k.take == j.take);
+  CHECK(k.track == j.track);
+  CHECK(k.mask == "mouth");
+  CHECK(k.crf == 20);
+  CHECK(k.frames == 91);
+  CHECK(k.filled_frames == 2);
+  CHECK(k.tracked_live == 80);
+  CHECK(k.processing_s == 1.25);
+
+  Job done = j;
+  done.id = "take-20240101-120000-2";
+  done.state = Job::State::Done;
+  save_job(dir, done);
+  Job failed = j;
+  failed.id = "take-20240101-110000-1";
+  failed.state = Job::State::Failed;
+  save_job(dir, failed);
+  Job rec = j;
+  rec.id = "take-20240101-100000-1";
+  rec.state = Job::State::Recorded;
+  save_job(dir, rec);
+  CHECK(load_jobs(dir).size() == 4);
+  const auto open = unfinished(dir);
+  REQUIRE(open.size() == 2);
+  CHECK(open[0].id == rec.id);  // oldest first
+  CHECK(open[1].id == j.id);
+  // No temporaries left beside the records.
+  for (const auto& e : fs::directory_iterator(fs::path(dir) / "jobs")) CHECK(e.path().extension() == ".json");
+
+  std::set<std::string> ids;
+  for (int i = 0; i < 5; ++i) {
+    Job n;
+    n.id = new_job_id(dir, dir);
+    n.state = Job::State::Recording;
+    save_job(dir, n);
+    ids.insert(n.id);
+  }
+  CHECK(ids.size() == 5);
+
+  test::write_text(job_path(dir, "take-bad"), "{\"id\": 3}");
+  CHECK_THROWS_WITH(load_job(job_path(dir, "take-bad")), Catch::Contains("take-bad.json: bad job record"));
+}
+
+TEST_CASE("status: transitions in the file and in history", "[daemon][status]") {
+  const std::string dir = test::fresh_dir("status");
+  StatusBoard b(dir);
+  b.set_state("idle", "waiting");
+  b.set_state("recording", "3 s", "take-1");
+  b.set_progress(0.5, "recording", 1.5);
+  b.set_state("processing", "replay", "take-1");
+  b.result("/o/take-1.mp4");
+  b.set_state("idle", "waiting");
+  const auto j = nlohmann::json::parse(test::read_text(dir + "/status.json"));
+  CHECK(j["state"] == "idle");
+  CHECK(j["last_result"] == "/o/take-1.mp4");
+  CHECK(j["takes_done"] == 1);
+  std::vector<std::string> states;
+  for (const auto& h : j["history"]) states.push_back(h["state"]);
+  CHECK(states == std::vector<std::string>{"idle", "recording", "processing", "idle"});
+  CHECK(nlohmann::json::parse(b.json())["pid"] == static_cast<int64_t>(getpid()));
+}
+
+TEST_CASE("status server: the request parser", "[daemon][http]") {
+  const auto body = [] { return std::string("{\"state\":\"idle\"}"); };
+  const std::string ok = http_response("GET /status HTTP/1.1\r\nHost: x\r\n\r\n", body);
+  CHECK(ok.rfind("HTTP/1.0 200 OK\r\n", 0) == 0);
+  CHECK(ok.find("Content-Type: application/json") != std::string::npos);
+  CHECK(ok.find("Content-Length: 17\r\n") != std::string::npos);
+  CHECK(ok.substr(ok.size() - 17) == "{\"state\":\"idle\"}\n");
+  CHECK(http_response("GET /status?x=1 HTTP/1.0\r\n\r\n", body).rfind("HTTP/1.0 200", 0) == 0);
+  CHECK(http_response("GET / HTTP/1.0\n\n", body).rfind("HTTP/1.0 200", 0) == 0);
+  const std::string head = http_response("HEAD /status HTTP/1.0\r\n\r\n", body);
+  CHECK(head.rfind("HTTP/1.0 200", 0) == 0);
+  CHECK(head.size() == head.find("\r\n\r\n") + 4);
+  CHECK(http_response("GET /etc/passwd HTTP/1.0\r\n\r\n", body).rfind("HTTP/1.0 404", 0) == 0);
+  CHECK(http_response("POST /status HTTP/1.0\r\n\r\n", body).rfind("HTTP/1.0 405", 0) == 0);
+  CHECK(http_response("garbage", body).rfind("HTTP/1.0 400", 0) == 0);
+  CHECK(http_response("GET /status\r\n\r\n", body).rfind("HTTP/1.0 400", 0) == 0);
+  CHECK(http_response(std::string(5000, 'A'), body).rfind("HTTP/1.0 400", 0) == 0);
+}
+
+TEST_CASE("status server: GET over TCP loopback and a unix socket", "[daemon][http]") {
+  int calls = 0;
+  const auto body = [&] { return "{\"n\":" + std::to_string(++calls) + "}"; };
+  StatusEndpoint tcp;
+  tcp.kind = StatusEndpoint::Kind::Tcp;
+  tcp.port = 0;  // any free port
+  StatusServer server(tcp, body);
+  REQUIRE(server.port() > 0);
+  CHECK(test::http_get_tcp(server.port(), "GET /status HTTP/1.0\r\n\r\n").find("{\"n\":1}") != std::string::npos);
+  CHECK(test::http_get_tcp(server.port(), "GET /status HTTP/1.0\r\n\r\n").find("{\"n\":2}") != std::string::npos);
+  // A client that connects and says nothing is dropped; the next one is served.
+  {
+    const int idle = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<uint16_t>(server.port()));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    REQUIRE(::connect(idle, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
+    CHECK(test::http_get_tcp(server.port(), "GET /nope HTTP/1.0\r\n\r\n").rfind("HTTP/1.0 404", 0) == 0);
+    ::close(idle);
+  }
+  CHECK(calls == 2);
+
+  const std::string dir = test::fresh_dir("sock");
+  StatusEndpoint ux;
+  ux.kind = StatusEndpoint::Kind::Unix;
+  ux.path = dir + "/status.sock";
+  {
+    StatusServer us(ux, body);
+    CHECK(fs::is_socket(ux.path));
+    CHECK(test::http_get_unix(ux.path, "GET /status HTTP/1.0\r\n\r\n").find("{\"n\":3}") != std::string::npos);
+  }
+  CHECK_FALSE(fs::exists(ux.path));  // removed by the destructor
+  test::write_text(ux.path, "not a socket");
+  CHECK_THROWS_WITH(StatusServer(ux, body), Catch::Contains("exists and is not a socket"));
+}
