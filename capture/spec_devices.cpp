@@ -3,6 +3,7 @@
 #include <linux/videodev2.h>
 
 #include <cerrno>
+#include <cmath>
 
 #include "capture/camera.h"
 #include "capture/fake_camera.h"
