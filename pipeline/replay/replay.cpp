@@ -201,8 +201,8 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
               retime_plot(lower_lip_y(slips, topo), lower_lip_y(tlips, topo), result.retime));
   }
   const bool self = fs::weakly_canonical(source.video) == fs::weakly_canonical(target.video);
-  const int flicker_step = 2;  // flicker and PSNR on half-size frames: a quarter of the memory
-  std::vector<cv::Mat> small_out, small_tgt, small_mask;
+  const int flicker_step = 2;  // flicker on half-size frames: a quarter of the optical-flow cost
+  FlickerMeter flicker;         // streamed: no output frame is kept
   double psnr_sum = 0;
   int psnr_n = 0;
   double blend_s = 0, encode_s = 0;
@@ -255,9 +255,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
       cv::resize(out, so, size / flicker_step, 0, 0, cv::INTER_AREA);
       cv::resize(timg, st, size / flicker_step, 0, 0, cv::INTER_AREA);
       cv::resize(region, sm, size / flicker_step, 0, 0, cv::INTER_NEAREST);
-      small_out.push_back(so);
-      small_tgt.push_back(st);
-      small_mask.push_back(sm);
+      flicker.add(st, {so}, sm);
       const Clock::time_point te = Clock::now();
       writer.write(out);
       encode_s += seconds_since(te);
@@ -272,7 +270,13 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   result.stage_seconds["align"] = align_s;
   result.stage_seconds["blend"] = blend_s;
   result.stage_seconds["encode"] = encode_s;
-  result.metrics["flicker"] = temporal_flicker(small_out, small_tgt, small_mask);
+  if (flicker.frames() >= 2) {
+    try {
+      result.metrics["flicker"] = flicker.flicker();
+    } catch (const Error&) {
+      // A perfectly still target has no flicker scale; leave the metric out.
+    }
+  }
   // Identical pixels give +inf; JSON has no infinity, and 100 dB is "exact" for 8 bits.
   if (psnr_n) result.metrics["psnr_face"] = std::min(100.0, psnr_sum / psnr_n);
   result.metrics["cover_scale"] = scale;
