@@ -160,8 +160,11 @@ struct Daemon::Impl {
       job.finished = now_iso8601();
       job.processing_s = seconds_since(t0);
       save_job(cfg.state_dir, job);
-      std::fprintf(stderr, "faceboothd: %s done: %s (%lld frames, %.2f s after the take)\n", job.id.c_str(),
-                   job.output.c_str(), static_cast<long long>(rr.frames), job.processing_s);
+      std::string stages;
+      for (const auto& [stage, sec] : rr.stage_seconds) stages += " " + stage + " " + std::to_string(sec).substr(0, 5);
+      std::fprintf(stderr, "faceboothd: %s done: %s (%lld frames, %.2f s after the take; replay s:%s)\n",
+                   job.id.c_str(), job.output.c_str(), static_cast<long long>(rr.frames), job.processing_s,
+                   stages.c_str());
       status.result(job.output);
     } catch (const std::exception& e) {
       fail(job, e.what());

@@ -77,8 +77,9 @@ TEST_CASE("faceboothd: a press records a take and composites it (dubbing: the ta
                               "[replay]\naudio = \"source\"\n[audio]\ncapture = \"test:440\"\n[status]\nlisten = \"127.0.0.1:" +
                                   std::to_string(port) + "\"\n");
   DaemonProcess d(b.config, b.log);
-  const json s = wait_status(b.state, [](const json& j) { return j["takes_done"] == 1 || j["takes_failed"] == 1; },
-                             180, &d);
+  const json s = wait_status(
+      b.state, [](const json& j) { return (j["takes_done"] == 1 || j["takes_failed"] == 1) && j["state"] == "idle"; },
+      180, &d);
   INFO(log_of(b));
   REQUIRE(s["takes_done"] == 1);
   CHECK(s["takes_failed"] == 0);
@@ -183,7 +184,8 @@ TEST_CASE("faceboothd: bad config and missing target are one-line errors, exit 1
   const FixtureClips& clips = fixture_clips(320, 320, 90);
   const Booth bad = write_booth("badcfg", "file:" + clips.source, clips.prepared, "", "[take]\nlenght_s = 3\n");
   DaemonProcess d(bad.config, bad.log);
-  CHECK(d.terminate() != 0);  // may already have exited 1
+  for (int i = 0; i < 500 && d.running(); ++i) usleep(20000);
+  CHECK_FALSE(d.running());  // exited by itself
   const std::string log = log_of(bad);
   CHECK(log.find("faceboothd: " + bad.config + ":") != std::string::npos);
   CHECK(log.find("take.lenght_s: unknown key") != std::string::npos);

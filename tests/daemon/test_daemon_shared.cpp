@@ -21,7 +21,7 @@ TEST_CASE("faceboothd: a real talking-face clip as the camera, 3 s take into a p
                          "\"\n[targets]\nfolders = [\"" + clips.prepared + "\"]\n[take]\nlength_s = 3\n[paths]\noutput = \"" +
                          dir + "/output\"\nstate = \"" + state + "\"\n[replay]\naudio = \"none\"\n");
   DaemonProcess d(config, dir + "/faceboothd.log");
-  const json s = wait_status(state, [](const json& j) { return j["takes_done"] == 1 || j["takes_failed"] == 1; }, 240, &d);
+  const json s = wait_status(state, [](const json& j) { return (j["takes_done"] == 1 || j["takes_failed"] == 1) && j["state"] == "idle"; }, 240, &d);
   INFO(read_text(dir + "/faceboothd.log"));
   REQUIRE(s["takes_done"] == 1);
   const VideoInfo v = probe(s["last_result"]);
