@@ -151,7 +151,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
     const cv::Mat& timg = target.frames[static_cast<size_t>(pairs[k].target)].image;
     std::vector<uint8_t>& act = problem.active[k];
     act.assign(static_cast<size_t>(problem.vertex_count), 0);
-    if (tracked(pairs[k])) {
+    if (tracked(pairs[k]) && o.method != BlendMethod::Classic) {  // the classic swap needs no seam
       const Clock::time_point ta = Clock::now();
       const AlignedFrame a = align_pair(pairs[k]);
       align_s += seconds_since(ta);
@@ -171,6 +171,8 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   SeamLabels labels;
   if (o.method == BlendMethod::MaskSeam) {
     labels = mask_seam(problem);
+  } else if (o.method == BlendMethod::Classic) {
+    labels.source.assign(T, std::vector<uint8_t>(static_cast<size_t>(problem.vertex_count), 0));
   } else {
     labels = solve_seam(problem);
   }
