@@ -150,7 +150,7 @@ Track track_frames(const std::vector<Frame>& frames, double fps, const FaceModel
       double sum = 0;
       for (int i = 0; i < kNumLandmarks; ++i) sum += (s.pose.project(X.col(i)) - markers[t].points.col(i)).norm();
       s.landmark_error_iod = sum / kNumLandmarks / std::max(iod[t], 1.0);
-      if (s.confidence > 0.25f || s.keyframe) s.confidence = confidence_from_error(s.landmark_error_iod * 1.25);
+      s.confidence = confidence_from_error(s.landmark_error_iod * 1.25);  // mean → RMS-like scale
     }
   }
   return track;
