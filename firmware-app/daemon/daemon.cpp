@@ -276,7 +276,7 @@ int Daemon::run(const std::atomic<bool>& stop) {
   d.recover();
   d.status.set_state("idle", "waiting for the button");
   sd_notify(0, "READY=1");
-  int64_t idle_since = steady_now_us();
+  int64_t idle_since = 0;  // presses while starting up are honoured (a visitor pressed early)
   while (!stop.load()) {
     d.watchdog.alive();
     std::optional<TriggerEvent> ev;
