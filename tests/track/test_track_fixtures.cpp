@@ -133,7 +133,7 @@ TEST_CASE("static face: mesh vertices move far less frame to frame than the raw 
   CHECK(mesh_rms < 0.4 * lm_rms);
 }
 
-TEST_CASE("a face that leaves is marked lost and found again; on the fly, one frame at a time") {
+TEST_CASE("a face that leaves is marked lost and found again, on the fly, one frame at a time") {
   FixtureSpec s;
   s.photo = fbtest::require_photo("astronaut.png");
   s.frames = 30;
