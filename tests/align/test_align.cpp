@@ -229,7 +229,7 @@ TEST_CASE("align_frame rejects inputs that do not fit") {
   CHECK_THROWS_AS(align_frame(topo, face(), p, img, p, {100, 100}, o), Error);
 }
 
-TEST_CASE("visible vertices: inside the frame only; a face half off the frame keeps the rest") {
+TEST_CASE("visible vertices: inside the frame only, a face half off the frame keeps the rest") {
   const Topology& topo = test::face_model().topology();
   const Pose p = pose(0, 0, 0, 14, {0, 170});  // the face's midline on the left edge
   const Drawn src = draw(topo, face(), pose(0, 0, 0, 14, {320, 170}));

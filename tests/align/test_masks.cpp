@@ -91,7 +91,7 @@ TEST_CASE("region masks hold the right landmarks and are closed regions") {
   CHECK_THROWS_WITH(region_mask(topo(), "nose"), Catch::StartsWith("mask \"nose\": unknown region"));
 }
 
-TEST_CASE("mask boundary: closed loops along mesh edges; the face mask's is the mesh boundary") {
+TEST_CASE("mask boundary: closed loops along mesh edges, the face mask's is the mesh boundary") {
   const auto face_b = mask_boundary(topo(), region_mask(topo(), "face"));
   REQUIRE(loops_of(face_b).size() == 1);
   CHECK(std::set<int32_t>(face_b.begin(), face_b.end()) ==

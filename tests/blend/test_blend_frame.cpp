@@ -122,7 +122,7 @@ TEST_CASE("blend: source identical to target gives the target exactly") {
   CHECK(cv::norm(out.membrane, cv::NORM_INF) == 0);
 }
 
-TEST_CASE("blend: pixels outside the region are never changed; the region is the triangles' raster") {
+TEST_CASE("blend: pixels outside the region are never changed, the region is the triangles' raster") {
   const cv::Mat target = textured_target();
   cv::Mat noise(kSize, CV_8UC3);
   cv::randu(noise, 0, 256);

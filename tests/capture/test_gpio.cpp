@@ -239,7 +239,7 @@ TEST_CASE("The status LED blinks with its period, and is on, off, and off at the
   CHECK(raw->timeline().back().second == 0);  // destructor: dark
 }
 
-TEST_CASE("An active-low LED inverts the line; a dead chip makes error() say so, not set() throw") {
+TEST_CASE("An active-low LED inverts the line, a dead chip makes error() say so, not set() throw") {
   FakeGpioScript s;
   s.chip_gone_at_us = 50'000;
   auto line = std::make_unique<FakeGpioLine>(s);

@@ -101,7 +101,7 @@ TEST_CASE("format() reports what the driver gave, not what was asked") {
   CHECK(m->cam.format().pixel_format == "MJPG");
 }
 
-TEST_CASE("A format the device lacks falls back to the other; neither is an Error listing what it has") {
+TEST_CASE("A format the device lacks falls back to the other, neither is an Error listing what it has") {
   FakeV4l2Script only_mjpeg = fast_script();
   only_mjpeg.formats = {V4L2_PIX_FMT_MJPEG};
   auto r = rig(only_mjpeg, fast_options(V4l2CameraOptions::Format::Yuyv));
@@ -168,7 +168,7 @@ TEST_CASE("pts come from the buffer timestamps: strictly increasing, one frame i
   CHECK(origin + frames.back().pts_us <= steady_now_us());
 }
 
-TEST_CASE("Dropped sequence numbers become index gaps; the content is the sequence's") {
+TEST_CASE("Dropped sequence numbers become index gaps, the content is the sequence's") {
   FakeV4l2Script s = fast_script();
   s.drop = {3, 4, 7};
   auto r = rig(s, fast_options());
@@ -215,7 +215,7 @@ TEST_CASE("A consumer too slow for its buffers loses frames: index and pts gaps 
   CHECK(missing.size() >= 6);  // 12 frames were due, 4 buffers held some
 }
 
-TEST_CASE("EAGAIN from DQBUF is a Timeout; the next call gets the frame") {
+TEST_CASE("EAGAIN from DQBUF is a Timeout, the next call gets the frame") {
   FakeV4l2Script s = fast_script();
   s.eagain = {2};
   auto r = rig(s, fast_options());
@@ -317,7 +317,7 @@ TEST_CASE("A corrupt JPEG is skipped and counted, not a crash") {
   CHECK(r->cam.skipped_frames() == 2);
 }
 
-TEST_CASE("stop() releases everything; start() again streams from index 0") {
+TEST_CASE("stop() releases everything, start() again streams from index 0") {
   auto r = rig(fast_script(), fast_options());
   for (int round = 0; round < 3; ++round) {
     r->cam.start();

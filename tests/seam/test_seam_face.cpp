@@ -83,7 +83,7 @@ TEST_CASE("temporal edges hold the seam still: label change rate <= 1 % and belo
   }
 }
 
-TEST_CASE("lambda is the ratio of the sums of spatial and temporal weights; hard labels always hold") {
+TEST_CASE("lambda is the ratio of the sums of spatial and temporal weights, hard labels always hold") {
   const FaceScene& s = face_scene();
   SeamProblem p = face_problem(s, 30, true, 9);
   // Some of the right cheek turns away in frames 10–19: inactive there, so target.
