@@ -112,23 +112,10 @@ void run_align(const AlignArgs& a) {
   ro.direction = parse_retime_direction(a.retime);
   ro.source_fps = source.track.fps > 0 ? source.track.fps : 30;
   ro.target_fps = target.track.fps > 0 ? target.track.fps : 30;
-  auto lips = [&](const Track& t) {
-    std::vector<Eigen::Matrix3Xf> out;
-    Eigen::Matrix3Xf last = lip_loop(topo.inner_lip_loop, t.neutral_face(model));
-    for (size_t i = 0; i < t.frames.size(); ++i) {
-      if (t.frames[i].tracked) last = lip_loop(topo.inner_lip_loop, t.face(model, i));
-      out.push_back(last);
-    }
-    return out;
-  };
-  const auto sl = lips(source.track), tl = lips(target.track);
+  const auto sl = lip_sequence(source.track, model), tl = lip_sequence(target.track, model);
   const RetimeMap map = retime(sl, tl, ro);
   if (!a.plot.empty()) {
-    const auto it = std::find(topo.inner_lip_loop.begin(), topo.inner_lip_loop.end(), topo.lower_lip_centre);
-    const Eigen::Index k = it == topo.inner_lip_loop.end() ? 0 : it - topo.inner_lip_loop.begin();
-    std::vector<float> sy, ty;
-    for (const auto& l : sl) sy.push_back(l(1, k));
-    for (const auto& l : tl) ty.push_back(l(1, k));
+    const std::vector<float> sy = lower_lip_signal(sl, topo), ty = lower_lip_signal(tl, topo);
     std::vector<uchar> buf;
     cv::imencode(".png", retime_plot(sy, ty, map), buf);
     write_file_atomically(a.plot, std::string(buf.begin(), buf.end()));

@@ -25,26 +25,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-// Per sequence: the lip loop of every frame, holding the last tracked one over gaps.
-std::vector<Eigen::Matrix3Xf> lips_of(const Track& track, const FaceModel& model) {
-  std::vector<Eigen::Matrix3Xf> out(track.frames.size());
-  const Eigen::Matrix3Xf neutral = lip_loop(model.topology().inner_lip_loop, track.neutral_face(model));
-  Eigen::Matrix3Xf last = neutral;
-  for (size_t t = 0; t < track.frames.size(); ++t) {
-    if (track.frames[t].tracked) last = lip_loop(model.topology().inner_lip_loop, track.face(model, t));
-    out[t] = last;
-  }
-  return out;
-}
-
-std::vector<float> lower_lip_y(const std::vector<Eigen::Matrix3Xf>& lips, const Topology& topo) {
-  const auto it = std::find(topo.inner_lip_loop.begin(), topo.inner_lip_loop.end(), topo.lower_lip_centre);
-  const Eigen::Index k = it == topo.inner_lip_loop.end() ? 0 : it - topo.inner_lip_loop.begin();
-  std::vector<float> y;
-  for (const auto& l : lips) y.push_back(l(1, k));
-  return y;
-}
-
 struct Pairing {
   int source = 0, target = 0;
 };
@@ -56,6 +36,24 @@ void write_png(const std::string& dir, const std::string& name, const cv::Mat& i
 }
 
 }  // namespace
+
+std::vector<Eigen::Matrix3Xf> lip_sequence(const Track& track, const FaceModel& model) {
+  std::vector<Eigen::Matrix3Xf> out(track.frames.size());
+  Eigen::Matrix3Xf last = lip_loop(model.topology().inner_lip_loop, track.neutral_face(model));
+  for (size_t t = 0; t < track.frames.size(); ++t) {
+    if (track.frames[t].tracked) last = lip_loop(model.topology().inner_lip_loop, track.face(model, t));
+    out[t] = last;
+  }
+  return out;
+}
+
+std::vector<float> lower_lip_signal(const std::vector<Eigen::Matrix3Xf>& lips, const Topology& topo) {
+  const auto it = std::find(topo.inner_lip_loop.begin(), topo.inner_lip_loop.end(), topo.lower_lip_centre);
+  const Eigen::Index k = it == topo.inner_lip_loop.end() ? 0 : it - topo.inner_lip_loop.begin();
+  std::vector<float> y;
+  for (const auto& l : lips) y.push_back(l(1, k));
+  return y;
+}
 
 ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string& output, const ReplayOptions& o,
                     const FaceModel& model) {
@@ -79,7 +77,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   // --- retime (Eq. 6) ----------------------------------------------------------
   t0 = Clock::now();
   stage("retime", 0);
-  const std::vector<Eigen::Matrix3Xf> slips = lips_of(source.track, model), tlips = lips_of(target.track, model);
+  const std::vector<Eigen::Matrix3Xf> slips = lip_sequence(source.track, model), tlips = lip_sequence(target.track, model);
   RetimeOptions ro;
   ro.direction = o.retime;
   ro.source_fps = source.track.fps > 0 ? source.track.fps : 30;
@@ -200,7 +198,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
     fs::create_directories(o.debug_dir, ec);
     if (ec) throw Error(o.debug_dir, "cannot create the debug folder (" + ec.message() + ")");
     write_png(o.debug_dir, "retime.png",
-              retime_plot(lower_lip_y(slips, topo), lower_lip_y(tlips, topo), result.retime));
+              retime_plot(lower_lip_signal(slips, topo), lower_lip_signal(tlips, topo), result.retime));
   }
   const bool self = fs::weakly_canonical(source.video) == fs::weakly_canonical(target.video);
   const int flicker_step = 2;  // flicker on half-size frames: a quarter of the optical-flow cost

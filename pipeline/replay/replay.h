@@ -84,6 +84,12 @@ TrackedClip load_target(const std::string& dir_or_video, const FaceModel& model,
 TrackedClip load_source(const std::string& video, const FaceModel& model, const LandmarkDetector& detector,
                         const Track* track = nullptr, bool quiet = false);
 
+// The retime input of a track: the inner-lip loop (model space) of every frame,
+// the last tracked one held over gaps (the neutral face before the first).
+std::vector<Eigen::Matrix3Xf> lip_sequence(const Track& track, const FaceModel& model);
+// The lower-lip centre's vertical position per frame (the paper's Fig. 4 signal).
+std::vector<float> lower_lip_signal(const std::vector<Eigen::Matrix3Xf>& lips, const Topology& topology);
+
 struct ReplayResult {
   std::string output;
   int64_t frames = 0;
