@@ -2,6 +2,9 @@
 // one core, decode excluded, on a real clip (default: ../shared/media's d10,
 // centre-cropped to 4:3 and scaled to 640×480). One JSON object per line.
 //   bench_track [VIDEO] [MODEL_FILE]
+#include <time.h>
+
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <nlohmann/json.hpp>
@@ -14,6 +17,15 @@
 
 using namespace facebooth;
 using Clock = std::chrono::steady_clock;
+
+namespace {
+// This thread's CPU time: what the tracker costs on one core, whatever else runs.
+double thread_cpu_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+}  // namespace
 
 int main(int argc, char** argv) try {
   const std::string video =
@@ -34,6 +46,7 @@ int main(int argc, char** argv) try {
   OnlineTracker tracker(model, detector.clone());
   std::vector<double> ms;
   const auto t0 = Clock::now();
+  const double c0 = thread_cpu_s();
   size_t tracked = 0;
   for (const Frame& fr : frames) {
     const auto a = Clock::now();
@@ -41,6 +54,7 @@ int main(int argc, char** argv) try {
     ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - a).count());
   }
   const double total = std::chrono::duration<double>(Clock::now() - t0).count();
+  const double cpu = thread_cpu_s() - c0;
   std::vector<double> sorted(ms.begin() + 1, ms.end());  // frame 0 detects
   std::sort(sorted.begin(), sorted.end());
   const nlohmann::json j = {{"bench", "track"},
@@ -52,6 +66,7 @@ int main(int argc, char** argv) try {
                             {"median_ms", sorted[sorted.size() / 2]},
                             {"p95_ms", sorted[sorted.size() * 95 / 100]},
                             {"first_frame_ms", ms[0]},
+                            {"cpu_fps", static_cast<double>(frames.size()) / cpu},
                             {"width", 640},
                             {"height", 480},
                             {"threads", 1},
