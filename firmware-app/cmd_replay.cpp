@@ -64,6 +64,13 @@ void run_replay(const ReplayArgs& a) {
   o.method = parse_blend_method(a.method);
   o.debug_dir = a.debug;
   o.quiet = a.c.quiet;
+  // Bad options fail now, not after a minute of tracking.
+  if (a.mask.size() > 4 && a.mask.substr(a.mask.size() - 4) == ".png") {
+    if (!fs::is_regular_file(a.mask)) throw Error(a.mask, "painted mask file does not exist");
+  } else {
+    (void)region_mask(model.topology(), a.mask);
+  }
+  if (!fs::exists(a.source)) throw Error(a.source, "file does not exist");
   auto tt = std::chrono::steady_clock::now();
   TrackedClip target = load_target(a.target, model, detector, a.c.quiet);
   TrackedClip source = load_source(a.source, model, detector, nullptr, a.c.quiet);
