@@ -54,3 +54,8 @@ int main(int argc, char** argv) {
     return 1;
   }
 }
+
+#if defined(__SANITIZE_ADDRESS__)
+// ASan build only: GLib's one-time GStreamer allocation is not a leak of ours.
+extern "C" const char* __lsan_default_suppressions() { return "leak:libglib-2.0.so\n"; }
+#endif
