@@ -17,6 +17,7 @@
 #include "pipeline/common/progress.h"
 #include "pipeline/media/media.h"
 #include "pipeline/replay/replay.h"
+#include "pipeline/seam/seam.h"
 
 namespace facebooth::cli {
 
@@ -24,18 +25,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
-
-struct CommonArgs {
-  std::string model, predictor = LandmarkDetector::kDefaultPredictor;
-  bool quiet = false;
-  FaceModel load_model() const { return FaceModel::load(model.empty() ? FaceModel::default_path() : model); }
-};
-
-void add_common(CLI::App* cmd, CommonArgs& c) {
-  cmd->add_option("--model", c.model, "face model file (default: the installed default.fbm)");
-  cmd->add_option("--landmarks", c.predictor, "dlib 68-point shape predictor");
-  cmd->add_flag("-q,--quiet", c.quiet, "no progress output");
-}
 
 struct ReplayArgs {
   CommonArgs c;
@@ -172,36 +161,31 @@ void run_eval(const EvalArgs& a) {
   TrackedClip target = load_target(a.target, model, detector, a.c.quiet);
   target.load_frames();
   VideoReader reader(a.result);
-  std::vector<cv::Mat> out, tgt, masks;
+  FlickerMeter flicker;  // streamed: no frame is kept
   double psnr = 0;
   int n = 0;
   Frame f;
   const Topology& topo = model.topology();
   const std::vector<uint8_t> face = region_mask(topo, "face");
-  for (size_t t = 0; reader.read(f); ++t) {
+  size_t frames = 0;
+  for (size_t t = 0; reader.read(f); ++t, ++frames) {
     if (t >= target.frames.size()) throw Error(a.result, "has more frames than the target");
     cv::Mat m = cv::Mat::zeros(f.image.size(), CV_8U);
     if (target.track.frames[t].tracked) {
-      const Eigen::Matrix2Xf xy = target.track.vertices_2d(model, t);
-      for (const auto& tri : topo.triangles) {
-        if (!face[static_cast<size_t>(tri[0])] || !face[static_cast<size_t>(tri[1])] || !face[static_cast<size_t>(tri[2])]) continue;
-        std::vector<cv::Point> p;
-        for (int32_t v : tri) p.emplace_back(cvRound(xy(0, v)), cvRound(xy(1, v)));
-        cv::fillConvexPoly(m, p, 255);
-      }
+      m = seam_mask(topo, target.track.vertices_2d(model, t), face, f.image.size());
       psnr += psnr_inside(f.image, target.frames[t].image, m);
       ++n;
     }
-    cv::Mat so, st, sm;
+    cv::Mat so, st, sm;  // half size, as replay measures it
     cv::resize(f.image, so, f.image.size() / 2, 0, 0, cv::INTER_AREA);
     cv::resize(target.frames[t].image, st, f.image.size() / 2, 0, 0, cv::INTER_AREA);
     cv::resize(m, sm, f.image.size() / 2, 0, 0, cv::INTER_NEAREST);
-    out.push_back(so), tgt.push_back(st), masks.push_back(sm);
+    flicker.add(st, {so}, sm);
   }
   const json j = {{"result", a.result},
-                  {"frames", out.size()},
-                  {"flicker", temporal_flicker(out, tgt, masks)},
-                  {"psnr_face_vs_target", n ? psnr / n : 0.0}};
+                  {"frames", frames},
+                  {"flicker", flicker.flicker()},
+                  {"psnr_face_vs_target", n ? std::min(100.0, psnr / n) : 0.0}};
   std::printf("%s\n", j.dump().c_str());
 }
 

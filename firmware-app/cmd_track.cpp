@@ -16,27 +16,28 @@ namespace facebooth::cli {
 namespace {
 
 struct TrackArgs {
-  std::string video, output, keyframes, overlay, model, predictor = LandmarkDetector::kDefaultPredictor;
-  bool json = false, quiet = false;
+  CommonArgs c;
+  std::string video, output, keyframes, overlay;
+  bool json = false;
 };
 
 void run(const TrackArgs& a) {
   if (a.output.empty() && a.overlay.empty() && !a.json)
     throw Error("track", "nothing to do: give -o TRACK, --overlay OUT.mp4 or --json");
-  const FaceModel model = FaceModel::load(a.model.empty() ? FaceModel::default_path() : a.model);
-  const LandmarkDetector detector(a.predictor);
+  const FaceModel model = a.c.load_model();
+  const LandmarkDetector detector(a.c.predictor);
   const std::vector<Keyframe> keys = a.keyframes.empty() ? std::vector<Keyframe>{} : load_keyframes(a.keyframes);
   const VideoInfo info = probe(a.video);
   std::vector<Frame> frames;
   Track track;
   {
-    Progress progress("track " + a.video, info.frame_count, a.quiet);
+    Progress progress("track " + a.video, info.frame_count, a.c.quiet);
     track = track_video(a.video, model, detector, {}, keys, &progress, a.overlay.empty() ? nullptr : &frames);
     progress.finish();
   }
   if (!a.output.empty()) track.save(a.output);
   if (!a.overlay.empty()) {
-    Progress progress("overlay " + a.overlay, static_cast<int64_t>(frames.size()), a.quiet);
+    Progress progress("overlay " + a.overlay, static_cast<int64_t>(frames.size()), a.c.quiet);
     VideoWriterOptions vo;
     vo.fps = track.fps > 0 ? track.fps : 30;
     VideoWriter writer(a.overlay, track.width & ~1, track.height & ~1, vo);
@@ -68,10 +69,8 @@ void add_track_command(CLI::App& app) {
   cmd->add_option("-o,--output", args->output, "track file to write (JSON, carries the model's hash)");
   cmd->add_option("--keyframes", args->keyframes, "JSON of user-corrected landmarks for some frames");
   cmd->add_option("--overlay", args->overlay, "write the video with mesh and landmarks drawn on it (MP4)");
-  cmd->add_option("--model", args->model, "face model file (default: the installed default.fbm)");
-  cmd->add_option("--landmarks", args->predictor, "dlib 68-point shape predictor");
   cmd->add_flag("--json", args->json, "print a summary: frames, tracked, mean_confidence, landmark_error_iod");
-  cmd->add_flag("-q,--quiet", args->quiet, "no progress output");
+  add_common(cmd, args->c);
   cmd->callback([args] { run(*args); });
 }
 

@@ -153,6 +153,15 @@ void refine_identity(const FaceModel& model, std::vector<IdentitySample>& sample
   }
 }
 
+double landmark_error_iod(const FaceModel& model, const Identity& identity, const FitResult& fit,
+                          const FrameMarkers& markers, double iod) {
+  const std::vector<int32_t> v(markers.vertices.begin(), markers.vertices.begin() + kNumLandmarks);
+  const Eigen::Matrix3Xd X = face_points(model, identity, fit.expr, fit.vis, v);
+  double sum = 0;
+  for (int i = 0; i < kNumLandmarks; ++i) sum += (fit.pose.project(X.col(i)) - markers.points.col(i)).norm();
+  return sum / kNumLandmarks / std::max(iod, 1.0);
+}
+
 double inter_ocular(const Landmarks68& lm) {
   cv::Point2f a(0, 0), b(0, 0);
   for (int i = 36; i < 42; ++i) a += lm.pt[static_cast<size_t>(i)];

@@ -15,10 +15,6 @@ using namespace track_detail;
 
 namespace {
 
-std::vector<int32_t> first68(const FrameMarkers& m) {
-  return {m.vertices.begin(), m.vertices.begin() + kNumLandmarks};
-}
-
 // Zero-lag smoothing of one tracked run: One-Euro forward, then backward over the result.
 void smooth_run(std::vector<FitResult>& fits, size_t begin, size_t end, const TrackOptions& o, double dt,
                 const std::vector<double>& face_px) {
@@ -146,10 +142,7 @@ Track track_frames(const std::vector<Frame>& frames, double fps, const FaceModel
     s.expr = fits[t].expr;
     s.vis = fits[t].vis;
     if (markers[t].vertices.size() >= kNumLandmarks) {
-      const Eigen::Matrix3Xd X = face_points(model, identity, s.expr, s.vis, first68(markers[t]));
-      double sum = 0;
-      for (int i = 0; i < kNumLandmarks; ++i) sum += (s.pose.project(X.col(i)) - markers[t].points.col(i)).norm();
-      s.landmark_error_iod = sum / kNumLandmarks / std::max(iod[t], 1.0);
+      s.landmark_error_iod = landmark_error_iod(model, identity, fits[t], markers[t], iod[t]);
       s.confidence = confidence_from_error(s.landmark_error_iod * 1.25);  // mean → RMS-like scale
     }
   }

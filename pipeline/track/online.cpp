@@ -15,17 +15,6 @@ using namespace track_detail;
 namespace {
 constexpr int kFlowVertices = 80;
 
-double landmark_error_iod(const FaceModel& model, const Identity& id, const FitResult& fit,
-                          const std::vector<int32_t>& vertices, const Landmarks68& lm, double iod) {
-  const std::vector<int32_t> v(vertices.begin(), vertices.begin() + kNumLandmarks);
-  const Eigen::Matrix3Xd X = face_points(model, id, fit.expr, fit.vis, v);
-  double sum = 0;
-  for (int i = 0; i < kNumLandmarks; ++i) {
-    const Eigen::Vector2d p = fit.pose.project(X.col(i));
-    sum += std::hypot(p.x() - lm.pt[static_cast<size_t>(i)].x, p.y() - lm.pt[static_cast<size_t>(i)].y);
-  }
-  return sum / kNumLandmarks / std::max(iod, 1.0);
-}
 }  // namespace
 
 struct OnlineTracker::Impl {
@@ -191,7 +180,7 @@ struct OnlineTracker::Impl {
     st.pose = fit.pose;
     st.expr = fit.expr;
     st.vis = fit.vis;
-    st.landmark_error_iod = landmark_error_iod(model, identity, fit, m.vertices, lm, iod);
+    st.landmark_error_iod = landmark_error_iod(model, identity, fit, m, iod);
     have_prev = true;
     ever_tracked = true;
     prev_fit = fit;

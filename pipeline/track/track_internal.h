@@ -85,6 +85,10 @@ void refine_identity(const FaceModel& model, std::vector<IdentitySample>& sample
 inline constexpr double kIdentitySampleIod = 0.08;
 
 double inter_ocular(const Landmarks68& lm);
+// Mean image distance of the fitted landmark vertices (the first 68 markers'
+// vertices, contour-adjusted) to the detected landmarks, over the IOD.
+double landmark_error_iod(const FaceModel& model, const Identity& identity, const FitResult& fit,
+                          const FrameMarkers& markers, double iod);
 float confidence_from_error(double error_iod);
 
 // Smooths pose + weights with One-Euro filters (translation in face sizes).
