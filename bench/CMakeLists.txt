@@ -11,8 +11,8 @@ endforeach()
 if(TARGET bench_daemon)
   target_link_libraries(bench_daemon PRIVATE fb_daemon fb_fixtures)
 endif()
-# bench_track reads a ../shared/media clip by default.
-foreach(b bench_track bench_replay)
+# bench_track, bench_replay and bench_quality read ../shared/media clips by default.
+foreach(b bench_track bench_replay bench_quality)
   if(TARGET ${b})
     target_compile_definitions(${b} PRIVATE FACEBOOTH_BENCH_SHARED="${FACEBOOTH_SHARED_DIR}")
   endif()

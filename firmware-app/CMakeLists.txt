@@ -11,7 +11,7 @@ pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 file(GLOB _daemon_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/daemon/*.cpp)
 add_library(fb_daemon STATIC ${_daemon_srcs})
 target_include_directories(fb_daemon PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(fb_daemon PUBLIC fb_replay fb_track fb_capture fb_media fb_common
+target_link_libraries(fb_daemon PUBLIC fb_replay fb_quality fb_track fb_capture fb_media fb_common
   nlohmann_json::nlohmann_json PRIVATE tomlplusplus::tomlplusplus PkgConfig::SYSTEMD PkgConfig::GST Threads::Threads)
 add_executable(faceboothd faceboothd_main.cpp)
 target_link_libraries(faceboothd PRIVATE fb_daemon fb_common CLI11::CLI11 ${FACEBOOTH_LIBS})

@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "firmware-app/cmd_model_descriptor.h"
 #include "firmware-app/commands.h"
 #include "pipeline/common/atomic_file.h"
 #include "pipeline/common/error.h"
@@ -127,6 +128,8 @@ void add_model_command(CLI::App& app) {
   r->add_flag("--plain", args->plain, "no annotation overlay");
   r->add_option("-o,--output", args->output, "PNG to write")->required();
   r->callback([args] { render(*args); });
+
+  add_model_descriptor_command(model);
 }
 
 }  // namespace facebooth::cli

@@ -1,9 +1,11 @@
 // `facebooth prepare`, `replay`, `align` and `eval`: the pipeline of
 // pipeline/replay from the command line (the daemon calls the same replay()).
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 
 #include <opencv2/imgcodecs.hpp>
@@ -15,7 +17,9 @@
 #include "pipeline/common/atomic_file.h"
 #include "pipeline/common/error.h"
 #include "pipeline/common/progress.h"
+#include "pipeline/identity/identity.h"
 #include "pipeline/media/media.h"
+#include "pipeline/quality/quality.h"
 #include "pipeline/replay/replay.h"
 #include "pipeline/seam/seam.h"
 
@@ -29,6 +33,7 @@ using nlohmann::json;
 struct ReplayArgs {
   CommonArgs c;
   std::string source, target, output, mask = "face", retime = "source", audio = "target", method = "seam", debug;
+  std::string colour = "auto";
   bool json = false, compare = false;
 };
 
@@ -51,6 +56,7 @@ void run_replay(const ReplayArgs& a) {
   o.retime = parse_retime_direction(a.retime);
   o.audio = parse_audio_choice(a.audio);
   o.method = parse_blend_method(a.method);
+  o.colour = parse_colour_mode(a.colour);
   o.debug_dir = a.debug;
   o.quiet = a.c.quiet;
   // Bad options fail now, not after a minute of tracking.
@@ -152,41 +158,60 @@ void run_align(const AlignArgs& a) {
 
 struct EvalArgs {
   CommonArgs c;
-  std::string result, target;
+  std::string result, target, source, debug;
+  int stride = 5;  // a descriptor costs ~0.17 s: a 10 s clip takes ~15 s of them at 5, ~55 s at 1
+  bool json = false;
 };
 
+// Result frame t is target frame t (retime source→target or off). The source,
+// when given, only colours the artefact reference and gives the reference
+// descriptor: no source frame is matched to a result frame.
 void run_eval(const EvalArgs& a) {
   const FaceModel model = a.c.load_model();
   const LandmarkDetector detector(a.c.predictor);
   TrackedClip target = load_target(a.target, model, detector, a.c.quiet);
-  target.load_frames();
-  VideoReader reader(a.result);
-  FlickerMeter flicker;  // streamed: no frame is kept
-  double psnr = 0;
-  int n = 0;
-  Frame f;
-  const Topology& topo = model.topology();
-  const std::vector<uint8_t> face = region_mask(topo, "face");
-  size_t frames = 0;
-  for (size_t t = 0; reader.read(f); ++t, ++frames) {
-    if (t >= target.frames.size()) throw Error(a.result, "has more frames than the target");
-    cv::Mat m = cv::Mat::zeros(f.image.size(), CV_8U);
-    if (target.track.frames[t].tracked) {
-      m = seam_mask(topo, target.track.vertices_2d(model, t), face, f.image.size());
-      psnr += psnr_inside(f.image, target.frames[t].image, m);
-      ++n;
+  std::optional<TrackedClip> source;
+  if (!a.source.empty()) source = load_source(a.source, model, detector, nullptr, a.c.quiet);
+  std::optional<FaceDescriptorNet> net;
+  std::string no_net;
+  if (source && a.stride > 0) {
+    try {
+      net.emplace();
+    } catch (const Error& e) {
+      no_net = e.what();
     }
-    cv::Mat so, st, sm;  // half size, as replay measures it
-    cv::resize(f.image, so, f.image.size() / 2, 0, 0, cv::INTER_AREA);
-    cv::resize(target.frames[t].image, st, f.image.size() / 2, 0, 0, cv::INTER_AREA);
-    cv::resize(m, sm, f.image.size() / 2, 0, 0, cv::INTER_NEAREST);
-    flicker.add(st, {so}, sm);
   }
-  const json j = {{"result", a.result},
-                  {"frames", frames},
-                  {"flicker", flicker.flicker()},
-                  {"psnr_face_vs_target", n ? std::min(100.0, psnr / n) : 0.0}};
-  std::printf("%s\n", j.dump().c_str());
+  QualityOptions o;
+  o.identity_stride = a.stride;
+  o.debug_dir = a.debug;
+  const QualityClip t{target.video, &target.track, nullptr, std::nullopt};
+  const QualityClip s{source ? source->video : "", source ? &source->track : nullptr, nullptr, std::nullopt};
+  QualityReport r = evaluate_result(a.result, t, source ? &s : nullptr, model, net ? &*net : nullptr, o);
+  if (!source) r.identity_note = "no --source";
+  else if (a.stride <= 0) r.identity_note = "--stride 0";
+  else if (!net) r.identity_note = no_net;
+  json j = to_json(r);
+  j["result"] = a.result;
+  if (a.json) {
+    std::printf("%s\n", j.dump().c_str());
+    return;
+  }
+  auto f = [](double v) { return std::isfinite(v) ? std::to_string(v).substr(0, 6) : std::string("-"); };
+  std::printf("%s: %lld frames, %lld with a face\n", a.result.c_str(), static_cast<long long>(r.frames),
+              static_cast<long long>(r.face_frames));
+  if (r.identity)
+    std::printf("  identity: distance to source %s, to target %s, nearer the source on %s of %lld frames (min margin %s)\n",
+                f(r.distance_to_source).c_str(), f(r.distance_to_target).c_str(), f(r.nearer_source_fraction).c_str(),
+                static_cast<long long>(r.identity_frames), f(r.min_margin).c_str());
+  else
+    std::printf("  identity: unavailable (%s)\n", r.identity_note.c_str());
+  std::printf("  artefacts: %s px a frame (%lld in all%s); uncovered: %s px a frame (%lld in all)\n",
+              f(r.artefacts_per_frame).c_str(), static_cast<long long>(r.artefacts_total),
+              r.source_colours ? "" : ", against the target's colours only", f(r.uncovered_per_frame).c_str(),
+              static_cast<long long>(r.uncovered_total));
+  std::printf("  seam visibility %s levels (worst %s at frame %lld); flicker %s; PSNR face %s dB, background %s dB\n",
+              f(r.seam_visibility).c_str(), f(r.seam_visibility_max).c_str(), static_cast<long long>(r.seam_worst_frame),
+              f(r.flicker).c_str(), f(r.psnr_face).c_str(), f(r.psnr_background).c_str());
 }
 
 }  // namespace
@@ -216,6 +241,7 @@ void add_replay_commands(CLI::App& app) {
     cmd->add_option("--retime", a->retime, "source (source follows the target's timing) | target | off");
     cmd->add_option("--audio", a->audio, "target | source | none");
     cmd->add_option("--method", a->method, "seam (the paper) | mask | frame | classic (comparators)");
+    cmd->add_option("--colour", a->colour, "auto (match the source's colour and lighting to the target) | off");
     cmd->add_flag("--compare", a->compare, "run all four methods; the others go to OUTPUT.<method>.mp4");
     cmd->add_option("--debug", a->debug, "folder for debug PNGs (seam, aligned source, membrane, retime plot)");
     cmd->add_flag("--json", a->json, "print stage times and metrics as JSON");
@@ -238,9 +264,16 @@ void add_replay_commands(CLI::App& app) {
   }
   {
     auto a = std::make_shared<EvalArgs>();
-    CLI::App* cmd = app.add_subcommand("eval", "Flicker and PSNR-in-face of a result against its target (JSON)");
-    cmd->add_option("RESULT", a->result, "result video")->required();
+    CLI::App* cmd = app.add_subcommand(
+        "eval", "How believable a result is: identity, artefacts, holes, seam visibility, flicker, PSNR");
+    cmd->add_option("RESULT", a->result, "result video (one frame per target frame)")->required();
     cmd->add_option("--target", a->target, "target video or prepared folder")->required();
+    cmd->add_option("--source", a->source, "source video: identity figures and its face colours for the artefacts");
+    cmd->add_option("--stride", a->stride,
+                    "face descriptor every Nth frame (default 5, ~0.17 s each; 0: no identity figures)")
+        ->check(CLI::NonNegativeNumber);
+    cmd->add_flag("--json", a->json, "one JSON line");
+    cmd->add_option("--debug", a->debug, "folder for PNGs of the worst frames (artefacts, holes, seam, background)");
     add_common(cmd, a->c);
     cmd->callback([a] { run_eval(*a); });
   }

@@ -49,6 +49,7 @@ struct Config {
   RetimeDirection retime = RetimeDirection::SourceToTarget;
   AudioChoice audio = AudioChoice::Target;
   BlendMethod method = BlendMethod::Seam;
+  ColourMode colour = ColourMode::Auto;
   int crf = 18;
 
   // Audio recorded with the take: "" none, "alsa:<device>" (GStreamer's

@@ -7,6 +7,7 @@
 #include <condition_variable>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -20,6 +21,8 @@
 #include "firmware-app/daemon/status.h"
 #include "firmware-app/daemon/status_server.h"
 #include "pipeline/common/error.h"
+#include "pipeline/identity/identity.h"
+#include "pipeline/quality/quality.h"
 #include "pipeline/replay/replay.h"
 
 namespace facebooth::daemon {
@@ -92,6 +95,9 @@ struct Daemon::Impl {
   std::unique_ptr<StatusServer> server;
   Watchdog watchdog;
   double take_length_s = 0;
+  std::optional<FaceDescriptorNet> descriptor_net;  // for the take's quality report; none: no identity figures
+  std::string no_descriptor_net;                    // why not
+  std::map<std::string, std::optional<FaceDescriptor>> target_references;  // per target folder: described once
 
   explicit Impl(Config c)
       : cfg(std::move(c)),
@@ -111,6 +117,12 @@ struct Daemon::Impl {
     const TrackedClip target = load_target(cfg.active_target, model, detector, true);
     const double fps = target.track.fps > 0 ? target.track.fps : 30;
     take_length_s = cfg.take_length_s > 0 ? cfg.take_length_s : static_cast<double>(target.track.frames.size()) / fps;
+    try {
+      descriptor_net.emplace();
+    } catch (const Error& e) {
+      no_descriptor_net = e.what();
+      std::fprintf(stderr, "faceboothd: no identity figures in the take reports (%s)\n", e.what());
+    }
     if (cfg.status.kind != StatusEndpoint::Kind::None) {
       server = std::make_unique<StatusServer>(cfg.status, [this] { return status.json(); });
     }
@@ -148,6 +160,7 @@ struct Daemon::Impl {
       o.retime = parse_retime_direction(job.retime);
       o.audio = parse_audio_choice(job.audio);
       o.method = parse_blend_method(job.method);
+      o.colour = parse_colour_mode(job.colour);
       o.crf = job.crf;
       o.quiet = true;
       o.on_progress = [this](const std::string& stage, double fraction) {
@@ -159,18 +172,66 @@ struct Daemon::Impl {
       job.error.clear();
       job.finished = now_iso8601();
       job.processing_s = seconds_since(t0);
-      save_job(cfg.state_dir, job);
+      save_job(cfg.state_dir, job);  // done: the output is there; its report follows
       std::string stages;
       for (const auto& [stage, sec] : rr.stage_seconds) stages += " " + stage + " " + std::to_string(sec).substr(0, 5);
       std::fprintf(stderr, "faceboothd: %s done: %s (%lld frames, %.2f s after the take; replay s:%s)\n",
                    job.id.c_str(), job.output.c_str(), static_cast<long long>(rr.frames), job.processing_s,
                    stages.c_str());
-      status.result(job.output);
+      status.result(job.output);  // the result is shown now; its report (seconds) follows in the record
+      job.quality = take_quality(job, source, target, rr.retime);
+      try {
+        save_job(cfg.state_dir, job);
+      } catch (const std::exception& e) {  // the take is done and recorded so; only its report is lost
+        std::fprintf(stderr, "faceboothd: %s: quality report not saved (%s)\n", job.id.c_str(), e.what());
+      }
     } catch (const std::exception& e) {
       fail(job, e.what());
     }
     set_led(StatusLed::Mode::Off);
     status.set_state("idle", "waiting for the button");
+  }
+
+  // The take's quality report (pipeline/quality) for its job record — the
+  // figures a kiosk can use to ask for a retake. Never throws: a report that
+  // cannot be made is {"error": why}, and the take stays done. Cheap: the
+  // descriptor every kQualityStride frames (~0.17 s a call on the loaded 2-core
+  // dev machine) plus 5 of the take's for its reference (the target's is
+  // described once per target), the clips' frames as replay() left them in memory.
+  nlohmann::json take_quality(const Job& job, const TrackedClip& source, const TrackedClip& target,
+                              const RetimeMap& retime) {
+    constexpr int kQualityStride = 10;
+    try {
+      const int64_t t0 = steady_now_us();
+      status.set_progress(0, "quality");
+      watchdog.alive();
+      QualityOptions qo;
+      qo.identity_stride = kQualityStride;
+      qo.reference_frames = 5;
+      qo.on_progress = [this](double fraction) {
+        watchdog.alive();
+        status.set_progress(fraction, "quality");
+      };
+      const QualityClip s{source.video, &source.track, &source.frames, std::nullopt};
+      QualityClip t{target.video, &target.track, &target.frames, std::nullopt};
+      if (descriptor_net) {  // the target is the same take after take: its reference is described once
+        auto it = target_references.find(job.target);
+        if (it == target_references.end())
+          it = target_references.emplace(job.target, reference_descriptor(t, *descriptor_net, qo.reference_frames)).first;
+        t.reference = it->second;
+      }
+      const bool by_map = retime.direction == RetimeDirection::TargetToSource;
+      QualityReport r = evaluate_result(job.output, t, &s, model, descriptor_net ? &*descriptor_net : nullptr, qo,
+                                        by_map ? &retime.map : nullptr);
+      if (!descriptor_net) r.identity_note = "identity unavailable: " + no_descriptor_net;
+      nlohmann::json j = to_json(r);
+      j["identity_stride"] = kQualityStride;
+      j["seconds"] = seconds_since(t0);
+      return j;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "faceboothd: %s: no quality report (%s)\n", job.id.c_str(), e.what());
+      return {{"error", e.what()}};
+    }
   }
 
   Job take(const TriggerEvent& press) {
@@ -184,6 +245,7 @@ struct Daemon::Impl {
     job.retime = retime_name(cfg.retime);
     job.audio = audio_name(cfg.audio);
     job.method = to_string(cfg.method);
+    job.colour = to_string(cfg.colour);
     job.crf = cfg.crf;
     job.created = now_iso8601();
     save_job(cfg.state_dir, job);

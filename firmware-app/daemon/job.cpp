@@ -41,16 +41,17 @@ std::string job_path(const std::string& state_dir, const std::string& id) {
 }
 
 void save_job(const std::string& state_dir, const Job& j) {
-  const json o = {{"version", 1},          {"id", j.id},
+  json o = {{"version", 1},          {"id", j.id},
                   {"state", to_string(j.state)},
                   {"take", j.take},        {"track", j.track},
                   {"target", j.target},    {"output", j.output},
                   {"options", {{"mask", j.mask}, {"retime", j.retime}, {"audio", j.audio}, {"method", j.method},
-                               {"crf", j.crf}}},
+                               {"colour", j.colour}, {"crf", j.crf}}},
                   {"frames", j.frames},    {"filled_frames", j.filled_frames},
                   {"tracked_live", j.tracked_live},
                   {"error", j.error},      {"created", j.created},
                   {"finished", j.finished}, {"processing_s", j.processing_s}};
+  if (!j.quality.is_null()) o["quality"] = j.quality;
   fs::create_directories(fs::path(state_dir) / "jobs");
   write_file_atomically(job_path(state_dir, j.id), o.dump(2) + "\n");
 }
@@ -72,6 +73,7 @@ Job load_job(const std::string& path) {
     j.retime = op.at("retime").get<std::string>();
     j.audio = op.at("audio").get<std::string>();
     j.method = op.at("method").get<std::string>();
+    j.colour = op.value("colour", "auto");
     j.crf = op.value("crf", 18);
     j.frames = o.value("frames", int64_t{0});
     j.filled_frames = o.value("filled_frames", int64_t{0});
@@ -80,6 +82,7 @@ Job load_job(const std::string& path) {
     j.created = o.value("created", "");
     j.finished = o.value("finished", "");
     j.processing_s = o.value("processing_s", 0.0);
+    if (o.contains("quality")) j.quality = o.at("quality");
     return j;
   } catch (const json::exception& e) {
     throw Error(path, std::string("bad job record (") + e.what() + ")");

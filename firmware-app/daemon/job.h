@@ -10,6 +10,9 @@
 //   processing — replay() was running; its output is written atomically, so
 //                a restart simply runs it again;
 //   done       — output exists; failed — error says why (the take is kept).
+// quality: the take's quality report (to_json(QualityReport), pipeline/quality),
+// written after the output, or {"error": why} when it could not be measured;
+// null until then and in records from before it existed (they still load).
 // unfinished(): jobs in recorded/processing, oldest first — the daemon
 // finishes them on start before it listens to the button.
 // Ids are "take-YYYYmmdd-HHMMSS-N" (local time, N from 1 so that two takes in
@@ -19,6 +22,8 @@
 
 #include <string>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 namespace facebooth::daemon {
 
@@ -31,7 +36,7 @@ struct Job {
   std::string target;  // prepared target folder
   std::string output;  // result video
   // Replay options as config strings (parse_* in replay.h).
-  std::string mask, retime, audio, method;
+  std::string mask, retime, audio, method, colour = "auto";
   int crf = 18;
   int64_t frames = 0;          // recorded
   int64_t filled_frames = 0;   // camera drops filled by repeating the last frame
@@ -39,6 +44,7 @@ struct Job {
   std::string error;           // failed: why
   std::string created, finished;  // ISO 8601 local time
   double processing_s = 0;     // end of take -> output on disk
+  nlohmann::json quality;      // per-take quality report (null: none yet)
 };
 
 const char* to_string(Job::State s);

@@ -139,11 +139,26 @@ AlignedFrame align_frame(const Topology& topo, const Eigen::VectorXf& source_fac
   return out;
 }
 
+cv::Mat valid_source(const AlignedFrame& aligned, int margin_px) {
+  if (aligned.coverage.empty()) return cv::Mat();
+  if (margin_px <= 0) return aligned.coverage.clone();
+  cv::Mat out;
+  const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * margin_px + 1, 2 * margin_px + 1));
+  // Beyond the frame edge counts as covered: the edge itself is no hole.
+  cv::erode(aligned.coverage, out, kernel, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(255));
+  return out;
+}
+
 double cover_scale(const Topology& topo, const Eigen::VectorXf& source_face, const Eigen::VectorXf& target_face) {
   vertex_count(topo, source_face, "source face");
   vertex_count(topo, target_face, "target face");
   if (source_face.size() != target_face.size()) throw Error("align", "source and target faces differ in vertex count");
   if (topo.boundary_loop.size() < 3) throw Error("align", "topology has no boundary loop");
+  // The outline, not the inner features: tests/align/test_cover_scale.cpp fits
+  // a face seen by a close-up wide-angle camera under the scaled-orthographic
+  // camera; with the outline its eye spacing and nose-to-mouth come out within
+  // 3 % of the long-lens fit's, with the inner features' extent (nose nearest
+  // the lens, most magnified) 4–7 % too small.
   auto extent = [&](const Eigen::VectorXf& f) {
     Eigen::Vector3d c = Eigen::Vector3d::Zero();
     for (int32_t v : topo.boundary_loop) c += f.segment<3>(3 * v).cast<double>();

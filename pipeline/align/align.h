@@ -35,6 +35,7 @@
 // Thread-safety: pure functions; no state.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -65,7 +66,10 @@ AlignedFrame align_frame(const Topology& topology, const Eigen::VectorXf& source
 // The global scale that makes the source face cover the target's: the ratio of
 // the target's to the source's face extent, extent = RMS 3D distance of the
 // boundary-loop vertices from their centroid in model space (pose-free, so it
-// compares identities, not framing). 1 when the two faces are the same.
+// compares identities, not framing). 1 when the two faces are the same. It
+// keeps features at their scale across lenses: a close-up wide-angle fit
+// transferred onto a long-lens fit of the same face has eye spacing and
+// nose-to-mouth within 3 % (tests/align/test_cover_scale.cpp).
 double cover_scale(const Topology& topology, const Eigen::VectorXf& source_face, const Eigen::VectorXf& target_face);
 
 // A named region of the model ("face", "eyes", "eyes-nose", "mouth"), closed;
@@ -86,6 +90,24 @@ std::vector<int32_t> mask_core(const Topology& topology, const std::vector<uint8
 // The pixels of the target frame that the masked, covered part of the aligned
 // face occupies (CV_8U 0/255): coverage ∧ (triangles with all three vertices masked).
 cv::Mat mask_pixels(const AlignedFrame& aligned, const Topology& topology, const std::vector<uint8_t>& mask);
+
+// The pixels the composite may use: coverage eroded by `margin_px` (so no
+// pixel next to an uncovered one — a z-buffer hole, the source frame's edge,
+// a rasteriser crack — is composited; CV_8U 0/255). The frame edge does not
+// erode.
+cv::Mat valid_source(const AlignedFrame& aligned, int margin_px = 2);
+
+// A per-vertex field rasterised barycentrically across `triangles` at the
+// projected positions xy (pixel centres at integer coordinates; shared edges
+// are drawn by both triangles with the same values): `values` where `drawn`
+// is 255, 0 elsewhere; `box` bounds the drawn pixels. O(Σ triangle box area).
+struct MeshField {
+  cv::Mat values;  // CV_32FC3
+  cv::Mat drawn;   // CV_8U
+  cv::Rect box;
+};
+MeshField interpolate_on_mesh(const std::vector<std::array<int32_t, 3>>& triangles, const Eigen::Matrix2Xf& xy,
+                              const std::vector<cv::Vec3f>& values, cv::Size size);
 
 // For people: the target frame with the aligned source pasted where
 // mask_pixels() is set (alpha 1, no blending); with `wireframe`, the visible

@@ -14,18 +14,32 @@
 //     and regions with holes. On a vertex or an edge (within 1e-12 relative)
 //     the exact interpolating weights come back (one 1, or the two linear ones).
 //   - blend_frame(): d_k = I_T(p_k) − I_S(p_k) at the visible seam vertices
-//     (each a 3×3 mean of bilinear samples at ±sample_step px, so a linear
-//     colour field is sampled exactly and pixel noise is averaged),
-//     r(v) = Σ λ_k(v) d_k at every vertex of the region (MVC on the projected
-//     seam polygon, computed per VERTEX, not per pixel), r interpolated
-//     barycentrically across each region triangle, out = S + r composited into
-//     T with an inward feather: α = min(1, dist/(feather_px + 1)) with dist the
-//     chessboard distance to the nearest pixel outside the region (1 on its
-//     edge; the frame edge does not count), so pixels outside `region` are the
-//     target's bit for bit. The region is the
-//     union of the triangles whose three vertices are source-labelled and
-//     visible (pixel centres at integer coordinates). Where S ≡ T the output
-//     is T exactly; where S − T is linear in x, y the membrane cancels it.
+//     (BlendInput::seam_difference when given — robust patch medians —, else
+//     each a 3×3 mean of bilinear samples at ±sample_step px, so a linear
+//     colour field is sampled exactly and pixel noise is averaged). The d_k
+//     are robust along the seam (a Hampel filter): a channel further than
+//     max(10 levels, 3 robust σ) from the median of the 2·seam_median+1 values
+//     around it on its loop takes that median, so one outlier vertex — hair,
+//     an occluder, the mouth interior, a specular spot — cannot make a spike,
+//     while smooth differences pass unchanged; then each channel is clamped to
+//     within max(10, 3 robust σ) of its median over the whole seam (a run of
+//     vertices on an occluder — the target's hair across the forehead — is
+//     longer than the window). r(v) = Σ λ_k(v) d_k at every vertex of the region (MVC on the
+//     projected seam polygon, computed per VERTEX, not per pixel), clamped per
+//     channel to [min_k d_k, max_k d_k] (MVC weights go negative in concave
+//     polygons; the membrane never exceeds what the seam differences
+//     explain), r interpolated barycentrically across each region triangle,
+//     out = S + r composited into T with an inward feather: α = min(1,
+//     dist/(feather_px + 1)) with dist the chessboard distance to the nearest
+//     pixel outside the region (1 on its edge; the frame edge does not
+//     count), so pixels outside `region` are the target's bit for bit. Where
+//     S + r would leave [0, 255] in a channel, r is shortened (the same factor
+//     in all three) so the pixel stays in range with S's hue, never clipped
+//     per channel. The region is the union of the triangles whose three
+//     vertices are source-labelled and visible (pixel centres at integer
+//     coordinates), AND BlendInput::valid: no pixel the aligned source does
+//     not cover is composited. Where S ≡ T the output is T exactly; where
+//     S − T is linear in x, y the membrane cancels it.
 //   - classic_swap(): piecewise-affine warp of the source's 68 landmarks onto
 //     the target's (Delaunay of the target points, cv::Subdiv2D), then
 //     cv::seamlessClone(NORMAL_CLONE) inside their convex hull (kept ≥ 2 px off
@@ -50,6 +64,7 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
+#include "pipeline/align/align.h"
 #include "pipeline/model/model.h"
 
 namespace facebooth {
@@ -73,6 +88,7 @@ Eigen::VectorXd mean_value_coordinates(const Eigen::Vector2d& x,
 struct BlendOptions {
   float feather_px = 2;    // inward ramp width of the composite (0 = hard edge)
   float sample_step = 1;   // seam colour = mean of 3×3 bilinear samples this far apart (0 = one sample)
+  int seam_median = 3;     // outliers judged against ±this many neighbours along the seam loop (0 = off)
 };
 
 struct BlendInput {
@@ -89,7 +105,34 @@ struct BlendInput {
   // and inside the region (the seam lies inside the rendered source face).
   cv::Mat aligned_source;
   cv::Mat target;                      // CV_8UC3 BGR target frame
+  // CV_8U: pixels the aligned source is valid at (align's valid_source(): its
+  // coverage less a margin); the composite region never leaves it. Empty =
+  // valid everywhere.
+  cv::Mat valid;
+  // K robust differences T − S at the vertices (e.g. patch medians, colour
+  // module); when given they are d_k at the seam vertices instead of the 3×3
+  // bilinear means. Vertices on the seam must have one.
+  std::vector<cv::Vec3f> seam_difference;
+  // K membrane values r(v) to use as they are (e.g. vertex_membrane() smoothed
+  // in time); empty = computed here from the seam.
+  std::vector<cv::Vec3f> vertex_membrane;
 };
+
+// The membrane at the vertices, before rasterising: r(v) (0 outside the region).
+struct VertexMembrane {
+  std::vector<cv::Vec3f> r;        // K
+  std::vector<uint8_t> in_region;  // K: vertex of a region triangle, r defined
+  int seam_vertices = 0, region_vertices = 0;
+};
+// What blend_frame computes from the seam (see the contract): MVC of the
+// robust, bounded seam differences at the region's vertices. With
+// seam_difference given, the images are not needed (may be empty).
+VertexMembrane vertex_membrane(const BlendInput& in, const BlendOptions& options = {});
+// Per vertex, a Gaussian (σ frames) over the frames where the vertex is in the
+// region: the membrane follows the face on the mesh, so this takes out the
+// frame-to-frame jitter of the seam colours without smearing motion. Frames
+// where a vertex is outside the region keep 0 there.
+void smooth_membrane_in_time(std::vector<VertexMembrane>& frames, double sigma_frames);
 
 struct BlendOutput {
   cv::Mat image;     // CV_8UC3 composite

@@ -16,6 +16,8 @@
 namespace facebooth {
 namespace {
 
+constexpr double kOutlier = 10;  // 8-bit levels: below this a seam difference is never an outlier
+
 uint64_t edge_key(int32_t u, int32_t v) {
   return (static_cast<uint64_t>(static_cast<uint32_t>(u)) << 32) | static_cast<uint32_t>(v);
 }
@@ -57,15 +59,16 @@ double loop_area(const std::vector<Eigen::Vector2d>& p) {
   return 0.5 * std::abs(a);
 }
 
-void check_input(const BlendInput& in) {
+void check_input(const BlendInput& in, bool need_images = true) {
   if (!in.topology) throw Error("blend", "no topology");
   const size_t k = static_cast<size_t>(in.xy.cols());
   if (in.source_label.size() != k)
     throw Error("blend", std::to_string(in.source_label.size()) + " source labels for " + std::to_string(k) + " vertices");
   if (!in.visible.empty() && in.visible.size() != k)
     throw Error("blend", std::to_string(in.visible.size()) + " visibility flags for " + std::to_string(k) + " vertices");
-  if (in.target.empty() || in.target.type() != CV_8UC3) throw Error("blend", "target is not an 8-bit BGR image");
-  if (in.aligned_source.size() != in.target.size() || in.aligned_source.type() != CV_8UC3)
+  if (need_images && (in.target.empty() || in.target.type() != CV_8UC3))
+    throw Error("blend", "target is not an 8-bit BGR image");
+  if (need_images && (in.aligned_source.size() != in.target.size() || in.aligned_source.type() != CV_8UC3))
     throw Error("blend", "aligned source is not an 8-bit BGR image of the target's size");
   for (const auto& t : in.topology->triangles)
     for (int32_t v : t)
@@ -75,6 +78,15 @@ void check_input(const BlendInput& in) {
     for (int32_t v : loop)
       if (v < 0 || static_cast<size_t>(v) >= k)
         throw Error("blend", "seam vertex " + std::to_string(v) + " out of range for " + std::to_string(k) + " vertices");
+}
+
+// The triangles whose three vertices are flagged.
+std::vector<std::array<int32_t, 3>> region_triangles(const Topology& topo, const std::vector<uint8_t>& flags) {
+  std::vector<std::array<int32_t, 3>> tris;
+  for (const auto& t : topo.triangles)
+    if (flags[static_cast<size_t>(t[0])] && flags[static_cast<size_t>(t[1])] && flags[static_cast<size_t>(t[2])])
+      tris.push_back(t);
+  return tris;
 }
 
 }  // namespace
@@ -115,17 +127,16 @@ std::vector<std::vector<int32_t>> source_region_loops(const Topology& topology,
   return loops;
 }
 
-BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
-  check_input(in);
+VertexMembrane vertex_membrane(const BlendInput& in, const BlendOptions& options) {
+  check_input(in, in.seam_difference.empty());
   const Topology& topo = *in.topology;
   const size_t k = static_cast<size_t>(in.xy.cols());
   auto visible = [&](int32_t v) { return in.visible.empty() || in.visible[static_cast<size_t>(v)]; };
   auto pos = [&](int32_t v) { return Eigen::Vector2d(in.xy(0, v), in.xy(1, v)); };
 
-  BlendOutput out;
-  out.image = in.target.clone();
-  out.membrane = cv::Mat::zeros(in.target.size(), CV_32FC3);
-  out.region = cv::Mat::zeros(in.target.size(), CV_8U);
+  VertexMembrane out;
+  out.r.assign(k, cv::Vec3f(0, 0, 0));
+  out.in_region.assign(k, 0);
 
   // The seam polygon ∂P(t) through its visible vertices, with d_k = I_T − I_S there.
   const bool derived = in.seam_loops.empty();
@@ -149,76 +160,125 @@ BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
     std::swap(polygon_ids[0], polygon_ids[best]);
   }
 
-  std::vector<std::array<int32_t, 3>> tris;
   std::vector<uint8_t> in_region(k, 0);
-  for (const auto& t : topo.triangles) {
-    bool ok = true;
-    for (int32_t v : t) ok = ok && drawn[static_cast<size_t>(v)];
-    if (!ok) continue;
-    tris.push_back(t);
+  for (const auto& t : region_triangles(topo, drawn))
     for (int32_t v : t) in_region[static_cast<size_t>(v)] = 1;
-  }
-  if (polygon.empty() || tris.empty()) return out;
+  if (polygon.empty()) return out;
 
+  if (!in.seam_difference.empty() && in.seam_difference.size() != k)
+    throw Error("blend", std::to_string(in.seam_difference.size()) + " seam differences for " + std::to_string(k) +
+                             " vertices");
   std::vector<Eigen::Vector3d> d;
-  for (const auto& ids : polygon_ids)
+  for (const auto& ids : polygon_ids) {
+    std::vector<Eigen::Vector3d> loop_d;
     for (int32_t v : ids) {
+      if (!in.seam_difference.empty()) {
+        const cv::Vec3f& sd = in.seam_difference[static_cast<size_t>(v)];
+        loop_d.emplace_back(sd[0], sd[1], sd[2]);
+        continue;
+      }
       const Eigen::Vector2d p = pos(v);
-      d.push_back(neighbourhood_mean(in.target, p.x(), p.y(), options.sample_step) -
-                  neighbourhood_mean(in.aligned_source, p.x(), p.y(), options.sample_step));
+      loop_d.push_back(neighbourhood_mean(in.target, p.x(), p.y(), options.sample_step) -
+                       neighbourhood_mean(in.aligned_source, p.x(), p.y(), options.sample_step));
     }
+    // Robust along the loop (a Hampel filter): per channel, a value further
+    // than max(kOutlier, 3 MAD·1.48) from the median of the window around it
+    // is an outlier and takes the median; the others stay, so smooth (e.g.
+    // linear) differences pass exactly.
+    const int reach = std::min(options.seam_median, static_cast<int>(loop_d.size() - 1) / 2);
+    const long n = static_cast<long>(loop_d.size());
+    std::vector<double> win, dev;
+    for (size_t i = 0; i < loop_d.size(); ++i) {
+      Eigen::Vector3d m = loop_d[i];
+      for (int c = 0; reach > 0 && c < 3; ++c) {
+        win.clear();
+        for (int j = -reach; j <= reach; ++j)
+          win.push_back(loop_d[static_cast<size_t>(((static_cast<long>(i) + j) % n + n) % n)](c));
+        dev = win;
+        std::nth_element(win.begin(), win.begin() + reach, win.end());
+        const double med = win[static_cast<size_t>(reach)];
+        for (double& x : dev) x = std::abs(x - med);
+        std::nth_element(dev.begin(), dev.begin() + reach, dev.end());
+        if (std::abs(m(c) - med) > std::max(kOutlier, 3 * 1.4826 * dev[static_cast<size_t>(reach)])) m(c) = med;
+      }
+      d.push_back(m);
+    }
+  }
+  // Bounded by what the seam as a whole explains: per channel, within
+  // max(kOutlier, 3 robust σ) of the median over all seam vertices. A run of
+  // vertices on an occluder (the target's hair across the forehead) is
+  // longer than the window above; clamped here, it cannot tint the face.
+  if (options.seam_median > 0 && d.size() >= 3) {
+    for (int c = 0; c < 3; ++c) {
+      std::vector<double> all, dev;
+      for (const auto& x : d) all.push_back(x(c));
+      const size_t mid = all.size() / 2;
+      std::nth_element(all.begin(), all.begin() + static_cast<long>(mid), all.end());
+      const double med = all[mid];
+      for (const auto& x : d) dev.push_back(std::abs(x(c) - med));
+      std::nth_element(dev.begin(), dev.begin() + static_cast<long>(mid), dev.end());
+      const double bound = std::max(kOutlier, 3 * 1.4826 * dev[mid]);
+      for (auto& x : d) x(c) = std::clamp(x(c), med - bound, med + bound);
+    }
+  }
   out.seam_vertices = static_cast<int>(d.size());
+  Eigen::Vector3d d_lo = d.front(), d_hi = d.front();
+  for (const auto& x : d) d_lo = d_lo.cwiseMin(x), d_hi = d_hi.cwiseMax(x);
 
-  // r(v) = Σ λ_k(v) d_k at the region's vertices.
-  std::vector<cv::Vec3f> r(k, cv::Vec3f(0, 0, 0));
+  // r(v) = Σ λ_k(v) d_k at the region's vertices, within the seam's range.
+  std::vector<cv::Vec3f>& r = out.r;
   for (size_t v = 0; v < k; ++v) {
     if (!in_region[v]) continue;
     const Eigen::VectorXd lambda = mean_value_coordinates(pos(static_cast<int32_t>(v)), polygon);
     Eigen::Vector3d rv = Eigen::Vector3d::Zero();
     for (Eigen::Index i = 0; i < lambda.size(); ++i) rv += lambda(i) * d[static_cast<size_t>(i)];
+    rv = rv.cwiseMax(d_lo).cwiseMin(d_hi);
     r[v] = cv::Vec3f(static_cast<float>(rv(0)), static_cast<float>(rv(1)), static_cast<float>(rv(2)));
+    out.in_region[v] = 1;
     ++out.region_vertices;
   }
+  return out;
+}
+
+
+BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
+  check_input(in);
+  const Topology& topo = *in.topology;
+  const size_t k = static_cast<size_t>(in.xy.cols());
+  BlendOutput out;
+  out.image = in.target.clone();
+  out.membrane = cv::Mat::zeros(in.target.size(), CV_32FC3);
+  out.region = cv::Mat::zeros(in.target.size(), CV_8U);
+  std::vector<uint8_t> drawn = in.source_label;  // source-labelled and visible
+  for (size_t v = 0; v < k; ++v) drawn[v] = drawn[v] && (in.visible.empty() || in.visible[v]);
+  const std::vector<std::array<int32_t, 3>> tris = region_triangles(topo, drawn);
+  std::vector<cv::Vec3f> r;
+  if (in.vertex_membrane.empty()) {
+    const VertexMembrane m = vertex_membrane(in, options);
+    if (m.seam_vertices == 0) return out;
+    out.seam_vertices = m.seam_vertices;
+    out.region_vertices = m.region_vertices;
+    r = m.r;
+  } else {
+    if (in.vertex_membrane.size() != k)
+      throw Error("blend", std::to_string(in.vertex_membrane.size()) + " membrane values for " + std::to_string(k) +
+                               " vertices");
+    r = in.vertex_membrane;
+  }
+  if (tris.empty()) return out;
 
   // Rasterise r barycentrically; pixel centres at integer coordinates.
   const int w = in.target.cols, h = in.target.rows;
-  cv::Rect box;
-  for (const auto& t : tris) {
-    const Eigen::Vector2d a = pos(t[0]), b = pos(t[1]), c = pos(t[2]);
-    const double area = (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();
-    if (std::abs(area) < 1e-12) continue;
-    const int x0 = std::max(0, static_cast<int>(std::ceil(std::min({a.x(), b.x(), c.x()}))));
-    const int x1 = std::min(w - 1, static_cast<int>(std::floor(std::max({a.x(), b.x(), c.x()}))));
-    const int y0 = std::max(0, static_cast<int>(std::ceil(std::min({a.y(), b.y(), c.y()}))));
-    const int y1 = std::min(h - 1, static_cast<int>(std::floor(std::max({a.y(), b.y(), c.y()}))));
-    if (x0 > x1 || y0 > y1) continue;
-    box |= cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
-    const cv::Vec3f ra = r[static_cast<size_t>(t[0])], rb = r[static_cast<size_t>(t[1])], rc = r[static_cast<size_t>(t[2])];
-    // Barycentric λ_i(x, y) = α_i(y) + β_i x; per row, the span where all three
-    // are ≥ kEdge, so the inner loop only writes.
-    const double beta[3] = {(b.y() - c.y()) / area, (c.y() - a.y()) / area, (a.y() - b.y()) / area};
-    constexpr double kEdge = -1e-7;  // shared edges are covered by both triangles (same values there)
-    for (int y = y0; y <= y1; ++y) {
-      const double alpha[3] = {(b.x() * (c.y() - y) - (b.y() - y) * c.x()) / area,
-                               (c.x() * (a.y() - y) - (c.y() - y) * a.x()) / area,
-                               (a.x() * (b.y() - y) - (a.y() - y) * b.x()) / area};
-      double lo = x0, hi = x1;
-      for (int i = 0; i < 3; ++i) {
-        if (beta[i] > 0) lo = std::max(lo, (kEdge - alpha[i]) / beta[i]);
-        else if (beta[i] < 0) hi = std::min(hi, (kEdge - alpha[i]) / beta[i]);
-        else if (alpha[i] < kEdge) hi = lo - 1;
-      }
-      const int xs = static_cast<int>(std::ceil(lo)), xe = static_cast<int>(std::floor(hi));
-      auto* m = out.membrane.ptr<cv::Vec3f>(y);
-      auto* g = out.region.ptr<uint8_t>(y);
-      for (int x = xs; x <= xe; ++x) {
-        const float l0 = static_cast<float>(alpha[0] + beta[0] * x), l1 = static_cast<float>(alpha[1] + beta[1] * x);
-        const float l2 = static_cast<float>(alpha[2] + beta[2] * x);
-        m[x] = l0 * ra + l1 * rb + l2 * rc;
-        g[x] = 255;
-      }
-    }
+  MeshField field = interpolate_on_mesh(tris, in.xy, r, in.target.size());
+  out.membrane = field.values;
+  out.region = field.drawn;
+  if (!in.valid.empty()) {
+    if (in.valid.size() != in.target.size() || in.valid.type() != CV_8U)
+      throw Error("blend", "valid mask is not CV_8U of the target's size");
+    out.region &= in.valid;
+    out.membrane.setTo(cv::Scalar::all(0), out.region == 0);
   }
+  const cv::Rect box = field.box;
   if (box.empty()) return out;
 
   // Inward feather: α = min(1, dist / (feather + 1)), dist = 1 + the number of
@@ -247,13 +307,49 @@ BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
     for (int x = roi.x; x < roi.x + roi.width; ++x) {
       if (!g[x]) continue;
       const float alpha = dr ? std::min(1.0f, static_cast<float>(dr[x - roi.x]) / ramp) : 1.0f;
+      // S + r kept in range with S's hue: shorten r alike in all channels.
+      float scale = 1;
       for (int c = 0; c < 3; ++c) {
-        const float blended = static_cast<float>(s[x][c]) + m[x][c];
+        const float sc = s[x][c], mc = m[x][c];
+        if (sc + mc > 255.0f && mc > 0) scale = std::min(scale, (255.0f - sc) / mc);
+        if (sc + mc < 0.0f && mc < 0) scale = std::min(scale, -sc / mc);
+      }
+      for (int c = 0; c < 3; ++c) {
+        const float blended = static_cast<float>(s[x][c]) + scale * m[x][c];
         o[x][c] = cv::saturate_cast<uint8_t>(o[x][c] + alpha * (blended - o[x][c]));
       }
     }
   }
   return out;
+}
+
+}  // namespace facebooth
+
+namespace facebooth {
+
+void smooth_membrane_in_time(std::vector<VertexMembrane>& frames, double sigma) {
+  if (frames.empty() || !(sigma > 0)) return;
+  const int reach = static_cast<int>(std::ceil(3 * sigma));
+  const long n = static_cast<long>(frames.size());
+  std::vector<std::vector<cv::Vec3f>> smoothed(frames.size());
+  for (long t = 0; t < n; ++t) {
+    const VertexMembrane& f = frames[static_cast<size_t>(t)];
+    smoothed[static_cast<size_t>(t)] = f.r;
+    for (size_t v = 0; v < f.r.size(); ++v) {
+      if (!f.in_region[v]) continue;
+      cv::Vec3d sum(0, 0, 0);
+      double wsum = 0;
+      for (long u = std::max(0L, t - reach); u <= std::min(n - 1, t + reach); ++u) {
+        const VertexMembrane& g = frames[static_cast<size_t>(u)];
+        if (v >= g.in_region.size() || !g.in_region[v]) continue;
+        const double w = std::exp(-0.5 * static_cast<double>((u - t) * (u - t)) / (sigma * sigma));
+        sum += w * cv::Vec3d(g.r[v]);
+        wsum += w;
+      }
+      smoothed[static_cast<size_t>(t)][v] = cv::Vec3f(sum * (1.0 / wsum));
+    }
+  }
+  for (size_t t = 0; t < frames.size(); ++t) frames[t].r = std::move(smoothed[t]);
 }
 
 }  // namespace facebooth

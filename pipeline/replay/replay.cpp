@@ -9,6 +9,7 @@
 
 #include "pipeline/align/align.h"
 #include "pipeline/blend/blend.h"
+#include "pipeline/colour/colour.h"
 #include "pipeline/common/atomic_file.h"
 #include "pipeline/common/error.h"
 #include "pipeline/common/progress.h"
@@ -24,6 +25,19 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// The composite stays this many pixels inside what the aligned source covers.
+constexpr int kValidMargin = 2;
+// σ (frames) of the membrane's smoothing in time on the mesh.
+constexpr double kMembraneSigma = 2.0;
+
+// Distance between the eye centres (68-point landmarks 36–41, 42–47), pixels.
+double inter_ocular(const FaceState& f) {
+  cv::Point2f r(0, 0), l(0, 0);
+  for (int i = 36; i < 42; ++i) r += f.landmarks.pt[static_cast<size_t>(i)];
+  for (int i = 42; i < 48; ++i) l += f.landmarks.pt[static_cast<size_t>(i)];
+  return cv::norm((r - l) * (1.0f / 6.0f));
+}
 
 struct Pairing {
   int source = 0, target = 0;
@@ -132,38 +146,74 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   };
 
   // --- align + seam problem (Eq. 5, 7, 8) --------------------------------------
+  // One pass over the pairs: align, and keep per vertex the robust colours of
+  // the aligned source and of the target (patch medians over valid pixels).
+  // From them: the colour transfer's gain field, the seam's colours, and the
+  // membrane's seam differences — no frame is kept.
   t0 = Clock::now();
   SeamProblem problem;
   problem.vertex_count = model.vertex_count();
   problem.edges = mesh_edges(topo);
   problem.target_hard = boundary;
-  problem.source_hard = {core};
+  problem.source_hard.assign(T, core);  // one list a frame: the core plus the target's own features
+  std::vector<uint8_t> inner = mask;    // where a per-frame core may reach: the mask less the boundary and its one-ring
+  {
+    std::vector<uint8_t> ring(mask.size(), 0);
+    for (int32_t v : boundary) ring[static_cast<size_t>(v)] = 1;
+    for (const auto& t : topo.triangles)
+      if (ring[static_cast<size_t>(t[0])] == 1 || ring[static_cast<size_t>(t[1])] == 1 || ring[static_cast<size_t>(t[2])] == 1)
+        for (int32_t v : t) inner[static_cast<size_t>(v)] = 0;
+    for (int32_t v : topo.boundary_loop) inner[static_cast<size_t>(v)] = 0;
+  }
   problem.temporal = o.method != BlendMethod::FrameSeam;
   problem.source.resize(T);
   problem.target.resize(T);
   problem.active.resize(T);
+  std::vector<GainField> gains(T);
   std::vector<Eigen::Matrix2Xf> xy(T);
   std::vector<std::vector<uint8_t>> visible(T);
+  const std::vector<uint8_t> skin = skin_vertices(model);
   double align_s = 0;
   for (size_t k = 0; k < T; ++k) {
     const cv::Mat& timg = target.frames[static_cast<size_t>(pairs[k].target)].image;
     std::vector<uint8_t>& act = problem.active[k];
     act.assign(static_cast<size_t>(problem.vertex_count), 0);
+    gains[k].gain.assign(act.size(), cv::Vec3f(1, 1, 1));
     if (tracked(pairs[k]) && o.method != BlendMethod::Classic) {  // the classic swap needs no seam
       const Clock::time_point ta = Clock::now();
       const AlignedFrame a = align_pair(pairs[k]);
       align_s += seconds_since(ta);
-      problem.source[k] = sample_colours(a.image, a.target_xy);
-      problem.target[k] = sample_colours(timg, a.target_xy);
-      for (size_t v = 0; v < act.size(); ++v) act[v] = mask[v] && a.visible[v];
+      const int radius = sample_radius(inter_ocular(target.track.frames[static_cast<size_t>(pairs[k].target)]));
+      std::vector<uint8_t> want(act.size());
+      for (size_t v = 0; v < act.size(); ++v) want[v] = (mask[v] || skin[v]) && a.visible[v];
+      const VertexColours sc = robust_vertex_colours(a.image, valid_source(a, kValidMargin), a.target_xy, want, radius);
+      const VertexColours tc = robust_vertex_colours(timg, cv::Mat(), a.target_xy, want, radius);
+      // A vertex takes part only where the aligned source is valid around it:
+      // the seam's hard labels then never put an uncovered vertex on the source side.
+      for (size_t v = 0; v < act.size(); ++v) act[v] = mask[v] && a.visible[v] && sc.valid[v] && tc.valid[v];
+      if (o.colour == ColourMode::Auto) gains[k] = gain_field(topo, sc, tc, skin);
+      problem.source[k] = sc.colour;
+      problem.target[k] = tc.colour;
       xy[k] = a.target_xy;
       visible[k] = a.visible;
+      if (o.mask == "face") {  // the target's brows, eyes, nose and mouth always under the source
+        std::vector<uint8_t> allowed = inner;
+        for (size_t v = 0; v < allowed.size(); ++v) allowed[v] = allowed[v] && act[v];
+        const auto extra = target_feature_core(a.target_xy, allowed,
+                                               target.track.frames[static_cast<size_t>(pairs[k].target)].landmarks.pt);
+        std::vector<int32_t>& c = problem.source_hard[k];
+        c.insert(c.end(), extra.begin(), extra.end());
+        std::sort(c.begin(), c.end());
+        c.erase(std::unique(c.begin(), c.end()), c.end());
+      }
     } else {
       problem.source[k].assign(static_cast<size_t>(problem.vertex_count), cv::Vec3f(0, 0, 0));
       problem.target[k] = problem.source[k];
     }
     stage("align", static_cast<double>(k + 1) / static_cast<double>(T));
   }
+  if (o.colour == ColourMode::Auto) smooth_gains_in_time(gains, ColourOptions{}.time_sigma);
+  for (size_t k = 0; k < T; ++k) problem.source[k] = apply_gain(problem.source[k], gains[k].gain);
   result.stage_seconds["align"] = align_s;
   t0 = Clock::now();
   SeamLabels labels;
@@ -176,6 +226,23 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   }
   result.stage_seconds["seam"] = seconds_since(t0);
   stage("seam", 1);
+  // The membrane at the vertices of every frame, smoothed in time on the mesh.
+  std::vector<VertexMembrane> membranes(T);
+  if (o.method != BlendMethod::Classic) {
+    for (size_t k = 0; k < T; ++k) {
+      if (!tracked(pairs[k])) continue;
+      BlendInput in;
+      in.topology = &topo;
+      in.xy = xy[k];
+      in.visible = visible[k];
+      in.source_label = labels.source[k];
+      in.seam_difference.resize(problem.target[k].size());
+      for (size_t v = 0; v < in.seam_difference.size(); ++v)
+        in.seam_difference[v] = problem.target[k][v] - problem.source[k][v];
+      membranes[k] = vertex_membrane(in);
+    }
+    smooth_membrane_in_time(membranes, kMembraneSigma);
+  }
   if (o.method != BlendMethod::Classic) {
     result.metrics["seam_colour_difference"] = seam_colour_difference(problem, labels);
     result.metrics["label_change_rate"] = label_change_rate(problem, labels);
@@ -205,6 +272,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   FlickerMeter flicker;         // streamed: no output frame is kept
   double psnr_sum = 0;
   int psnr_n = 0;
+  int64_t uncovered = 0;  // composited pixels the aligned source did not cover: must stay 0
   double blend_s = 0, encode_s = 0;
   Progress progress("blend " + output, static_cast<int64_t>(T), o.quiet);
   {
@@ -222,10 +290,11 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
           region = landmark_hull_mask(size, tl);
         } else {
           const Clock::time_point ta = Clock::now();
-          const AlignedFrame a = align_pair(pairs[k]);
+          AlignedFrame a = align_pair(pairs[k]);
           const double da = seconds_since(ta);
           align_s += da;
           blend_s -= da;
+          if (o.colour == ColourMode::Auto) a.image = apply_gain(a.image, a.coverage, topo, a.target_xy, gains[k].gain);
           BlendInput in;
           in.topology = &topo;
           in.xy = a.target_xy;
@@ -233,15 +302,29 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
           in.source_label = labels.source[k];
           in.aligned_source = a.image;
           in.target = timg;
-          BlendOutput b = blend_frame(in);
+          in.valid = valid_source(a, kValidMargin);
+          in.vertex_membrane = membranes[k].r;
+          BlendOptions bo;  // the feather grows with the face: a residual step is spread, not shown
+          bo.feather_px = static_cast<float>(
+              std::clamp(0.06 * inter_ocular(target.track.frames[static_cast<size_t>(pairs[k].target)]), 2.0, 10.0));
+          BlendOutput b = blend_frame(in, bo);
           out = b.image;
           region = b.region;
+          uncovered += cv::countNonZero(region & (a.coverage == 0));
           if (!o.debug_dir.empty() && (k % std::max<size_t>(1, T / 6) == 0)) {
             const std::string n = std::to_string(k);
             write_png(o.debug_dir, "seam_" + n + ".png",
-                      draw_seam(timg, topo, a.target_xy, problem.active[k], labels.source[k], core));
+                      draw_seam(timg, topo, a.target_xy, problem.active[k], labels.source[k], problem.source_hard[k]));
             write_png(o.debug_dir, "aligned_" + n + ".png", preview_frame(timg, a, topo, mask, true));
             write_png(o.debug_dir, "membrane_" + n + ".png", draw_membrane(b));
+            {  // where the aligned source is valid (white), what the composite used (green)
+              cv::Mat v;
+              cv::cvtColor(in.valid, v, cv::COLOR_GRAY2BGR);
+              v.setTo(cv::Scalar(0, 200, 0), b.region);
+              write_png(o.debug_dir, "valid_" + n + ".png", v);
+            }
+            if (o.colour == ColourMode::Auto)
+              write_png(o.debug_dir, "colour_" + n + ".png", draw_gain(timg, topo, a.target_xy, gains[k].gain, skin));
             write_png(o.debug_dir, "result_" + n + ".png", out);
           }
         }
@@ -280,6 +363,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   // Identical pixels give +inf; JSON has no infinity, and 100 dB is "exact" for 8 bits.
   if (psnr_n) result.metrics["psnr_face"] = std::min(100.0, psnr_sum / psnr_n);
   result.metrics["cover_scale"] = scale;
+  if (o.method != BlendMethod::Classic) result.metrics["uncovered_composited"] = static_cast<double>(uncovered);
   return result;
 }
 

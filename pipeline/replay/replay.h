@@ -37,6 +37,7 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/colour/colour.h"
 #include "pipeline/common/frame.h"
 #include "pipeline/landmarks/landmarks.h"
 #include "pipeline/model/model.h"
@@ -59,6 +60,7 @@ struct ReplayOptions {
   RetimeDirection retime = RetimeDirection::SourceToTarget;
   AudioChoice audio = AudioChoice::Target;
   BlendMethod method = BlendMethod::Seam;
+  ColourMode colour = ColourMode::Auto;  // colour and lighting transfer before the seam (colour.h)
   std::string debug_dir;      // empty: no debug PNGs
   int crf = 18;
   bool quiet = false;         // no progress lines

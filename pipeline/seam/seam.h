@@ -114,11 +114,22 @@ double label_change_rate(const SeamProblem& problem, const SeamLabels& labels);
 std::vector<cv::Vec3f> sample_colours(const cv::Mat& bgr, const Eigen::Matrix2Xf& xy);
 
 // A default core for source_hard: the vertices inside the convex hull of the
-// nose, eye and mouth landmarks (68-point 27–67) in the mean face's model
-// (x, y) — the features a replacement must bring across; forehead, cheeks and
-// jaw are left to the seam — minus the boundary loop and its one-ring (so the
-// core never touches target_hard). 253 of the default model's 469 vertices.
+// brow, nose, eye and mouth landmarks (68-point 17–67), the brows lifted by
+// half their distance to the eyes, in the mean face's model (x, y) — the features a replacement must bring across, brows
+// included (a seam between brow and eye left the target's brows over the
+// source's eyes: a different person's brows read as the wrong expression);
+// forehead, cheeks and jaw are left to the seam — minus the boundary loop and
+// its one-ring (so the core never touches target_hard).
 std::vector<int32_t> default_core(const FaceModel& model);
+
+// The per-frame addition to the core for a different person: the vertices
+// (active, and in `allowed`) whose projected position lies inside the
+// TARGET's own feature hull in that frame — its 68 landmarks 17–67, the brows
+// lifted by half their distance to the eyes, as default_core. So the target's
+// brows, eyes, nose and mouth are always under the source (two sets of brows,
+// or the target's moustache beside the source's mouth, cannot happen).
+std::vector<int32_t> target_feature_core(const Eigen::Matrix2Xf& xy, const std::vector<uint8_t>& allowed,
+                                         const std::array<cv::Point2f, 68>& target_landmarks);
 
 // Debug picture (the paper's Fig. 5) over a copy of `frame` (8-bit BGR): the
 // source region tinted, the mask boundary (boundary of the active vertices'

@@ -109,11 +109,36 @@ std::vector<int32_t> default_core(const FaceModel& model) {
   const Eigen::VectorXf f = model.face(model.mean());
   auto at = [&](int32_t v) { return cv::Point2f(f(3 * v), f(3 * v + 1)); };
   std::vector<cv::Point2f> features, hull;
-  for (int l = 27; l <= 67; ++l) features.push_back(at(topo.landmarks[l]));
+  for (int l = 17; l <= 67; ++l) features.push_back(at(topo.landmarks[l]));
+  // Above the brows by half the brow-to-eye distance, so the seam passes over
+  // forehead skin, not along the brows' edge (model +y is up).
+  const float lift = 0.5f * static_cast<float>(cv::norm(at(topo.landmarks[19]) - at(topo.landmarks[37])) +
+                                               cv::norm(at(topo.landmarks[24]) - at(topo.landmarks[44])));
+  for (int l = 17; l <= 26; ++l) features.push_back(at(topo.landmarks[l]) + cv::Point2f(0, 0.25f * lift));
   cv::convexHull(features, hull);
   std::vector<int32_t> core;
   for (int32_t v = 0; v < model.vertex_count(); ++v)
     if (!near_boundary.count(v) && cv::pointPolygonTest(hull, at(v), false) >= 0) core.push_back(v);
+  return core;
+}
+
+std::vector<int32_t> target_feature_core(const Eigen::Matrix2Xf& xy, const std::vector<uint8_t>& allowed,
+                                         const std::array<cv::Point2f, 68>& lm) {
+  if (allowed.size() != static_cast<size_t>(xy.cols())) throw Error("seam problem", "allowed flags do not match the vertices");
+  std::vector<cv::Point2f> features, hull;
+  for (int l = 17; l <= 67; ++l) features.push_back(lm[static_cast<size_t>(l)]);
+  for (int side = 0; side < 2; ++side) {  // each brow lifted away from its eye
+    cv::Point2f brow(0, 0), eye(0, 0);
+    for (int l = 17 + 5 * side; l <= 21 + 5 * side; ++l) brow += lm[static_cast<size_t>(l)] * 0.2f;
+    for (int l = 36 + 6 * side; l <= 41 + 6 * side; ++l) eye += lm[static_cast<size_t>(l)] * (1.0f / 6.0f);
+    const cv::Point2f up = 0.5f * (brow - eye);
+    for (int l = 17 + 5 * side; l <= 21 + 5 * side; ++l) features.push_back(lm[static_cast<size_t>(l)] + up);
+  }
+  cv::convexHull(features, hull);
+  std::vector<int32_t> core;
+  for (Eigen::Index v = 0; v < xy.cols(); ++v)
+    if (allowed[static_cast<size_t>(v)] && cv::pointPolygonTest(hull, cv::Point2f(xy(0, v), xy(1, v)), false) >= 0)
+      core.push_back(static_cast<int32_t>(v));
   return core;
 }
 

@@ -151,9 +151,17 @@ TEST_CASE("blend: pixels outside the region are never changed, the region is the
       if (!out.region.at<uint8_t>(y, x)) continue;
       const double alpha = std::min(1.0, d.at<float>(y, x) / 3.0);
       ring1 += d.at<float>(y, x) == 1;
+      // S + r kept in range by one factor on r for all three channels (the hue of S).
+      const cv::Vec3f r = out.membrane.at<cv::Vec3f>(y, x);
+      const cv::Vec3b sv = noise.at<cv::Vec3b>(y, x);
+      double scale = 1;
+      for (int c = 0; c < 3; ++c) {
+        if (sv[c] + r[c] > 255 && r[c] > 0) scale = std::min(scale, (255.0 - sv[c]) / r[c]);
+        if (sv[c] + r[c] < 0 && r[c] < 0) scale = std::min(scale, -sv[c] / static_cast<double>(r[c]));
+      }
       for (int c = 0; c < 3; ++c) {
         const double t = target.at<cv::Vec3b>(y, x)[c];
-        const double want = cv::saturate_cast<uint8_t>(t + alpha * (noise.at<cv::Vec3b>(y, x)[c] + out.membrane.at<cv::Vec3f>(y, x)[c] - t));
+        const double want = cv::saturate_cast<uint8_t>(t + alpha * (sv[c] + scale * r[c] - t));
         worst_feather = std::max(worst_feather, std::abs(out.image.at<cv::Vec3b>(y, x)[c] - want));
       }
     }
@@ -178,6 +186,7 @@ TEST_CASE("blend: the membrane equals the brute-force MVC interpolant of 3x3-mea
   std::fill(in.source_label.begin(), in.source_label.end(), 1);
   BlendOptions hard;
   hard.feather_px = 0;
+  hard.seam_median = 0;  // the paper's formula exactly (no outlier filter)
   const BlendOutput out = blend_frame(in, hard);
 
   Poly seam;
@@ -337,4 +346,71 @@ TEST_CASE("blend: draw_membrane shows |r| inside the region and the dimmed frame
   changed &= inner;
   CHECK(cv::countNonZero(changed > 10) > 0.9 * cv::countNonZero(inner));
   if (const char* dir = std::getenv("FACEBOOTH_BLEND_DEBUG_DIR")) cv::imwrite(std::string(dir) + "/membrane_linear.png", pic);
+}
+
+TEST_CASE("blend: no pixel the aligned source does not cover is composited, even inside the region") {
+  const cv::Mat target = textured_target();
+  cv::Mat source = offset(target, [](int, int) { return cv::Vec3d(10, -5, 8); });
+  // A known uncovered area inside the face: black in the aligned source, 0 in its validity.
+  const cv::Rect hole(300, 220, 30, 25);
+  source(hole).setTo(cv::Scalar(0, 0, 0));
+  cv::Mat valid(kSize, CV_8U, cv::Scalar(255));
+  valid(hole).setTo(0);
+  BlendInput in = face_input(source, target);
+  in.valid = valid;
+  const BlendOutput out = blend_frame(in);
+  REQUIRE(cv::countNonZero(out.region) > 20000);
+  CHECK(cv::countNonZero(out.region(hole)) == 0);
+  // The hole shows the target, never black.
+  cv::Mat diff;
+  cv::absdiff(out.image(hole), target(hole), diff);
+  CHECK(cv::norm(diff, cv::NORM_INF) == 0);
+  // Without the validity mask the black would have been composited.
+  const BlendOutput naive = blend_frame(face_input(source, target));
+  cv::Mat grey;
+  cv::cvtColor(naive.image(hole), grey, cv::COLOR_BGR2GRAY);
+  CHECK(cv::countNonZero(grey < 60) > 500);
+}
+
+TEST_CASE("blend: an outlier seam difference cannot blow the membrane, and the result keeps its hue") {
+  const cv::Mat target = textured_target();
+  const cv::Mat source = offset(target, [](int, int) { return cv::Vec3d(-12, 6, 4); });
+  BlendInput in = face_input(source, target);
+  const size_t k = static_cast<size_t>(in.xy.cols());
+  // Robust differences (+12, −6, −4) everywhere, one vertex on the seam 200 levels off (a specular spot).
+  in.seam_difference.assign(k, cv::Vec3f(12, -6, -4));
+  const std::vector<int32_t>& loop = in.topology->boundary_loop;
+  // The seam runs one ring inside the boundary (boundary vertices are target): pick a vertex of it.
+  const auto loops = source_region_loops(*in.topology, in.source_label);
+  REQUIRE(!loops.empty());
+  in.seam_difference[static_cast<size_t>(loops[0][loops[0].size() / 2])] = cv::Vec3f(200, 200, 200);
+  (void)loop;
+  BlendOptions o;
+  o.feather_px = 0;
+  const BlendOutput out = blend_frame(in, o);
+  double lo, hi;
+  std::vector<cv::Mat> ch;
+  cv::split(out.membrane, ch);
+  cv::minMaxLoc(ch[0], &lo, &hi, nullptr, nullptr, out.region);
+  CHECK(hi == Approx(12).margin(1e-3));  // the spike was rejected: the membrane is the plain offset
+  CHECK(lo == Approx(12).margin(1e-3));
+  // Without the filter, the spike is bounded by the seam's own range, never beyond.
+  o.seam_median = 0;
+  const BlendOutput raw = blend_frame(in, o);
+  cv::split(raw.membrane, ch);
+  cv::minMaxLoc(ch[0], &lo, &hi, nullptr, nullptr, raw.region);
+  CHECK(hi <= 200 + 1e-3);
+  CHECK(hi > 30);
+  // Hue: a bright source pushed past 255 is shortened alike in all channels.
+  cv::Mat bright(kSize, CV_8UC3, cv::Scalar(100, 150, 240));
+  BlendInput b = face_input(bright, cv::Mat(kSize, CV_8UC3, cv::Scalar(100, 150, 240)));
+  b.seam_difference.assign(k, cv::Vec3f(20, 30, 48));  // r = (20, 30, 48): red would reach 288
+  const BlendOutput bo = blend_frame(b, o);
+  const cv::Point c(320, 240);
+  REQUIRE(bo.region.at<uint8_t>(c) == 255);
+  const cv::Vec3b px = bo.image.at<cv::Vec3b>(c);
+  // scale = 15/48: (100 + 6.25, 150 + 9.4, 255)
+  CHECK(px[2] == 255);
+  CHECK(std::abs(px[0] - 106) <= 1);
+  CHECK(std::abs(px[1] - 159) <= 1);
 }

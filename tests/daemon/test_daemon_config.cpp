@@ -190,6 +190,15 @@ TEST_CASE("job records: round trip, unfinished, unique ids", "[daemon][job]") {
   CHECK(k.filled_frames == 2);
   CHECK(k.tracked_live == 80);
   CHECK(k.processing_s == 1.25);
+  CHECK(k.quality.is_null());  // no report yet: none written, none read
+
+  // The quality report round-trips; a record from before it existed still loads.
+  Job q = j;
+  q.id = "take-20240101-120000-3";
+  q.quality = {{"frames", 91}, {"uncovered", {{"total", 0}}}, {"identity", {{"available", false}, {"note", "x"}}}};
+  save_job(dir, q);
+  CHECK(load_job(job_path(dir, q.id)).quality == q.quality);
+  fs::remove(job_path(dir, q.id));
 
   Job done = j;
   done.id = "take-20240101-120000-2";

@@ -109,6 +109,14 @@ TEST_CASE("faceboothd: a press records a take and composites it (dubbing: the ta
   CHECK(take.audio.has_value());
   CHECK(fs::exists(job.track));
   CHECK(job.processing_s > 0);
+  // Its quality report (pipeline/quality) is in the record.
+  INFO("quality: " << job.quality.dump());
+  REQUIRE(job.quality.is_object());
+  CHECK_FALSE(job.quality.contains("error"));
+  CHECK(job.quality.at("frames") == clips.frames);
+  CHECK(job.quality.at("uncovered").at("total").is_number());
+  CHECK(job.quality.at("psnr_background").at("pooled").is_number());
+  CHECK(job.quality.at("identity").contains("available"));
 
   // The same status over HTTP.
   const std::string http = http_get_tcp(port, "GET /status HTTP/1.0\r\n\r\n");

@@ -96,7 +96,11 @@ TEST_CASE("a second take: the temporal seam against mask-boundary and per-frame 
                 r[m].metrics.at("flicker"));
   }
   const auto& seam = r[BlendMethod::Seam].metrics;
-  CHECK(seam.at("seam_colour_difference") <= 0.5 * r[BlendMethod::MaskSeam].metrics.at("seam_colour_difference"));
+  // The seam finds where the takes agree better than the mask boundary does.
+  // (≤ 0.9, not 0.5 as with point samples: the colours are patch medians now,
+  // which take the pixel noise out of the mask boundary's figure too, and the
+  // brows are in the default core, so the seam has a ring less to choose from.)
+  CHECK(seam.at("seam_colour_difference") <= 0.9 * r[BlendMethod::MaskSeam].metrics.at("seam_colour_difference"));
   CHECK(seam.at("label_change_rate") <= 0.01);
   CHECK(seam.at("label_change_rate") <= r[BlendMethod::FrameSeam].metrics.at("label_change_rate"));
 }

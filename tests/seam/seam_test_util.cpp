@@ -6,6 +6,8 @@
 #include <random>
 #include <set>
 
+#include <opencv2/imgproc.hpp>
+
 namespace facebooth::test {
 
 const FaceScene& face_scene() {
@@ -18,7 +20,15 @@ const FaceScene& face_scene() {
     std::vector<int32_t> all(m.vertex_count());
     for (int i = 0; i < m.vertex_count(); ++i) all[i] = i;
     sc.xy = project(Pose::frontal(25, {320, 200}), f, all).cast<float>();
-    sc.core = default_core(m);
+    // The core below the brows (the nose, eye and mouth hull, as default_core
+    // was before it took the brows in), so a bar fits between it and the edge.
+    {
+      std::vector<cv::Point2f> feats, hull;
+      for (int l = 27; l <= 67; ++l) feats.push_back(cv::Point2f(f(3 * sc.topo.landmarks[l]), f(3 * sc.topo.landmarks[l] + 1)));
+      cv::convexHull(feats, hull);
+      for (int32_t v : default_core(m))
+        if (cv::pointPolygonTest(hull, cv::Point2f(f(3 * v), f(3 * v + 1)), false) >= 0) sc.core.push_back(v);
+    }
     const Eigen::Vector2f nose = sc.P.col(sc.topo.landmarks[30]).head<2>();
     float rmax = 0;
     for (int32_t v : sc.topo.boundary_loop) rmax = std::max(rmax, (sc.P.col(v).head<2>() - nose).norm());

@@ -11,7 +11,7 @@ struct FaceScene {
   Topology topo;
   Eigen::Matrix3Xf P;   // model-space vertex positions (cm, +y up)
   Eigen::Matrix2Xf xy;  // image positions
-  std::vector<int32_t> core;  // default_core(model)
+  std::vector<int32_t> core;  // default_core(model) less the brows (inside the nose-eye-mouth hull)
   std::vector<int32_t> bar;   // a band across the forehead, above the core, to the mask's edge
   std::vector<float> radius;  // distance from the nose tip in the image plane, 1 at the farthest boundary vertex
 };

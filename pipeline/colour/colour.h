@@ -1,0 +1,120 @@
+// facebooth colour: robust colour samples on the mesh and the colour and
+// lighting transfer that matches the aligned source to the target before the
+// seam (issue 11 item 3 — the paper's stated limitation: it has none).
+//
+// Takes (per frame): the aligned source (align_frame's image and coverage),
+//   the target frame, the projected mesh (xy, 2 × K pixels) and which
+//   vertices take part; the model (for the skin vertices).
+// Guarantees:
+//   - robust_vertex_colours(): per vertex, the per-channel MEDIAN of the
+//     covered pixels of a (2r+1)² patch around its projected position, so a
+//     specular spot, a hair strand or an edge pixel cannot move it; valid only
+//     where at least half the patch is covered (and the vertex asked for). The
+//     seam (Eq. 7–8), the membrane and the gain field all use these samples.
+//   - skin_vertices(): the vertices of the model's skin — the face minus the
+//     eyes, brows, lips and mouth interior, nostrils and the fan centres of the
+//     eye and mouth holes (decided on the mean face's (x, y) from the 68
+//     landmark vertices, like default_core).
+//   - gain_field(): a smooth, per-channel multiplicative gain g_v on every
+//     vertex such that g ⊙ S ≈ T in the low frequencies of the skin: the
+//     log-ratio log((T+4)/(S+4)) at the valid skin vertices is fitted by
+//     l = argmin Σ_skin w_v (l_v − ρ_v)² + μ Σ_edges (l_u − l_v)² + ε Σ_v l_v²
+//     (one sparse K × K solve, 3 right-hand sides), with Huber weights from
+//     two reweighting passes (outliers: hair, occluders, specular spots,
+//     beard or make-up that is identity, not light). The gain is then split
+//     into a per-channel TONE, exp(l0) with l0 the median log-ratio over the
+//     skin (clamped to [1/4, 4]), and an achromatic SHADING exp(s_v), s_v the
+//     channel mean of l_v − l0 within ±log 1.6: g_v = exp(l0 + s_v). So no
+//     vertex gets a hue of its own (a tinted eye socket, a beard lit pink)
+//     and shading is bounded; coloured light across the face is left to the
+//     seam's membrane. μ sets the cut-off: with the default 2 the field varies over
+//     about a fifth of the face (shading, skin tone), not over features —
+//     those are not skin, so the target's eyes, brows or mouth never show
+//     through. Frames with fewer
+//     than 12 valid skin vertices get g = 1 (valid = false).
+//   - smooth_gains_in_time(): a Gaussian (σ frames) over each vertex's log
+//     gain across the valid frames — the field follows the face (it lives on
+//     the mesh), so this removes per-frame flicker, not motion.
+//   - apply_gain(): aligned ⊙ g interpolated barycentrically across the
+//     triangles of the projected mesh, on covered pixels only; the result
+//     stays in range with the HUE kept (a pixel that would leave [0, 255] in
+//     one channel gets a smaller gain in all three, not a clipped channel).
+//   - ColourMode::Off: the caller skips all of this (gains of 1); `--colour
+//     auto|off` and the config key `replay.colour` choose.
+// Why a gain field on the mesh rather than a global statistics transfer or
+//   spherical-harmonic shading: a global mean/σ transfer in Lab fixes skin tone
+//   but not a light from one side; SH shading needs albedo and normals the
+//   coarse 469-vertex mesh only roughly has, and fails on hard shadows. The
+//   smooth ratio field does both tone and low-frequency shading, follows the
+//   face through pose changes, costs K samples a frame, and can be smoothed in
+//   time per vertex.
+// Cost: robust_vertex_colours ≈ K × (2r+1)² median samples (≈ 0.3 ms for 469
+//   vertices, r = 3); gain_field one sparse LDLT of K × K (≈ 0.3 ms);
+//   apply_gain O(face pixels) (≈ 1 ms at 640×480).
+// Errors: facebooth::Error "colour: <problem>" for inconsistent sizes.
+// Thread-safety: pure functions.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "pipeline/model/model.h"
+
+namespace facebooth {
+
+enum class ColourMode { Auto, Off };
+ColourMode parse_colour_mode(const std::string& s);  // "auto" | "off"
+const char* to_string(ColourMode m);
+
+struct VertexColours {
+  std::vector<cv::Vec3f> colour;  // K, BGR 0..255 (0 where not valid)
+  std::vector<uint8_t> valid;     // K
+};
+
+// Median of the covered pixels of the (2·radius+1)² patch at each wanted
+// vertex (want empty = every vertex). coverage: CV_8U (≠ 0 = valid pixel) or
+// empty (all pixels valid). Pixels outside the frame do not count.
+VertexColours robust_vertex_colours(const cv::Mat& bgr, const cv::Mat& coverage, const Eigen::Matrix2Xf& xy,
+                                    const std::vector<uint8_t>& want, int radius);
+
+// The patch radius for a face of this inter-ocular distance (pixels): 2.5 %
+// of it, 1 … 6 px.
+int sample_radius(double iod_px);
+
+std::vector<uint8_t> skin_vertices(const FaceModel& model);
+
+struct ColourOptions {
+  double smoothness = 2;     // μ: larger = smoother field
+  double time_sigma = 15;    // frames, smooth_gains_in_time
+  int min_skin_vertices = 12;
+};
+
+struct GainField {
+  std::vector<cv::Vec3f> gain;  // K, per channel
+  bool valid = false;
+};
+
+// source: robust colours of the aligned (uncorrected) source, target: of the target.
+GainField gain_field(const Topology& topology, const VertexColours& source, const VertexColours& target,
+                     const std::vector<uint8_t>& skin, const ColourOptions& options = {});
+
+void smooth_gains_in_time(std::vector<GainField>& fields, double sigma_frames);
+
+// The colour-matched aligned source (CV_8UC3), uncovered pixels left black.
+cv::Mat apply_gain(const cv::Mat& aligned, const cv::Mat& coverage, const Topology& topology,
+                   const Eigen::Matrix2Xf& xy, const std::vector<cv::Vec3f>& gain);
+
+// For --debug: the target dimmed to 40 %, and over the mesh the gain field as
+// a colour, 128 + 256 log2 g per channel (grey = no change, brighter = the
+// source is brightened there, a tint = a colour shift), skin vertices as dots.
+cv::Mat draw_gain(const cv::Mat& target, const Topology& topology, const Eigen::Matrix2Xf& xy,
+                  const std::vector<cv::Vec3f>& gain, const std::vector<uint8_t>& skin);
+
+// g ⊙ c, per vertex (the seam's source samples after the transfer).
+std::vector<cv::Vec3f> apply_gain(const std::vector<cv::Vec3f>& colours, const std::vector<cv::Vec3f>& gain);
+
+}  // namespace facebooth

@@ -1,0 +1,172 @@
+// The colour stage: robust samples, the gain field on the skin, its temporal
+// smoothing, and the hue-keeping application (colour.h).
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <vector>
+
+#include <opencv2/imgproc.hpp>
+
+#include "pipeline/align/align.h"
+#include "pipeline/colour/colour.h"
+#include "pipeline/common/error.h"
+
+using namespace facebooth;
+
+namespace {
+
+const FaceModel& model() {
+  static const FaceModel m = FaceModel::load(FaceModel::default_path());
+  return m;
+}
+
+// The mean face, frontal, its height 60 % of a 640×480 frame.
+Eigen::Matrix2Xf frontal(cv::Size size) {
+  const FaceModel& m = model();
+  const Eigen::VectorXf f = m.face(m.mean());
+  std::vector<int32_t> all(static_cast<size_t>(m.vertex_count()));
+  for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int32_t>(i);
+  const Eigen::Matrix2Xd unit = project(Pose::frontal(1, Eigen::Vector2d::Zero()), f, all);
+  const Eigen::Vector2d lo = unit.rowwise().minCoeff(), hi = unit.rowwise().maxCoeff();
+  const double s = 0.6 * size.height / (hi.y() - lo.y());
+  const Eigen::Vector2d t = Eigen::Vector2d(size.width / 2.0, size.height / 2.0) - s * 0.5 * (lo + hi);
+  return project(Pose::frontal(s, t), f, all).cast<float>();
+}
+
+VertexColours constant(size_t k, cv::Vec3f c) {
+  VertexColours v;
+  v.colour.assign(k, c);
+  v.valid.assign(k, 1);
+  return v;
+}
+
+}  // namespace
+
+TEST_CASE("colour: the robust sample is the patch median, ignoring a specular spot and uncovered pixels") {
+  cv::Mat img(50, 50, CV_8UC3, cv::Scalar(60, 90, 150));
+  img(cv::Rect(23, 23, 3, 3)).setTo(cv::Scalar(255, 255, 255));  // 9 of 49 pixels: a highlight
+  cv::Mat cover(50, 50, CV_8U, cv::Scalar(255));
+  Eigen::Matrix2Xf xy(2, 3);
+  xy << 24, 10, 45, 24, 10, 45;
+  cover(cv::Rect(0, 0, 11, 50)).setTo(0);  // vertex 1's patch: only 3 of 7 columns covered
+  img(cv::Rect(0, 0, 11, 50)).setTo(cv::Scalar(0, 0, 0));
+  const VertexColours c = robust_vertex_colours(img, cover, xy, {}, 3);
+  REQUIRE(c.valid[0] == 1);
+  CHECK(c.colour[0] == cv::Vec3f(60, 90, 150));
+  CHECK(c.valid[1] == 0);  // under half the patch covered
+  REQUIRE(c.valid[2] == 1);
+  CHECK(c.colour[2] == cv::Vec3f(60, 90, 150));
+  // A plain mean would have been pulled 15 % of the way to white.
+  const VertexColours all = robust_vertex_colours(img, cv::Mat(), xy, {1, 0, 0}, 3);
+  CHECK(all.valid[1] == 0);  // not wanted
+  CHECK_THROWS_AS(robust_vertex_colours(img, cv::Mat(10, 10, CV_8U), xy, {}, 3), Error);
+}
+
+TEST_CASE("colour: skin vertices leave out the eyes, brows, lips, nostrils, fan centres and the boundary") {
+  const FaceModel& m = model();
+  const std::vector<uint8_t> skin = skin_vertices(m);
+  const Topology& t = m.topology();
+  int n = 0;
+  for (uint8_t s : skin) n += s;
+  CHECK(n > m.vertex_count() / 3);
+  CHECK(n < m.vertex_count() * 9 / 10);
+  for (int l : {37, 44, 19, 24, 51, 57, 62, 66, 33}) CHECK(skin[static_cast<size_t>(t.landmarks[static_cast<size_t>(l)])] == 0);
+  for (int32_t v : t.hole_centres) CHECK(skin[static_cast<size_t>(v)] == 0);
+  for (int32_t v : t.boundary_loop) CHECK(skin[static_cast<size_t>(v)] == 0);
+  // Cheeks and forehead are skin: the vertex midway between the eye corner and the jaw.
+  const Eigen::VectorXf f = m.face(m.mean());
+  const Eigen::Vector2f cheek = 0.5f * (f.segment<2>(3 * t.landmarks[36]) + f.segment<2>(3 * t.landmarks[3]));
+  int best = 0;
+  float bd = 1e30f;
+  for (int v = 0; v < m.vertex_count(); ++v)
+    if (const float d = (f.segment<2>(3 * v) - cheek).norm(); d < bd) bd = d, best = v;
+  CHECK(skin[static_cast<size_t>(best)] == 1);
+}
+
+TEST_CASE("colour: the gain field recovers a tone change and a side light, ignores outliers and features") {
+  const FaceModel& m = model();
+  const size_t k = static_cast<size_t>(m.vertex_count());
+  const Eigen::Matrix2Xf xy = frontal({640, 480});
+  const std::vector<uint8_t> skin = skin_vertices(m);
+  // Source skin (60, 90, 150); the target is warmer and lit from the left: gain
+  // (0.8, 1.0, 1.15) × (1 + 0.3 (x − 320) / 150).
+  VertexColours s = constant(k, cv::Vec3f(60, 90, 150)), t = s;
+  auto truth = [&](size_t v) {
+    const float light = 1.0f + 0.3f * (xy(0, static_cast<Eigen::Index>(v)) - 320.0f) / 150.0f;
+    return cv::Vec3f(0.8f, 1.0f, 1.15f) * light;
+  };
+  for (size_t v = 0; v < k; ++v)
+    for (int c = 0; c < 3; ++c) t.colour[v][c] = (s.colour[v][c] + 4) * truth(v)[c] - 4;
+  // Outliers on the skin (hair, a highlight) and dark brows and lips (identity, not light).
+  size_t outliers = 0;
+  for (size_t v = 0; v < k; v += 17)
+    if (skin[v]) t.colour[v] = cv::Vec3f(250, 250, 250), ++outliers;
+  REQUIRE(outliers >= 5);
+  const Topology& topo = m.topology();
+  for (int l = 17; l <= 26; ++l) t.colour[static_cast<size_t>(topo.landmarks[static_cast<size_t>(l)])] = cv::Vec3f(20, 25, 30);
+  const GainField g = gain_field(topo, s, t, skin);
+  REQUIRE(g.valid);
+  double worst = 0, sum = 0;
+  int checked = 0;
+  for (size_t v = 0; v < k; ++v) {
+    if (!skin[v] || t.colour[v] == cv::Vec3f(250, 250, 250)) continue;
+    for (int c = 0; c < 3; ++c) {
+      const double e = std::abs(std::log(g.gain[v][c] / truth(v)[c]));
+      worst = std::max(worst, e);
+      sum += e / 3;
+    }
+    ++checked;
+  }
+  INFO("log-gain error on the skin: mean " << sum / checked << ", worst " << worst);
+  CHECK(checked > 100);
+  CHECK(sum / checked < 0.03);  // within 3 % on average, the outliers notwithstanding
+  CHECK(worst < 0.12);          // the light's ±30 % ramp is flattened a little at the skin's edge
+  // At the brows the field is the light there, not the dark brow (≈ 0.2).
+  for (int l = 17; l <= 26; ++l) {
+    const size_t v = static_cast<size_t>(topo.landmarks[static_cast<size_t>(l)]);
+    CHECK(g.gain[v][1] > 0.8 * truth(v)[1]);
+  }
+  // Too few skin samples: no field.
+  VertexColours few = s;
+  std::fill(few.valid.begin(), few.valid.end(), 0);
+  CHECK_FALSE(gain_field(topo, few, t, skin).valid);
+}
+
+TEST_CASE("colour: gains are smoothed per vertex in time, invalid frames filled from their neighbours") {
+  std::vector<GainField> f(21);
+  for (size_t i = 0; i < f.size(); ++i) {
+    f[i].gain.assign(4, i % 2 ? cv::Vec3f(1.25f, 1.25f, 1.25f) : cv::Vec3f(0.8f, 0.8f, 0.8f));
+    f[i].valid = i != 10;
+  }
+  smooth_gains_in_time(f, 3);
+  for (size_t i = 3; i < 18; ++i) {
+    REQUIRE(f[i].valid);
+    // Near the geometric mean of 1.25 and 0.8 (1): the ±22 % alternation shrinks to under ±5 %.
+    CHECK(std::abs(std::log(f[i].gain[2][0])) < 0.05);
+  }
+}
+
+TEST_CASE("colour: applying a gain keeps the hue where a channel would pass 255, leaves uncovered pixels") {
+  const FaceModel& m = model();
+  const cv::Size size(640, 480);
+  const Eigen::Matrix2Xf xy = frontal(size);
+  const std::vector<cv::Vec3f> gain(static_cast<size_t>(m.vertex_count()), cv::Vec3f(2.0f, 2.0f, 2.0f));
+  cv::Mat img(size, CV_8UC3, cv::Scalar(50, 100, 200));
+  cv::Mat cover(size, CV_8U, cv::Scalar(255));
+  cover(cv::Rect(310, 230, 20, 20)).setTo(0);
+  const cv::Mat out = apply_gain(img, cover, m.topology(), xy, gain);
+  const cv::Vec3b in_face = out.at<cv::Vec3b>(200, 320), hole = out.at<cv::Vec3b>(240, 320),
+                  outside = out.at<cv::Vec3b>(5, 5);
+  // 2 × (50, 100, 200) = (100, 200, 400): scaled to keep red at 255 → (64, 128, 255), hue kept.
+  CHECK(in_face[2] == 255);
+  CHECK(std::abs(in_face[0] - 64) <= 1);
+  CHECK(std::abs(in_face[1] - 128) <= 1);
+  CHECK(hole == cv::Vec3b(50, 100, 200));     // not covered: untouched
+  CHECK(outside == cv::Vec3b(50, 100, 200));  // off the mesh: untouched
+  const std::vector<cv::Vec3f> v = apply_gain(std::vector<cv::Vec3f>{{50, 100, 200}}, {{2, 2, 2}});
+  CHECK(v[0][2] == Approx(255));
+  CHECK(v[0][0] == Approx(63.75));
+  CHECK(parse_colour_mode("auto") == ColourMode::Auto);
+  CHECK(parse_colour_mode("off") == ColourMode::Off);
+  CHECK_THROWS_AS(parse_colour_mode("on"), Error);
+}
