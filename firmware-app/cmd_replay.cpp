@@ -34,6 +34,7 @@ struct ReplayArgs {
   CommonArgs c;
   std::string source, target, output, mask = "face", retime = "source", audio = "target", method = "seam", debug;
   std::string colour = "auto";
+  int core_rings = 2;
   bool json = false, compare = false;
 };
 
@@ -57,6 +58,8 @@ void run_replay(const ReplayArgs& a) {
   o.audio = parse_audio_choice(a.audio);
   o.method = parse_blend_method(a.method);
   o.colour = parse_colour_mode(a.colour);
+  if (a.core_rings < 0) throw Error("--core-rings " + std::to_string(a.core_rings), "must be 0 or more");
+  o.core_rings = a.core_rings;
   o.debug_dir = a.debug;
   o.quiet = a.c.quiet;
   // Bad options fail now, not after a minute of tracking.
@@ -242,6 +245,9 @@ void add_replay_commands(CLI::App& app) {
     cmd->add_option("--audio", a->audio, "target | source | none");
     cmd->add_option("--method", a->method, "seam (the paper) | mask | frame | classic (comparators)");
     cmd->add_option("--colour", a->colour, "auto (match the source's colour and lighting to the target) | off");
+    cmd->add_option("--core-rings", a->core_rings,
+                    "mask face: the source also keeps everything this many rings inside the outline (2; 0 = features only, "
+                    "for two takes of one person)");
     cmd->add_flag("--compare", a->compare, "run all four methods; the others go to OUTPUT.<method>.mp4");
     cmd->add_option("--debug", a->debug, "folder for debug PNGs (seam, aligned source, membrane, retime plot)");
     cmd->add_flag("--json", a->json, "print stage times and metrics as JSON");

@@ -134,6 +134,15 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   if (o.mask == "face") {
     for (int32_t v : default_core(model))
       if (mask[static_cast<size_t>(v)]) core.push_back(v);
+    // Everything two rings inside the outline too: the seam chooses only in
+    // the outer rings, where a different person's face meets the target's
+    // head. Measured (facebooth eval --source, descriptor): frames nearer the
+    // source 0.55 -> 0.80 (d18 -> vr_4) and 0.71 -> 0.91 (vr_4 -> d10)
+    // against the features-only core, flicker and seam visibility unchanged.
+    if (o.core_rings > 0)
+      for (int32_t v : mask_core(topo, mask, o.core_rings)) core.push_back(v);
+    std::sort(core.begin(), core.end());
+    core.erase(std::unique(core.begin(), core.end()), core.end());
   }
   if (core.empty()) core = mask_core(topo, mask);
   const double scale = cover_scale(topo, source.track.neutral_face(model), target.track.neutral_face(model));

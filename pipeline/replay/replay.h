@@ -15,7 +15,15 @@
 //     existing file untouched.
 //   - Frames where either face is not tracked are the target frame unchanged.
 //   - Method::Seam is the paper (§6: graph cut over vertices × frames with
-//     spatial and temporal edges, MVC blending); MaskSeam, FrameSeam and
+//     spatial and temporal edges, MVC blending), made to hold on two different
+//     people (issue 11): the aligned source is colour- and light-matched to the
+//     target first (ColourMode::Auto, pipeline/colour); only pixels the aligned
+//     source covers (less 2 px) are composited and only vertices with a valid
+//     patch take part; seam colours are patch medians; the membrane is robust,
+//     bounded and smoothed in time on the mesh; the face mask's core is the
+//     brows, eyes, nose and mouth (default_core), the target's own features in
+//     each frame (target_feature_core) and everything core_rings rings inside
+//     the outline; MaskSeam, FrameSeam and
 //     Classic are the issue's comparators (a) mask boundary as the seam, (b)
 //     per-frame seams without temporal edges, (c) 68-landmark Delaunay warp +
 //     cv::seamlessClone.
@@ -61,6 +69,11 @@ struct ReplayOptions {
   AudioChoice audio = AudioChoice::Target;
   BlendMethod method = BlendMethod::Seam;
   ColourMode colour = ColourMode::Auto;  // colour and lighting transfer before the seam (colour.h)
+  // Mask "face": the core also holds every vertex this many rings inside the
+  // outline (2: a different person's face, the seam only in the outer rings;
+  // 0: only the features, the seam free to find where two takes of one
+  // person agree — a multi-take montage).
+  int core_rings = 2;
   std::string debug_dir;      // empty: no debug PNGs
   int crf = 18;
   bool quiet = false;         // no progress lines

@@ -85,6 +85,7 @@ TEST_CASE("a second take: the temporal seam against mask-boundary and per-frame 
     o.method = m;
     o.audio = AudioChoice::None;
     o.retime = RetimeDirection::SourceToTarget;
+    o.core_rings = 0;  // two takes of one person: the seam free up to the features
     r[m] = replay(src, tgt, tmp(std::string("cmp_") + to_string(m) + ".mp4"), o, model());
     const VideoInfo info = probe(r[m].output);
     CHECK(info.frame_count == static_cast<int64_t>(b.images.size()));
@@ -99,7 +100,8 @@ TEST_CASE("a second take: the temporal seam against mask-boundary and per-frame 
   // The seam finds where the takes agree better than the mask boundary does.
   // (≤ 0.9, not 0.5 as with point samples: the colours are patch medians now,
   // which take the pixel noise out of the mask boundary's figure too, and the
-  // brows are in the default core, so the seam has a ring less to choose from.)
+  // brows are in the default core, so the seam has a ring less to choose
+  // from. Measured 0.83–0.85.)
   CHECK(seam.at("seam_colour_difference") <= 0.9 * r[BlendMethod::MaskSeam].metrics.at("seam_colour_difference"));
   CHECK(seam.at("label_change_rate") <= 0.01);
   CHECK(seam.at("label_change_rate") <= r[BlendMethod::FrameSeam].metrics.at("label_change_rate"));
