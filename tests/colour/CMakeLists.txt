@@ -1,3 +1,3 @@
 fb_add_test(test_colour
   SOURCES test_colour.cpp
-  LIBS fb_colour fb_align fb_model)
+  LIBS fb_colour fb_blend fb_align fb_model)

@@ -10,6 +10,7 @@
 #include "pipeline/align/align.h"
 #include "pipeline/colour/colour.h"
 #include "pipeline/common/error.h"
+#include "tests/blend/blend_test_util.h"
 
 using namespace facebooth;
 
@@ -20,18 +21,8 @@ const FaceModel& model() {
   return m;
 }
 
-// The mean face, frontal, its height 60 % of a 640×480 frame.
-Eigen::Matrix2Xf frontal(cv::Size size) {
-  const FaceModel& m = model();
-  const Eigen::VectorXf f = m.face(m.mean());
-  std::vector<int32_t> all(static_cast<size_t>(m.vertex_count()));
-  for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int32_t>(i);
-  const Eigen::Matrix2Xd unit = project(Pose::frontal(1, Eigen::Vector2d::Zero()), f, all);
-  const Eigen::Vector2d lo = unit.rowwise().minCoeff(), hi = unit.rowwise().maxCoeff();
-  const double s = 0.6 * size.height / (hi.y() - lo.y());
-  const Eigen::Vector2d t = Eigen::Vector2d(size.width / 2.0, size.height / 2.0) - s * 0.5 * (lo + hi);
-  return project(Pose::frontal(s, t), f, all).cast<float>();
-}
+// The mean face, frontal, its height 60 % of the frame (the blend tests' mesh).
+Eigen::Matrix2Xf frontal(cv::Size size) { return fbblend::frontal_mesh(model(), size); }
 
 VertexColours constant(size_t k, cv::Vec3f c) {
   VertexColours v;
