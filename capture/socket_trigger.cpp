@@ -38,6 +38,11 @@ void on_sigusr1(int) {
   errno = saved;
 }
 
+constexpr mode_t kSocketMode = 0660;
+// Clients connected at once; more are closed at once (each is a file
+// descriptor the booth needs for its camera and files).
+constexpr size_t kMaxClients = 16;
+
 std::string trim(const std::string& s) {
   const size_t a = s.find_first_not_of(" \t\r");
   if (a == std::string::npos) return {};
@@ -72,10 +77,19 @@ SocketTrigger::SocketTrigger(SocketTriggerOptions options) : options_(std::move(
   }
   listen_fd_ = ::socket(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
   if (listen_fd_ < 0) fail("socket: " + errno_name(errno));
+  // Race-free 0660: bind(2) gives the file the socket inode's mode less the
+  // umask, so after this fchmod the file is never more permissive than 0660,
+  // not even for the instant before the chmod below, whatever the umask.
+  if (::fchmod(listen_fd_, kSocketMode) < 0) fail("fchmod: " + errno_name(errno));
   if (::bind(listen_fd_, reinterpret_cast<sockaddr*>(&addr), sizeof addr) < 0) {
     fail(errno == ENOENT ? "no such folder" : errno == EACCES ? "permission denied" : "bind: " + errno_name(errno));
   }
-  ::chmod(options_.path.c_str(), 0660);
+  // Only widens (a umask such as systemd's UMask=0027 takes group write away).
+  if (::chmod(options_.path.c_str(), kSocketMode) < 0) {
+    const int e = errno;
+    ::unlink(options_.path.c_str());
+    fail("chmod 0660: " + errno_name(e));
+  }
   if (::listen(listen_fd_, 8) < 0) fail("listen: " + errno_name(errno));
   wake_fd_ = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
   if (wake_fd_ < 0) fail("eventfd: " + errno_name(errno));
@@ -212,7 +226,11 @@ void SocketTrigger::listen_loop() {
     }
     if (fds[1].revents & POLLIN) {
       const int c = ::accept4(listen_fd_, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
-      if (c >= 0) {
+      if (c >= 0 && clients.size() >= kMaxClients) {
+        const std::string reply = "error: too many clients\n";
+        ::send(c, reply.data(), reply.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+        ::close(c);
+      } else if (c >= 0) {
         clients.push_back({c, {}});
       } else if (errno != EAGAIN && errno != EINTR && errno != ECONNABORTED && errno != EMFILE) {
         fatal("accept: " + errno_name(errno));

@@ -15,7 +15,11 @@
 // all the time), not when wait() is called, and queued in order.
 // - The constructor creates the socket (replacing a stale socket file at
 //   `path`, refusing to replace anything else), mode 0660, so a kiosk user
-//   in the daemon's group can press; Error "socket:<path>: <problem>".
+//   in the daemon's group can press and nobody else can: the mode is set on
+//   the socket before bind(2), so the file is never more open than 0660 under
+//   any umask, then widened to exactly 0660; Error "socket:<path>: <problem>".
+// - At most 16 clients at once; one more is answered "error: too many
+//   clients\n" and closed.
 // - stop() (any thread) wakes a wait() at once and stops listening; the
 //   destructor also removes the socket file.
 // - An accept/poll failure on the listening socket makes wait() throw Error.

@@ -10,7 +10,9 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <memory>
 #include <thread>
+#include <vector>
 
 #include "capture/socket_trigger.h"
 #include "capture_test_util.h"
@@ -35,6 +37,9 @@ class Client {
   }
   ~Client() { ::close(fd_); }
   void send(const std::string& text) { REQUIRE(::write(fd_, text.data(), text.size()) == ssize_t(text.size())); }
+  bool try_send(const std::string& text) {  // false when the trigger has closed this connection
+    return ::send(fd_, text.data(), text.size(), MSG_NOSIGNAL) == ssize_t(text.size());
+  }
   std::string line() {  // one reply line, without '\n'
     std::string out;
     char c;
@@ -180,4 +185,62 @@ TEST_CASE("SIGUSR1 is a press when enabled, stamped when the signal came") {
   SocketTrigger again({sock_path(tmp), true});
   REQUIRE(::kill(::getpid(), SIGUSR1) == 0);
   CHECK(again.wait(1s));
+}
+
+TEST_CASE("The socket file is 0660 under any umask, set before bind(2); at most 16 clients", "[security]") {
+  TempDir tmp;
+  const std::string path = sock_path(tmp);
+  const auto mode_of = [](const std::string& p) {
+    struct stat st{};
+    REQUIRE(::lstat(p.c_str(), &st) == 0);
+    REQUIRE(S_ISSOCK(st.st_mode));
+    return st.st_mode & 07777;
+  };
+  for (const mode_t mask : {mode_t{0000}, mode_t{0027}, mode_t{0077}, mode_t{0022}}) {
+    const mode_t old = ::umask(mask);
+    {
+      SocketTrigger trig({path, false});
+      INFO("umask " << mask);
+      CHECK(mode_of(path) == 0660);
+    }
+    ::umask(old);
+    CHECK_FALSE(std::ifstream(path).good());  // removed by the destructor
+  }
+  // What the race-free mode rests on: bind(2) gives the file the socket's own
+  // mode less the umask, so under umask 0 a socket set to 0600 first is born
+  // 0600 (not 0777, as a plain bind would make it).
+  {
+    const mode_t old = ::umask(0);
+    const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    REQUIRE(::fchmod(fd, 0600) == 0);
+    sockaddr_un a{};
+    a.sun_family = AF_UNIX;
+    std::strncpy(a.sun_path, path.c_str(), sizeof a.sun_path - 1);
+    REQUIRE(::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
+    ::umask(old);
+    CHECK(mode_of(path) == 0600);
+    ::close(fd);
+    ::unlink(path.c_str());
+  }
+
+  SocketTrigger trig({path, false});
+  std::vector<std::unique_ptr<Client>> clients;
+  for (int i = 0; i < 16; ++i) {
+    clients.push_back(std::make_unique<Client>(path));
+    clients.back()->send("toggle\n");
+    CHECK(clients.back()->line() == "ok");  // each is served, so each is counted before the next
+  }
+  Client extra(path);
+  CHECK(extra.line() == "error: too many clients");
+  clients.pop_back();  // one leaves: a newcomer is served again
+  for (int tries = 0; tries < 50; ++tries) {
+    Client again(path);
+    again.try_send("press\n");
+    const std::string reply = again.line();
+    if (reply == "ok") break;
+    CHECK(reply == "error: too many clients");  // the listener has not seen the hang-up yet
+    std::this_thread::sleep_for(10ms);
+    REQUIRE(tries < 49);
+  }
+  CHECK(trig.bad_lines() == 0);
 }
