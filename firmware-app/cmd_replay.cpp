@@ -17,6 +17,7 @@
 #include "pipeline/common/atomic_file.h"
 #include "pipeline/common/error.h"
 #include "pipeline/common/progress.h"
+#include "pipeline/common/same_file.h"
 #include "pipeline/identity/identity.h"
 #include "pipeline/media/media.h"
 #include "pipeline/quality/quality.h"
@@ -50,6 +51,14 @@ std::string with_suffix(const std::string& path, const std::string& suffix) {
 
 void run_replay(const ReplayArgs& a) {
   const auto t0 = std::chrono::steady_clock::now();
+  // No output may replace an input: checked before the model loads or anything is tracked.
+  std::vector<std::string> inputs = target_inputs(a.target);
+  inputs.push_back(a.source);
+  if (a.mask.size() > 4 && a.mask.substr(a.mask.size() - 4) == ".png") inputs.push_back(a.mask);
+  refuse_overwrite(a.output, inputs);
+  if (a.compare)
+    for (BlendMethod m : {BlendMethod::MaskSeam, BlendMethod::FrameSeam, BlendMethod::Classic})
+      refuse_overwrite(with_suffix(a.output, to_string(m)), inputs);
   const FaceModel model = a.c.load_model();
   const LandmarkDetector detector(a.c.predictor);
   ReplayOptions o;
@@ -106,6 +115,10 @@ struct AlignArgs {
 void run_align(const AlignArgs& a) {
   if (a.preview.empty() && a.plot.empty() && !a.json)
     throw Error("align", "nothing to do: give --preview OUT.mp4, --retime-plot OUT.png or --json");
+  std::vector<std::string> inputs = target_inputs(a.target);
+  inputs.push_back(a.source);
+  refuse_overwrite(a.preview, inputs);
+  refuse_overwrite(a.plot, inputs);
   const FaceModel model = a.c.load_model();
   const LandmarkDetector detector(a.c.predictor);
   TrackedClip target = load_target(a.target, model, detector, a.c.quiet);
@@ -227,6 +240,7 @@ void add_replay_commands(CLI::App& app) {
     cmd->add_option("-o,--output", a->dir, "folder to write (target.json)")->required();
     add_common(cmd, a->c);
     cmd->callback([a] {
+      refuse_overwrite(a->dir, {a->video});  // before the model loads (prepare_target checks again)
       const FaceModel model = a->c.load_model();
       const LandmarkDetector detector(a->c.predictor);
       Progress progress("prepare " + a->video, probe(a->video).frame_count, a->c.quiet);

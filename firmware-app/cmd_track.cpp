@@ -8,6 +8,7 @@
 #include "firmware-app/commands.h"
 #include "pipeline/common/error.h"
 #include "pipeline/common/progress.h"
+#include "pipeline/common/same_file.h"
 #include "pipeline/media/media.h"
 #include "pipeline/track/track.h"
 
@@ -26,6 +27,8 @@ void run(const TrackArgs& a) {
     throw Error("track", "nothing to do: give -o TRACK, --overlay OUT.mp4 or --json");
   const FaceModel model = a.c.load_model();
   const LandmarkDetector detector(a.c.predictor);
+  refuse_overwrite(a.output, {a.video, a.keyframes});
+  refuse_overwrite(a.overlay, {a.video, a.keyframes, a.output});
   const std::vector<Keyframe> keys = a.keyframes.empty() ? std::vector<Keyframe>{} : load_keyframes(a.keyframes);
   const VideoInfo info = probe(a.video);
   std::vector<Frame> frames;

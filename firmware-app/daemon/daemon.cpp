@@ -149,6 +149,7 @@ struct Daemon::Impl {
     set_led(StatusLed::Mode::Blink);
     watchdog.alive();
     try {
+      check_job_paths(job);
       std::optional<Track> track;
       if (!job.track.empty() && fs::exists(job.track)) track = Track::load(job.track, &model);
       if (track && track->tracked_count() == 0) throw Error(job.take, "no face found in any frame");

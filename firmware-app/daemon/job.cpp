@@ -11,6 +11,8 @@
 
 #include "pipeline/common/atomic_file.h"
 #include "pipeline/common/error.h"
+#include "pipeline/common/same_file.h"
+#include "pipeline/replay/replay.h"
 
 namespace facebooth::daemon {
 
@@ -130,6 +132,15 @@ std::string new_job_id(const std::string& state_dir, const std::string& output_d
     const std::string id = std::string(stamp) + "-" + std::to_string(n);
     if (!fs::exists(job_path(state_dir, id)) && !fs::exists(fs::path(output_dir) / (id + ".mp4"))) return id;
   }
+}
+
+void check_job_paths(const Job& j) {
+  std::vector<std::string> target = target_inputs(j.target);
+  refuse_overwrite(j.take, target);
+  refuse_overwrite(j.track, target);
+  target.push_back(j.take);
+  target.push_back(j.track);
+  refuse_overwrite(j.output, target);
 }
 
 }  // namespace facebooth::daemon

@@ -57,6 +57,11 @@ std::vector<Job> load_jobs(const std::string& state_dir);   // every record, by 
 std::vector<Job> unfinished(const std::string& state_dir);  // recorded/processing/recording
 
 std::string new_job_id(const std::string& state_dir, const std::string& output_dir);
+// Before replay: the job's output is none of its inputs (the take, its track,
+// the target folder, its target.json and clip), nor is the take or its track
+// one of the target's files — a hand-edited or stale record cannot make the
+// booth overwrite a target clip. Throws Error naming both paths (same_file.h).
+void check_job_paths(const Job& job);
 std::string now_iso8601();
 
 }  // namespace facebooth::daemon

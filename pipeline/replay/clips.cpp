@@ -1,7 +1,9 @@
 // Tracked clips: prepared targets and sources (replay.h).
 #include <filesystem>
 
+#include "pipeline/common/atomic_file.h"
 #include "pipeline/common/error.h"
+#include "pipeline/common/same_file.h"
 #include "pipeline/common/progress.h"
 #include "pipeline/media/media.h"
 #include "pipeline/replay/replay.h"
@@ -66,17 +68,61 @@ TrackedClip track_now(const std::string& video, const FaceModel& model, const La
 }
 }  // namespace
 
+std::string prepared_clip_path(const std::string& dir, const std::string& original) {
+  return (fs::path(dir) / ("clip" + fs::path(original).extension().string())).string();
+}
+
+namespace {
+
+// The folder's own copy of the clip: a hard link (no space, no time), or a
+// copy where a hard link cannot be made (another file system, no permission).
+// Written under a temporary name and renamed, so a re-prepare never leaves a
+// half copy; the clip itself is never touched.
+void keep_clip(const std::string& video, const std::string& copy) {
+  if (same_file(video, copy)) return;  // prepared from the folder's own copy: it is there already
+  AtomicFile tmp(copy);
+  std::error_code ec;
+  fs::create_hard_link(video, tmp.temp_path(), ec);
+  if (ec) {
+    std::error_code ec2;
+    fs::copy_file(video, tmp.temp_path(), ec2);
+    if (ec2)
+      throw Error(copy, "cannot keep a copy of " + video + " in the prepared folder (hard link: " + ec.message() +
+                            "; copy: " + ec2.message() + ")");
+  }
+  tmp.commit();
+}
+
+}  // namespace
+
+std::vector<std::string> target_inputs(const std::string& dir_or_video) {
+  if (!fs::is_directory(dir_or_video)) return {dir_or_video};
+  const fs::path json = fs::path(dir_or_video) / "target.json";
+  std::vector<std::string> out{dir_or_video, json.string()};
+  if (!fs::exists(json)) return out;  // load_target() says what is wrong
+  const Track t = Track::load(json.string());
+  out.push_back(prepared_clip_path(dir_or_video, t.video));
+  out.push_back(t.video);
+  return out;
+}
+
 void prepare_target(const std::string& video, const std::string& dir, const FaceModel& model,
                     const LandmarkDetector& detector, Progress* progress) {
-  const VideoInfo info = probe(video);
+  const std::string json = (fs::path(dir) / "target.json").string();
+  const std::string copy = prepared_clip_path(dir, video);
+  // Nothing prepare writes may be the clip it reads (its own copy excepted:
+  // that is the clip, kept).
+  refuse_overwrite(dir, {video});
+  refuse_overwrite(json, {video});
+  (void)probe(video);  // a bad file fails now, with its own one-line error
   Track track = track_video(video, model, detector, {}, {}, progress);
   if (track.tracked_count() == 0) throw Error(video, "no face found in any frame");
   track.video = fs::absolute(video).lexically_normal().string();
-  (void)info;
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) throw Error(dir, "cannot create the folder (" + ec.message() + ")");
-  track.save((fs::path(dir) / "target.json").string());
+  keep_clip(video, copy);  // before target.json: a track never points at a clip the folder lacks
+  track.save(json);
 }
 
 TrackedClip load_target(const std::string& dir_or_video, const FaceModel& model, const LandmarkDetector& detector,
@@ -86,8 +132,13 @@ TrackedClip load_target(const std::string& dir_or_video, const FaceModel& model,
     if (!fs::exists(json)) throw Error(dir_or_video, "not a prepared target (no target.json; run facebooth prepare)");
     TrackedClip clip;
     clip.track = Track::load(json.string(), &model);
-    clip.video = clip.track.video;
-    if (!fs::exists(clip.video)) throw Error(json.string(), "its video " + clip.video + " is missing");
+    // The folder's own copy first: the original may have been moved or
+    // deleted since (folders prepared before the copy existed use the original).
+    const std::string copy = prepared_clip_path(dir_or_video, clip.track.video);
+    clip.video = fs::exists(copy) ? copy : clip.track.video;
+    if (!fs::exists(clip.video))
+      throw Error(json.string(), "its clip is missing: neither " + copy + " nor the original " + clip.track.video +
+                                     " exists (prepare the target again)");
     return clip;
   }
   return track_now(dir_or_video, model, detector, quiet);

@@ -89,10 +89,21 @@ struct TrackedClip {
 };
 
 // Tracks `video` once and writes DIR/target.json (the track, with the video's
-// absolute path and size) so replays into it skip tracking. Atomic per file.
+// absolute path and size) so replays into it skip tracking, and keeps the clip
+// in the folder as DIR/clip.<ext> (prepared_clip_path): a hard link, or a copy
+// where none can be made (another file system), so the folder keeps working
+// when the original is moved or deleted. Atomic per file; the clip itself is
+// never written. Refuses (Error naming both paths, before tracking) a DIR or a
+// DIR/target.json that is the same file as `video` (same_file.h).
 void prepare_target(const std::string& video, const std::string& dir, const FaceModel& model,
                     const LandmarkDetector& detector, Progress* progress = nullptr);
-// A prepared folder (checks the model hash), or a plain video (tracked now).
+std::string prepared_clip_path(const std::string& dir, const std::string& original);
+// The files a target argument reads, for refuse_overwrite(): a video itself;
+// for a prepared folder the folder, its target.json, its copy of the clip and
+// the original clip. Cheap: reads target.json, decodes nothing.
+std::vector<std::string> target_inputs(const std::string& dir_or_video);
+// A prepared folder (checks the model hash; its own copy of the clip, else
+// the original path it was prepared from), or a plain video (tracked now).
 TrackedClip load_target(const std::string& dir_or_video, const FaceModel& model, const LandmarkDetector& detector,
                         bool quiet = false);
 // A source video, tracked now unless `track` is given (the daemon's on-the-fly track).
