@@ -10,7 +10,7 @@
 // (worst frames: look at them with `facebooth eval RESULT … --debug DIR`, --keep keeps the results)
 // value = replay + evaluation seconds of that pair × method (tracking excluded,
 // reported once per clip as metric "track_seconds").
-//   bench_quality [--pairs SUBSTR,…] [--methods seam,classic] [--stride N] [--media DIR] [--keep]
+//   bench_quality [--pairs SUBSTR,…] [--methods seam,classic] [--stride N] [--core-rings N] [--media DIR] [--keep]
 // --pairs keeps the pairs whose name ("d10->vr_4", "d10->d10") contains one of
 // the strings; results go to a temporary folder (removed unless --keep).
 #include <chrono>
@@ -57,6 +57,7 @@ int main(int argc, char** argv) try {
   std::vector<std::string> only, methods = {"seam", "classic"};
   int stride = 5;  // ~0.17 s a descriptor: every frame would add ~1 min a pair
   bool keep = false;
+  int core_rings = ReplayOptions{}.core_rings;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> std::string {
@@ -68,7 +69,8 @@ int main(int argc, char** argv) try {
     else if (a == "--stride") stride = std::stoi(value());
     else if (a == "--media") media = value();
     else if (a == "--keep") keep = true;
-    else throw Error(a, "unknown option (--pairs, --methods, --stride, --media, --keep)");
+    else if (a == "--core-rings") core_rings = std::stoi(value());
+    else throw Error(a, "unknown option (--pairs, --methods, --stride, --core-rings, --media, --keep)");
   }
   const std::vector<Clip> clips = {{"d10", "clip_lp_d10_woman_selfie_talking.mp4"},
                                    {"vr_4", "clip_vr_4_woman_bluebg_talking.mp4"},
@@ -134,6 +136,7 @@ int main(int argc, char** argv) try {
       ReplayOptions o;
       o.quiet = true;
       o.method = parse_blend_method(m);
+      o.core_rings = core_rings;
       const std::string out = (dir / (clips[p.first].name + "_" + clips[p.second].name + "_" + m + ".mp4")).string();
       const ReplayResult rr = replay(source, target, out, o, model);
       const double replay_s = seconds(t0);
@@ -151,7 +154,7 @@ int main(int argc, char** argv) try {
                           {"value", seconds(t0)},
                           {"unit", "s"},
                           {"pair", name(p)},
-                          {"method", m},
+                          {"method", m}, {"core_rings", core_rings},
                           {"frames", rr.frames},
                           {"replay_seconds", replay_s},
                           {"eval_seconds", seconds(te)},

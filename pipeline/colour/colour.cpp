@@ -2,6 +2,8 @@
 // smooth gain field fitted on the skin, smoothed in time, applied per pixel.
 #include <algorithm>
 #include <cmath>
+#include <complex>
+#include <cstdio>
 #include <set>
 
 #include <Eigen/Sparse>
@@ -103,6 +105,49 @@ std::vector<uint8_t> skin_vertices(const FaceModel& model) {
   return skin;
 }
 
+namespace {
+
+inline double luma(const cv::Vec3f& bgr) { return 0.114 * bgr[0] + 0.587 * bgr[1] + 0.299 * bgr[2]; }
+
+// BGR (0..255, float) <-> CIE Lab (L 0..100, a, b about 0), in place.
+void to_lab(std::vector<cv::Vec3f>& c) {
+  if (c.empty()) return;
+  cv::Mat m(1, static_cast<int>(c.size()), CV_32FC3, c.data());
+  m *= 1.0 / 255.0;
+  cv::cvtColor(m, m, cv::COLOR_BGR2Lab);
+}
+void from_lab(std::vector<cv::Vec3f>& c) {
+  if (c.empty()) return;
+  cv::Mat m(1, static_cast<int>(c.size()), CV_32FC3, c.data());
+  cv::cvtColor(m, m, cv::COLOR_Lab2BGR);
+  m *= 255.0;
+}
+
+// (a, b) ↦ z·(a + ib): the chroma plane turned and scaled about neutral grey.
+inline void turn_chroma(cv::Vec3f& lab, const cv::Vec2f& z) {
+  const float a = lab[1], b = lab[2];
+  lab[1] = z[0] * a - z[1] * b;
+  lab[2] = z[1] * a + z[0] * b;
+}
+
+inline bool is_identity(const cv::Vec2f& z) { return z[0] == 1.0f && z[1] == 0.0f; }
+
+// g·s, one gain for all three channels; highlights roll off softly into 255
+// (a knee at 224) instead of clipping flat, and the hue is kept.
+inline cv::Vec3f gained(const cv::Vec3f& s, float g) {
+  constexpr float kKnee = 224.0f, kRoom = 255.0f - kKnee;
+  const float top = g * std::max({s[0], s[1], s[2]});
+  if (top > kKnee) g *= (kKnee + kRoom * std::tanh((top - kKnee) / kRoom)) / top;
+  return s * g;
+}
+
+double median(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
 GainField gain_field(const Topology& topo, const VertexColours& source, const VertexColours& target,
                      const std::vector<uint8_t>& skin, const ColourOptions& o) {
   const size_t k = source.colour.size();
@@ -111,12 +156,11 @@ GainField gain_field(const Topology& topo, const VertexColours& source, const Ve
   GainField out;
   out.gain.assign(k, cv::Vec3f(1, 1, 1));
   std::vector<int> data;
-  Eigen::MatrixXd rho = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(k), 3);
+  Eigen::VectorXd rho = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(k));
   for (size_t v = 0; v < k; ++v) {
     if (!skin[v] || !source.valid[v] || !target.valid[v]) continue;
     data.push_back(static_cast<int>(v));
-    for (int c = 0; c < 3; ++c)
-      rho(static_cast<Eigen::Index>(v), c) = std::log((target.colour[v][c] + 4.0) / (source.colour[v][c] + 4.0));
+    rho(static_cast<Eigen::Index>(v)) = std::log((luma(target.colour[v]) + 4.0) / (luma(source.colour[v]) + 4.0));
   }
   if (static_cast<int>(data.size()) < o.min_skin_vertices) return out;
 
@@ -140,14 +184,14 @@ GainField gain_field(const Topology& topo, const VertexColours& source, const Ve
   constexpr double kRidge = 1e-3, kHuber = 0.08;  // Huber knee in log units (≈ 8 %)
   constexpr double kMaxShading = 1.6;               // the local (shading) part of the gain, at most ×/÷ this
   std::vector<double> w(data.size(), 1.0);
-  Eigen::MatrixXd l = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(k), 3);
+  Eigen::VectorXd l = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(k));
   for (int pass = 0; pass < 3; ++pass) {
     std::vector<Eigen::Triplet<double>> trip = base;
     Eigen::VectorXd diag = degree.array() + kRidge;
-    Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(k), 3);
+    Eigen::VectorXd rhs = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(k));
     for (size_t i = 0; i < data.size(); ++i) {
       diag(data[i]) += w[i];
-      rhs.row(data[i]) = w[i] * rho.row(data[i]);
+      rhs(data[i]) = w[i] * rho(data[i]);
     }
     for (Eigen::Index v = 0; v < diag.size(); ++v) trip.emplace_back(v, v, diag(v));
     Eigen::SparseMatrix<double> A(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(k));
@@ -156,26 +200,43 @@ GainField gain_field(const Topology& topo, const VertexColours& source, const Ve
     if (solver.info() != Eigen::Success) return out;
     l = solver.solve(rhs);
     for (size_t i = 0; i < data.size(); ++i) {
-      const double r = (l.row(data[i]) - rho.row(data[i])).norm() / std::sqrt(3.0);
+      const double r = std::abs(l(data[i]) - rho(data[i]));
       w[i] = r <= kHuber ? 1.0 : kHuber / r;
     }
   }
-  // Tone per channel, shading achromatic and bounded: g = exp(l0 + s_v) with
-  // l0 the median log-ratio over the skin (weighted by the final Huber
-  // weights) and s_v the channel mean of the field's deviation from it, within
-  // ±log 1.6 — so no vertex gets a hue of its own (a tinted eye socket or a
-  // beard lit pink) and shading cannot brighten a dark region without bound.
-  Eigen::Vector3d l0;
-  for (int c = 0; c < 3; ++c) {
-    std::vector<double> vals;
-    for (size_t i = 0; i < data.size(); ++i) vals.push_back(rho(data[i], c));
-    std::nth_element(vals.begin(), vals.begin() + static_cast<long>(vals.size() / 2), vals.end());
-    l0(c) = std::clamp(vals[vals.size() / 2], std::log(0.25), std::log(4.0));
-  }
+  // Brightness: tone × shading, g_v = exp(l0 + s_v), l0 the median log-ratio
+  // of luma over the skin, s_v the field's deviation from it within ±log 1.6.
+  std::vector<double> vals;
+  for (int v : data) vals.push_back(rho(v));
+  const double l0 = std::clamp(median(vals), std::log(0.25), std::log(4.0));
   const double bound = std::log(kMaxShading);
   for (size_t v = 0; v < k; ++v) {
-    const double sv = std::clamp((l.row(static_cast<Eigen::Index>(v)).transpose() - l0).mean(), -bound, bound);
-    for (int c = 0; c < 3; ++c) out.gain[v][c] = static_cast<float>(std::exp(l0(c) + sv));
+    const double g = std::exp(l0 + std::clamp(l(static_cast<Eigen::Index>(v)) - l0, -bound, bound));
+    out.gain[v] = cv::Vec3f(1, 1, 1) * static_cast<float>(g);
+  }
+  // Colour: the chroma plane turned and scaled about grey so that the
+  // brightened source skin's median chroma lands on the target's; grey stays
+  // grey (eye whites, teeth), saturated colours keep their order.
+  std::vector<cv::Vec3f> s_lab, t_lab;
+  for (int v : data) {
+    s_lab.push_back(gained(source.colour[static_cast<size_t>(v)], out.gain[static_cast<size_t>(v)][0]));
+    t_lab.push_back(target.colour[static_cast<size_t>(v)]);
+  }
+  to_lab(s_lab);
+  to_lab(t_lab);
+  std::vector<double> sa, sb, ta, tb;
+  for (size_t i = 0; i < s_lab.size(); ++i) {
+    sa.push_back(s_lab[i][1]), sb.push_back(s_lab[i][2]);
+    ta.push_back(t_lab[i][1]), tb.push_back(t_lab[i][2]);
+  }
+  const std::complex<double> cs(median(sa), median(sb)), ct(median(ta), median(tb));
+  constexpr double kMinChroma = 3, kMaxTurn = 0.6, kMaxScale = 2;  // radians (≈ 34°), ×/÷
+  if (std::abs(cs) >= kMinChroma && std::abs(ct) >= kMinChroma) {
+    const std::complex<double> z = ct / cs;
+    const double scale = std::clamp(std::abs(z), 1 / kMaxScale, kMaxScale);
+    const double turn = std::clamp(std::arg(z), -kMaxTurn, kMaxTurn);
+    const std::complex<double> zc = std::polar(scale, turn);
+    out.chroma = cv::Vec2f(static_cast<float>(zc.real()), static_cast<float>(zc.imag()));
   }
   out.valid = true;
   return out;
@@ -194,14 +255,16 @@ void smooth_gains_in_time(std::vector<GainField>& fields, double sigma) {
   std::vector<GainField> out(n);
   for (size_t t = 0; t < n; ++t) {
     std::vector<Eigen::Vector3d> sum(k, Eigen::Vector3d::Zero());
+    std::complex<double> z(0, 0);
     double wsum = 0;
     for (int d = -reach; d <= reach; ++d) {
       const long u = static_cast<long>(t) + d;
       if (u < 0 || u >= static_cast<long>(n) || !fields[static_cast<size_t>(u)].valid) continue;
       const double w = kernel[static_cast<size_t>(std::abs(d))];
-      const auto& g = fields[static_cast<size_t>(u)].gain;
+      const auto& f = fields[static_cast<size_t>(u)];
       for (size_t v = 0; v < k; ++v)
-        for (int c = 0; c < 3; ++c) sum[v](c) += w * std::log(static_cast<double>(g[v][c]));
+        for (int c = 0; c < 3; ++c) sum[v](c) += w * std::log(static_cast<double>(f.gain[v][c]));
+      z += w * std::complex<double>(f.chroma[0], f.chroma[1]);
       wsum += w;
     }
     out[t].gain.assign(k, cv::Vec3f(1, 1, 1));
@@ -209,68 +272,89 @@ void smooth_gains_in_time(std::vector<GainField>& fields, double sigma) {
     out[t].valid = true;
     for (size_t v = 0; v < k; ++v)
       for (int c = 0; c < 3; ++c) out[t].gain[v][c] = static_cast<float>(std::exp(sum[v](c) / wsum));
+    z /= wsum;
+    out[t].chroma = cv::Vec2f(static_cast<float>(z.real()), static_cast<float>(z.imag()));
   }
   fields = std::move(out);
 }
 
-namespace {
-
-// g ⊙ s with the hue kept: if a channel would pass 255, all three gains shrink alike.
-inline cv::Vec3f gained(const cv::Vec3f& s, cv::Vec3f g) {
-  const float top = std::max({s[0] * g[0], s[1] * g[1], s[2] * g[2]});
-  if (top > 255.0f) g *= 255.0f / top;
-  return cv::Vec3f(s[0] * g[0], s[1] * g[1], s[2] * g[2]);
-}
-
-}  // namespace
-
-std::vector<cv::Vec3f> apply_gain(const std::vector<cv::Vec3f>& colours, const std::vector<cv::Vec3f>& gain) {
-  if (colours.size() != gain.size()) throw Error("colour", "colours and gains differ in count");
+std::vector<cv::Vec3f> apply_gain(const std::vector<cv::Vec3f>& colours, const GainField& field) {
+  if (colours.size() != field.gain.size()) throw Error("colour", "colours and gains differ in count");
   std::vector<cv::Vec3f> out(colours.size());
-  for (size_t v = 0; v < colours.size(); ++v) out[v] = gained(colours[v], gain[v]);
+  for (size_t v = 0; v < colours.size(); ++v) out[v] = gained(colours[v], field.gain[v][0]);
+  if (is_identity(field.chroma)) return out;
+  to_lab(out);
+  for (auto& c : out) turn_chroma(c, field.chroma);
+  from_lab(out);
+  for (auto& c : out)
+    for (int ch = 0; ch < 3; ++ch) c[ch] = std::clamp(c[ch], 0.0f, 255.0f);
   return out;
 }
 
 cv::Mat apply_gain(const cv::Mat& aligned, const cv::Mat& coverage, const Topology& topo, const Eigen::Matrix2Xf& xy,
-                   const std::vector<cv::Vec3f>& gain) {
+                   const GainField& gain) {
   if (aligned.empty() || aligned.type() != CV_8UC3) throw Error("colour", "aligned source is not 8-bit BGR");
   if (coverage.size() != aligned.size() || coverage.type() != CV_8U)
     throw Error("colour", "coverage is not CV_8U of the aligned source's size");
-  const MeshField field = interpolate_on_mesh(topo.triangles, xy, gain, aligned.size());
+  const MeshField field = interpolate_on_mesh(topo.triangles, xy, gain.gain, aligned.size());
   cv::Mat out = aligned.clone();
   if (field.box.empty()) return out;
-  for (int y = field.box.y; y < field.box.y + field.box.height; ++y) {
-    const auto* g = field.values.ptr<cv::Vec3f>(y);
-    const uint8_t* d = field.drawn.ptr<uint8_t>(y);
-    const uint8_t* c = coverage.ptr<uint8_t>(y);
-    auto* p = out.ptr<cv::Vec3b>(y);
-    for (int x = field.box.x; x < field.box.x + field.box.width; ++x) {
+  // Brightness per pixel in float, then the chroma turn over the whole box in Lab.
+  cv::Mat box(field.box.size(), CV_32FC3);
+  cv::Mat touched(field.box.size(), CV_8U, cv::Scalar(0));
+  aligned(field.box).convertTo(box, CV_32FC3);
+  for (int y = 0; y < box.rows; ++y) {
+    const auto* g = field.values.ptr<cv::Vec3f>(y + field.box.y) + field.box.x;
+    const uint8_t* d = field.drawn.ptr<uint8_t>(y + field.box.y) + field.box.x;
+    const uint8_t* c = coverage.ptr<uint8_t>(y + field.box.y) + field.box.x;
+    auto* p = box.ptr<cv::Vec3f>(y);
+    auto* m = touched.ptr<uint8_t>(y);
+    for (int x = 0; x < box.cols; ++x) {
       if (!c[x] || !d[x]) continue;
-      const cv::Vec3f s(p[x][0], p[x][1], p[x][2]);
-      const cv::Vec3f r = gained(s, g[x]);
-      for (int ch = 0; ch < 3; ++ch) p[x][ch] = cv::saturate_cast<uint8_t>(r[ch]);
+      p[x] = gained(p[x], g[x][0]);
+      m[x] = 255;
     }
   }
+  if (!is_identity(gain.chroma)) {
+    box *= 1.0 / 255.0;
+    cv::cvtColor(box, box, cv::COLOR_BGR2Lab);
+    for (int y = 0; y < box.rows; ++y) {
+      auto* p = box.ptr<cv::Vec3f>(y);
+      for (int x = 0; x < box.cols; ++x) turn_chroma(p[x], gain.chroma);
+    }
+    cv::cvtColor(box, box, cv::COLOR_Lab2BGR);
+    box *= 255.0;
+  }
+  cv::Mat box8;
+  box.convertTo(box8, CV_8UC3);  // saturating
+  box8.copyTo(out(field.box), touched);
   return out;
 }
 
-cv::Mat draw_gain(const cv::Mat& target, const Topology& topo, const Eigen::Matrix2Xf& xy,
-                  const std::vector<cv::Vec3f>& gain, const std::vector<uint8_t>& skin) {
+cv::Mat draw_gain(const cv::Mat& target, const Topology& topo, const Eigen::Matrix2Xf& xy, const GainField& gain,
+                  const std::vector<uint8_t>& skin) {
   if (target.empty() || target.type() != CV_8UC3) throw Error("colour", "target is not 8-bit BGR");
   cv::Mat out = target * 0.4;
-  const MeshField field = interpolate_on_mesh(topo.triangles, xy, gain, target.size());
+  const MeshField field = interpolate_on_mesh(topo.triangles, xy, gain.gain, target.size());
   for (int y = field.box.y; y < field.box.y + field.box.height; ++y) {
     const auto* g = field.values.ptr<cv::Vec3f>(y);
     const uint8_t* d = field.drawn.ptr<uint8_t>(y);
     auto* p = out.ptr<cv::Vec3b>(y);
     for (int x = field.box.x; x < field.box.x + field.box.width; ++x)
-      if (d[x])
-        for (int c = 0; c < 3; ++c) p[x][c] = cv::saturate_cast<uint8_t>(128.0f + 256.0f * std::log2(g[x][c]));
+      if (d[x]) {
+        const auto level = cv::saturate_cast<uint8_t>(128.0f + 128.0f * std::log2(g[x][0]));
+        p[x] = cv::Vec3b(level, level, level);
+      }
   }
   for (size_t v = 0; v < skin.size() && v < static_cast<size_t>(xy.cols()); ++v)
     if (skin[v])
       cv::circle(out, cv::Point2f(xy(0, static_cast<Eigen::Index>(v)), xy(1, static_cast<Eigen::Index>(v))), 1,
-                 cv::Scalar(255, 255, 255), cv::FILLED);
+                 cv::Scalar(0, 200, 255), cv::FILLED);
+  const std::complex<double> z(gain.chroma[0], gain.chroma[1]);
+  char text[96];
+  std::snprintf(text, sizeof text, "chroma x%.2f %+.0f deg", std::abs(z), std::arg(z) * 180.0 / 3.14159265358979);
+  cv::putText(out, text, cv::Point(8, out.rows - 10), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(255, 255, 255), 1,
+              cv::LINE_AA);
   return out;
 }
 

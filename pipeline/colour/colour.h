@@ -15,30 +15,36 @@
 //     eyes, brows, lips and mouth interior, nostrils and the fan centres of the
 //     eye and mouth holes (decided on the mean face's (x, y) from the 68
 //     landmark vertices, like default_core).
-//   - gain_field(): a smooth, per-channel multiplicative gain g_v on every
-//     vertex such that g ⊙ S ≈ T in the low frequencies of the skin: the
-//     log-ratio log((T+4)/(S+4)) at the valid skin vertices is fitted by
-//     l = argmin Σ_skin w_v (l_v − ρ_v)² + μ Σ_edges (l_u − l_v)² + ε Σ_v l_v²
-//     (one sparse K × K solve, 3 right-hand sides), with Huber weights from
-//     two reweighting passes (outliers: hair, occluders, specular spots,
-//     beard or make-up that is identity, not light). The gain is then split
-//     into a per-channel TONE, exp(l0) with l0 the median log-ratio over the
-//     skin (clamped to [1/4, 4]), and an achromatic SHADING exp(s_v), s_v the
-//     channel mean of l_v − l0 within ±log 1.6: g_v = exp(l0 + s_v). So no
-//     vertex gets a hue of its own (a tinted eye socket, a beard lit pink)
-//     and shading is bounded; coloured light across the face is left to the
-//     seam's membrane. μ sets the cut-off: with the default 2 the field varies over
-//     about a fifth of the face (shading, skin tone), not over features —
-//     those are not skin, so the target's eyes, brows or mouth never show
-//     through. Frames with fewer
-//     than 12 valid skin vertices get g = 1 (valid = false).
+//   - gain_field(): the transfer in two parts, both fitted on the valid skin
+//     vertices, so that transfer(S) ≈ T in the low frequencies of the skin:
+//     1. BRIGHTNESS, one gain g_v for all three channels: the log-ratio of
+//        luma log((Y_T+4)/(Y_S+4)) is fitted by
+//        l = argmin Σ_skin w_v (l_v − ρ_v)² + μ Σ_edges (l_u − l_v)² + ε Σ_v l_v²
+//        (one sparse K × K solve) with Huber weights from two reweighting
+//        passes (outliers: hair, occluders, specular spots, beard or make-up
+//        that is identity, not light), then split into a TONE exp(l0), l0 the
+//        median log-ratio (clamped to [1/4, 4]), and a SHADING exp(l_v − l0)
+//        bounded to ×/÷1.6: g_v = exp(l0 + s_v). Highlights roll off into 255
+//        (a soft knee at 224) instead of clipping.
+//     2. COLOUR, one similarity of the CIE Lab chroma plane about grey per
+//        frame, z ∈ ℂ with (a + ib) ↦ z (a + ib): it takes the brightened
+//        source skin's median chroma onto the target's (|z| within ×/÷2, the
+//        turn within ±34°). Grey stays grey — eye whites and teeth do not take
+//        the skin's tint, which a per-channel gain would give them (a dark
+//        skin brightened into a light one turned the eye whites lilac) — and
+//        no vertex gets a hue of its own (a tinted eye socket, a beard lit pink).
+//     μ sets the cut-off: with the default 2 the field varies over about a
+//     fifth of the face (shading, skin tone), not over features — those are
+//     not skin, so the target's eyes, brows or mouth never show through; a
+//     coloured light across the face is left to the seam's membrane. Frames
+//     with fewer than 12 valid skin vertices get the identity (valid = false).
 //   - smooth_gains_in_time(): a Gaussian (σ frames) over each vertex's log
-//     gain across the valid frames — the field follows the face (it lives on
-//     the mesh), so this removes per-frame flicker, not motion.
-//   - apply_gain(): aligned ⊙ g interpolated barycentrically across the
-//     triangles of the projected mesh, on covered pixels only; the result
-//     stays in range with the HUE kept (a pixel that would leave [0, 255] in
-//     one channel gets a smaller gain in all three, not a clipped channel).
+//     gain and over z across the valid frames — the field follows the face
+//     (it lives on the mesh), so this removes per-frame flicker, not motion.
+//   - apply_gain(): the brightness gain interpolated barycentrically across
+//     the triangles of the projected mesh, on covered pixels only, then the
+//     chroma turn; the result stays in range (a pixel that would pass 255
+//     gets a smaller gain in all three channels, not a clipped channel).
 //   - ColourMode::Off: the caller skips all of this (gains of 1); `--colour
 //     auto|off` and the config key `replay.colour` choose.
 // Why a gain field on the mesh rather than a global statistics transfer or
@@ -94,7 +100,8 @@ struct ColourOptions {
 };
 
 struct GainField {
-  std::vector<cv::Vec3f> gain;  // K, per channel
+  std::vector<cv::Vec3f> gain;        // K, the brightness gain (the three channels equal)
+  cv::Vec2f chroma = cv::Vec2f(1, 0);  // z = re + i·im, the Lab chroma similarity
   bool valid = false;
 };
 
@@ -106,15 +113,16 @@ void smooth_gains_in_time(std::vector<GainField>& fields, double sigma_frames);
 
 // The colour-matched aligned source (CV_8UC3), uncovered pixels left black.
 cv::Mat apply_gain(const cv::Mat& aligned, const cv::Mat& coverage, const Topology& topology,
-                   const Eigen::Matrix2Xf& xy, const std::vector<cv::Vec3f>& gain);
+                   const Eigen::Matrix2Xf& xy, const GainField& gain);
 
 // For --debug: the target dimmed to 40 %, and over the mesh the gain field as
-// a colour, 128 + 256 log2 g per channel (grey = no change, brighter = the
-// source is brightened there, a tint = a colour shift), skin vertices as dots.
+// grey level, 128 + 128 log2 g (mid grey = no change, white = the source is
+// doubled there), skin vertices as orange dots, and the chroma turn |z|, arg z
+// as text.
 cv::Mat draw_gain(const cv::Mat& target, const Topology& topology, const Eigen::Matrix2Xf& xy,
-                  const std::vector<cv::Vec3f>& gain, const std::vector<uint8_t>& skin);
+                  const GainField& gain, const std::vector<uint8_t>& skin);
 
-// g ⊙ c, per vertex (the seam's source samples after the transfer).
-std::vector<cv::Vec3f> apply_gain(const std::vector<cv::Vec3f>& colours, const std::vector<cv::Vec3f>& gain);
+// The transfer per vertex (the seam's source samples after the transfer).
+std::vector<cv::Vec3f> apply_gain(const std::vector<cv::Vec3f>& colours, const GainField& gain);
 
 }  // namespace facebooth

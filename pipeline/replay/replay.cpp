@@ -222,7 +222,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
     stage("align", static_cast<double>(k + 1) / static_cast<double>(T));
   }
   if (o.colour == ColourMode::Auto) smooth_gains_in_time(gains, ColourOptions{}.time_sigma);
-  for (size_t k = 0; k < T; ++k) problem.source[k] = apply_gain(problem.source[k], gains[k].gain);
+  for (size_t k = 0; k < T; ++k) problem.source[k] = apply_gain(problem.source[k], gains[k]);
   result.stage_seconds["align"] = align_s;
   t0 = Clock::now();
   SeamLabels labels;
@@ -303,7 +303,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
           const double da = seconds_since(ta);
           align_s += da;
           blend_s -= da;
-          if (o.colour == ColourMode::Auto) a.image = apply_gain(a.image, a.coverage, topo, a.target_xy, gains[k].gain);
+          if (o.colour == ColourMode::Auto) a.image = apply_gain(a.image, a.coverage, topo, a.target_xy, gains[k]);
           BlendInput in;
           in.topology = &topo;
           in.xy = a.target_xy;
@@ -333,7 +333,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
               write_png(o.debug_dir, "valid_" + n + ".png", v);
             }
             if (o.colour == ColourMode::Auto)
-              write_png(o.debug_dir, "colour_" + n + ".png", draw_gain(timg, topo, a.target_xy, gains[k].gain, skin));
+              write_png(o.debug_dir, "colour_" + n + ".png", draw_gain(timg, topo, a.target_xy, gains[k], skin));
             write_png(o.debug_dir, "result_" + n + ".png", out);
           }
         }

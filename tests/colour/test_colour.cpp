@@ -24,6 +24,8 @@ const FaceModel& model() {
 // The mean face, frontal, its height 60 % of the frame (the blend tests' mesh).
 Eigen::Matrix2Xf frontal(cv::Size size) { return fbblend::frontal_mesh(model(), size); }
 
+double luma_of(const cv::Vec3f& c) { return 0.114 * c[0] + 0.587 * c[1] + 0.299 * c[2]; }
+
 VertexColours constant(size_t k, cv::Vec3f c) {
   VertexColours v;
   v.colour.assign(k, c);
@@ -74,13 +76,13 @@ TEST_CASE("colour: skin vertices leave out the eyes, brows, lips, nostrils, fan 
   CHECK(skin[static_cast<size_t>(best)] == 1);
 }
 
-TEST_CASE("colour: the gain field recovers a tone change and a side light, ignores outliers and features") {
+TEST_CASE("colour: the transfer recovers a tone change and a side light, ignores outliers and features, keeps grey grey") {
   const FaceModel& m = model();
   const size_t k = static_cast<size_t>(m.vertex_count());
   const Eigen::Matrix2Xf xy = frontal({640, 480});
   const std::vector<uint8_t> skin = skin_vertices(m);
-  // Source skin (60, 90, 150); the target is warmer and lit from the left: gain
-  // (0.8, 1.0, 1.15) × (1 + 0.3 (x − 320) / 150).
+  // Source skin (60, 90, 150); the target's skin is another tone, (0.8, 1.0,
+  // 1.15) per channel, lit from the left: × (1 + 0.3 (x − 320) / 150).
   VertexColours s = constant(k, cv::Vec3f(60, 90, 150)), t = s;
   auto truth = [&](size_t v) {
     const float light = 1.0f + 0.3f * (xy(0, static_cast<Eigen::Index>(v)) - 320.0f) / 150.0f;
@@ -97,26 +99,36 @@ TEST_CASE("colour: the gain field recovers a tone change and a side light, ignor
   for (int l = 17; l <= 26; ++l) t.colour[static_cast<size_t>(topo.landmarks[static_cast<size_t>(l)])] = cv::Vec3f(20, 25, 30);
   const GainField g = gain_field(topo, s, t, skin);
   REQUIRE(g.valid);
+  const std::vector<cv::Vec3f> moved = apply_gain(s.colour, g);
   double worst = 0, sum = 0;
   int checked = 0;
   for (size_t v = 0; v < k; ++v) {
     if (!skin[v] || t.colour[v] == cv::Vec3f(250, 250, 250)) continue;
-    for (int c = 0; c < 3; ++c) {
-      const double e = std::abs(std::log(g.gain[v][c] / truth(v)[c]));
-      worst = std::max(worst, e);
-      sum += e / 3;
-    }
+    const double e = cv::norm(moved[v] - t.colour[v]) / std::sqrt(3.0);  // RMS over the channels, 8-bit levels
+    worst = std::max(worst, e);
+    sum += e;
     ++checked;
   }
-  INFO("log-gain error on the skin: mean " << sum / checked << ", worst " << worst);
+  INFO("transferred source vs target skin, RMS levels: mean " << sum / checked << ", worst " << worst);
   CHECK(checked > 100);
-  CHECK(sum / checked < 0.03);  // within 3 % on average, the outliers notwithstanding
-  CHECK(worst < 0.12);          // the light's ±30 % ramp is flattened a little at the skin's edge
-  // At the brows the field is the light there, not the dark brow (≈ 0.2).
+  CHECK(sum / checked < 4.0);  // the outliers notwithstanding
+  CHECK(worst < 16.0);         // the light's ±30 % ramp is flattened a little at the skin's edge
+  // At the brows the brightness gain is the light there, not the dark brow (≈ 0.2).
   for (int l = 17; l <= 26; ++l) {
     const size_t v = static_cast<size_t>(topo.landmarks[static_cast<size_t>(l)]);
-    CHECK(g.gain[v][1] > 0.8 * truth(v)[1]);
+    const cv::Vec3f clean = (s.colour[v] + cv::Vec3f(4, 4, 4)).mul(truth(v)) - cv::Vec3f(4, 4, 4);
+    CHECK(g.gain[v][0] > 0.8 * (luma_of(clean) + 4) / (luma_of(s.colour[v]) + 4));
   }
+  // Grey stays grey: an eye white (200, 200, 200) under this warm skin
+  // transfer keeps a chroma under 2 Lab units; a per-channel gain of the skin's
+  // (0.8, 1.0, 1.15) would give it about 10.
+  std::vector<cv::Vec3f> white(k, cv::Vec3f(150, 150, 150));
+  const std::vector<cv::Vec3f> w2 = apply_gain(white, g);
+  cv::Mat lab(1, 1, CV_32FC3, cv::Scalar(w2[0][0] / 255, w2[0][1] / 255, w2[0][2] / 255));
+  cv::cvtColor(lab, lab, cv::COLOR_BGR2Lab);
+  const cv::Vec3f wl = lab.at<cv::Vec3f>(0, 0);
+  INFO("grey after the transfer: Lab " << wl[0] << " " << wl[1] << " " << wl[2]);
+  CHECK(std::hypot(wl[1], wl[2]) < 2.0);
   // Too few skin samples: no field.
   VertexColours few = s;
   std::fill(few.valid.begin(), few.valid.end(), 0);
@@ -141,22 +153,29 @@ TEST_CASE("colour: applying a gain keeps the hue where a channel would pass 255,
   const FaceModel& m = model();
   const cv::Size size(640, 480);
   const Eigen::Matrix2Xf xy = frontal(size);
-  const std::vector<cv::Vec3f> gain(static_cast<size_t>(m.vertex_count()), cv::Vec3f(2.0f, 2.0f, 2.0f));
+  GainField gain;
+  gain.gain.assign(static_cast<size_t>(m.vertex_count()), cv::Vec3f(2.0f, 2.0f, 2.0f));
   cv::Mat img(size, CV_8UC3, cv::Scalar(50, 100, 200));
   cv::Mat cover(size, CV_8U, cv::Scalar(255));
   cover(cv::Rect(310, 230, 20, 20)).setTo(0);
   const cv::Mat out = apply_gain(img, cover, m.topology(), xy, gain);
   const cv::Vec3b in_face = out.at<cv::Vec3b>(200, 320), hole = out.at<cv::Vec3b>(240, 320),
                   outside = out.at<cv::Vec3b>(5, 5);
-  // 2 × (50, 100, 200) = (100, 200, 400): scaled to keep red at 255 → (64, 128, 255), hue kept.
-  CHECK(in_face[2] == 255);
+  // 2 × (50, 100, 200) = (100, 200, 400): rolled off to keep red at ≈ 255 → (64, 128, 255), hue kept.
+  CHECK(in_face[2] >= 254);
   CHECK(std::abs(in_face[0] - 64) <= 1);
   CHECK(std::abs(in_face[1] - 128) <= 1);
   CHECK(hole == cv::Vec3b(50, 100, 200));     // not covered: untouched
   CHECK(outside == cv::Vec3b(50, 100, 200));  // off the mesh: untouched
-  const std::vector<cv::Vec3f> v = apply_gain(std::vector<cv::Vec3f>{{50, 100, 200}}, {{2, 2, 2}});
-  CHECK(v[0][2] == Approx(255));
-  CHECK(v[0][0] == Approx(63.75));
+  GainField one;
+  one.gain = {{2, 2, 2}};
+  const std::vector<cv::Vec3f> v = apply_gain(std::vector<cv::Vec3f>{{50, 100, 200}}, one);
+  CHECK(v[0][2] == Approx(255).margin(0.5));
+  CHECK(v[0][0] == Approx(63.75).margin(0.25));
+  // Below the knee (224) the gain is exact.
+  const std::vector<cv::Vec3f> low = apply_gain(std::vector<cv::Vec3f>{{50, 60, 100}}, one);
+  CHECK(low[0][2] == Approx(200));
+  CHECK(low[0][0] == Approx(100));
   CHECK(parse_colour_mode("auto") == ColourMode::Auto);
   CHECK(parse_colour_mode("off") == ColourMode::Off);
   CHECK_THROWS_AS(parse_colour_mode("on"), Error);
