@@ -8,11 +8,13 @@ target_link_libraries(facebooth PRIVATE fb_common CLI11::CLI11 nlohmann_json::nl
 # records, status, recorder, state machine), also linked by tests/daemon and
 # bench_daemon.
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+# GET /status (daemon/status_server.cpp): Debian's cpp-httplib, a compiled library.
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 file(GLOB _daemon_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/daemon/*.cpp)
 add_library(fb_daemon STATIC ${_daemon_srcs})
 target_include_directories(fb_daemon PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fb_daemon PUBLIC fb_replay fb_quality fb_track fb_capture fb_media fb_common
-  nlohmann_json::nlohmann_json PRIVATE tomlplusplus::tomlplusplus PkgConfig::SYSTEMD PkgConfig::GST Threads::Threads)
+  nlohmann_json::nlohmann_json PRIVATE tomlplusplus::tomlplusplus PkgConfig::SYSTEMD PkgConfig::HTTPLIB PkgConfig::GST Threads::Threads)
 add_executable(faceboothd faceboothd_main.cpp)
 target_link_libraries(faceboothd PRIVATE fb_daemon fb_common CLI11::CLI11 ${FACEBOOTH_LIBS})
 

@@ -56,6 +56,11 @@ class Reader {
     }
     const auto v = n->value<std::string>();
     if (!n->is_string() || !v) fail(table + "." + key, "must be a string", n);
+    // TOML may escape any character: a NUL would cut a path short of what
+    // was checked, a newline would break the one-line messages.
+    for (const char ch : *v) {
+      if (static_cast<unsigned char>(ch) < 0x20 || ch == 0x7f) fail(table + "." + key, "contains a control character", n);
+    }
     out = *v;
   }
 
@@ -130,6 +135,7 @@ StatusEndpoint parse_status_endpoint(const std::string& text, const std::string&
     e.kind = StatusEndpoint::Kind::Unix;
     e.path = text.substr(5);
     if (e.path.empty() || e.path[0] != '/') throw Error(where, "'" + text + "': unix: needs an absolute socket path");
+    if (e.path.size() > 107) throw Error(where, "'" + text + "': socket path longer than 107 bytes");
     return e;
   }
   const size_t colon = text.rfind(':');
@@ -169,6 +175,9 @@ Config parse_config(const std::string& text, const std::string& name) {
     for (const auto& item : *a) {
       const auto s = item.value<std::string>();
       if (!item.is_string() || !s || s->empty()) r.fail("targets.folders", "every entry must be a folder path (string)", &item);
+      for (const char ch : *s) {
+        if (static_cast<unsigned char>(ch) < 0x20 || ch == 0x7f) r.fail("targets.folders", "contains a control character", &item);
+      }
       c.targets.push_back(*s);
     }
   } else {

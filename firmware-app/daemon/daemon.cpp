@@ -3,6 +3,7 @@
 
 #include <systemd/sd-daemon.h>
 
+#include <algorithm>
 #include <chrono>
 #include <condition_variable>
 #include <cstdio>
@@ -306,12 +307,42 @@ struct Daemon::Impl {
     }
   }
 
+  // A record read back from disk is not trusted to name files: the take,
+  // track and output paths are the daemon's own, made from the id (which
+  // load_job checked is a safe name and the record's file name), and the
+  // target and a painted mask must be the configured ones. Returns why the
+  // job cannot be finished, or "".
+  std::string own_paths(Job& job) const {
+    const fs::path takes = fs::path(cfg.state_dir) / "takes";
+    const std::string take = (takes / (job.id + ".mp4")).string();
+    const std::string track = job.track.empty() ? "" : (takes / (job.id + ".track.json")).string();
+    const std::string output = (fs::path(cfg.output_dir) / (job.id + ".mp4")).string();
+    for (auto [field, mine] : {std::pair{&job.take, &take}, std::pair{&job.track, &track}, std::pair{&job.output, &output}}) {
+      if (*field != *mine) {
+        std::fprintf(stderr, "faceboothd: %s: the record names %s; using %s\n", job.id.c_str(), field->c_str(),
+                     mine->c_str());
+        *field = *mine;
+      }
+    }
+    if (std::find(cfg.targets.begin(), cfg.targets.end(), job.target) == cfg.targets.end()) {
+      return "target '" + job.target + "' is not one of targets.folders";
+    }
+    const bool region = job.mask == "face" || job.mask == "eyes" || job.mask == "eyes-nose" || job.mask == "mouth";
+    if (!region && job.mask != cfg.mask) return "mask '" + job.mask + "' is neither a region nor replay.mask";
+    return {};
+  }
+
   void recover() {
     remove_temporaries();
     for (Job& job : unfinished(cfg.state_dir)) {
       if (job.state == Job::State::Recording) {
         std::fprintf(stderr, "faceboothd: %s was interrupted while recording; the take is lost\n", job.id.c_str());
         fail(job, "interrupted during recording (daemon stopped or power lost)");
+        continue;
+      }
+      const std::string foreign = own_paths(job);
+      if (!foreign.empty()) {
+        fail(job, foreign);
         continue;
       }
       std::fprintf(stderr, "faceboothd: finishing %s (%s when the daemon stopped)\n", job.id.c_str(),

@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "firmware-app/daemon/names.h"
 #include "pipeline/common/atomic_file.h"
 #include "pipeline/common/error.h"
 #include "pipeline/common/same_file.h"
@@ -39,6 +40,7 @@ Job::State parse_job_state(const std::string& s, const std::string& subject) {
 }
 
 std::string job_path(const std::string& state_dir, const std::string& id) {
+  check_safe_name(id, "job id", (fs::path(state_dir) / "jobs").string());
   return (fs::path(state_dir) / "jobs" / (id + ".json")).string();
 }
 
@@ -48,7 +50,7 @@ void save_job(const std::string& state_dir, const Job& j) {
                   {"take", j.take},        {"track", j.track},
                   {"target", j.target},    {"output", j.output},
                   {"options", {{"mask", j.mask}, {"retime", j.retime}, {"audio", j.audio}, {"method", j.method},
-                               {"colour", j.colour}, {"crf", j.crf}}},
+                               {"colour", j.colour}, {"core_rings", j.core_rings}, {"crf", j.crf}}},
                   {"frames", j.frames},    {"filled_frames", j.filled_frames},
                   {"tracked_live", j.tracked_live},
                   {"error", j.error},      {"created", j.created},
@@ -77,6 +79,7 @@ Job load_job(const std::string& path) {
     j.method = op.at("method").get<std::string>();
     j.colour = op.value("colour", "auto");
     j.crf = op.value("crf", 18);
+    j.core_rings = op.value("core_rings", 2);
     j.frames = o.value("frames", int64_t{0});
     j.filled_frames = o.value("filled_frames", int64_t{0});
     j.tracked_live = o.value("tracked_live", int64_t{0});
@@ -85,6 +88,10 @@ Job load_job(const std::string& path) {
     j.finished = o.value("finished", "");
     j.processing_s = o.value("processing_s", 0.0);
     if (o.contains("quality")) j.quality = o.at("quality");
+    // The id names the record's files (job_path, the daemon's take and
+    // output paths): a safe name, and this record's own.
+    check_safe_name(j.id, "job id", path);
+    if (fs::path(path).stem().string() != j.id) throw Error(path, "the record's id '" + j.id + "' is not its file name");
     return j;
   } catch (const json::exception& e) {
     throw Error(path, std::string("bad job record (") + e.what() + ")");

@@ -17,6 +17,8 @@
 // finishes them on start before it listens to the button.
 // Ids are "take-YYYYmmdd-HHMMSS-N" (local time, N from 1 so that two takes in
 // one second differ; new_job_id checks existing records and outputs).
+// A record's id names its files, so load_job refuses one that is not a safe
+// name (names.h: no '/', "..", NUL; ≤ 128 bytes) or not the record's file name.
 // Errors: Error("<record path>: <problem>") for an unreadable record.
 #pragma once
 
@@ -38,6 +40,7 @@ struct Job {
   // Replay options as config strings (parse_* in replay.h).
   std::string mask, retime, audio, method, colour = "auto";
   int crf = 18;
+  int core_rings = 2;
   int64_t frames = 0;          // recorded
   int64_t filled_frames = 0;   // camera drops filled by repeating the last frame
   int64_t tracked_live = 0;    // frames tracked during the take (the rest from the file)

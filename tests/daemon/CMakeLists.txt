@@ -4,3 +4,7 @@ fb_add_test(test_daemon
   LIBS fb_daemon fb_fixtures fb_replay fb_media)
 # The integration tests run the real binary.
 add_dependencies(test_daemon faceboothd)
+# Security (status endpoint, socket modes, safe names, job records): quick, apart from the big suite.
+fb_add_test(test_daemon_security
+  SOURCES test_daemon_security.cpp daemon_test_util.cpp
+  LIBS fb_daemon fb_fixtures fb_replay fb_media)

@@ -63,6 +63,7 @@ TEST_CASE("config: defaults of every optional key", "[daemon][config]") {
   CHECK(c.audio == AudioChoice::Target);
   CHECK(c.method == BlendMethod::Seam);
   CHECK(c.crf == 18);
+  CHECK(c.core_rings == 2);
   CHECK(c.audio_capture.empty());
   CHECK(c.status.kind == StatusEndpoint::Kind::None);
 }
@@ -84,6 +85,7 @@ mask = "mouth"
 retime = "off"
 audio = "source"
 method = "classic"
+core_rings = 3
 crf = 23
 [audio]
 capture = "test:440"
@@ -102,6 +104,7 @@ listen = "localhost:8631"
   CHECK(c.audio == AudioChoice::Source);
   CHECK(c.method == BlendMethod::Classic);
   CHECK(c.crf == 23);
+  CHECK(c.core_rings == 3);
   CHECK(c.audio_capture == "test:440");
   CHECK(c.status.kind == StatusEndpoint::Kind::Tcp);
   CHECK(c.status.host == "127.0.0.1");
@@ -127,6 +130,7 @@ TEST_CASE("config: one-line errors name the file, the line and the key", "[daemo
       {kMinimal + "[replay]\nretime = \"sideways\"\n", "replay.retime: 'sideways' is not valid"},
       {kMinimal + "[replay]\nmask = \"nose\"\n", "replay.mask: 'nose' is none of"},
       {kMinimal + "[replay]\ncrf = 99\n", "replay.crf: 99 is out of range [0, 51]"},
+      {kMinimal + "[replay]\ncore_rings = -1\n", "replay.core_rings: -1 is out of range [0, 20]"},
       {kMinimal + "[audio]\ncapture = \"pulse:x\"\n", "audio.capture: 'pulse:x' is neither"},
       {kMinimal + "[audio]\ncapture = \"test:abc\"\n", "audio.capture: test:<hz>"},
       {kMinimal + "[status]\nlisten = \"0.0.0.0:80\"\n", "status.listen: '0.0.0.0:80': only the loopback"},
@@ -174,6 +178,7 @@ TEST_CASE("job records: round trip, unfinished, unique ids", "[daemon][job]") {
   j.audio = "none";
   j.method = "seam";
   j.crf = 20;
+  j.core_rings = 4;
   j.frames = 91;
   j.filled_frames = 2;
   j.tracked_live = 80;
@@ -186,6 +191,7 @@ TEST_CASE("job records: round trip, unfinished, unique ids", "[daemon][job]") {
   CHECK(k.track == j.track);
   CHECK(k.mask == "mouth");
   CHECK(k.crf == 20);
+  CHECK(k.core_rings == 4);
   CHECK(k.frames == 91);
   CHECK(k.filled_frames == 2);
   CHECK(k.tracked_live == 80);
@@ -253,58 +259,4 @@ TEST_CASE("status: transitions in the file and in history", "[daemon][status]") 
   CHECK(nlohmann::json::parse(b.json())["pid"] == static_cast<int64_t>(getpid()));
 }
 
-TEST_CASE("status server: the request parser", "[daemon][http]") {
-  const auto body = [] { return std::string("{\"state\":\"idle\"}"); };
-  const std::string ok = http_response("GET /status HTTP/1.1\r\nHost: x\r\n\r\n", body);
-  CHECK(ok.rfind("HTTP/1.0 200 OK\r\n", 0) == 0);
-  CHECK(ok.find("Content-Type: application/json") != std::string::npos);
-  CHECK(ok.find("Content-Length: 17\r\n") != std::string::npos);
-  CHECK(ok.substr(ok.size() - 17) == "{\"state\":\"idle\"}\n");
-  CHECK(http_response("GET /status?x=1 HTTP/1.0\r\n\r\n", body).rfind("HTTP/1.0 200", 0) == 0);
-  CHECK(http_response("GET / HTTP/1.0\n\n", body).rfind("HTTP/1.0 200", 0) == 0);
-  const std::string head = http_response("HEAD /status HTTP/1.0\r\n\r\n", body);
-  CHECK(head.rfind("HTTP/1.0 200", 0) == 0);
-  CHECK(head.size() == head.find("\r\n\r\n") + 4);
-  CHECK(http_response("GET /etc/passwd HTTP/1.0\r\n\r\n", body).rfind("HTTP/1.0 404", 0) == 0);
-  CHECK(http_response("POST /status HTTP/1.0\r\n\r\n", body).rfind("HTTP/1.0 405", 0) == 0);
-  CHECK(http_response("garbage", body).rfind("HTTP/1.0 400", 0) == 0);
-  CHECK(http_response("GET /status\r\n\r\n", body).rfind("HTTP/1.0 400", 0) == 0);
-  CHECK(http_response(std::string(5000, 'A'), body).rfind("HTTP/1.0 400", 0) == 0);
-}
-
-TEST_CASE("status server: GET over TCP loopback and a unix socket", "[daemon][http]") {
-  int calls = 0;
-  const auto body = [&] { return "{\"n\":" + std::to_string(++calls) + "}"; };
-  StatusEndpoint tcp;
-  tcp.kind = StatusEndpoint::Kind::Tcp;
-  tcp.port = 0;  // any free port
-  StatusServer server(tcp, body);
-  REQUIRE(server.port() > 0);
-  CHECK(test::http_get_tcp(server.port(), "GET /status HTTP/1.0\r\n\r\n").find("{\"n\":1}") != std::string::npos);
-  CHECK(test::http_get_tcp(server.port(), "GET /status HTTP/1.0\r\n\r\n").find("{\"n\":2}") != std::string::npos);
-  // A client that connects and says nothing is dropped; the next one is served.
-  {
-    const int idle = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(static_cast<uint16_t>(server.port()));
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    REQUIRE(::connect(idle, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
-    CHECK(test::http_get_tcp(server.port(), "GET /nope HTTP/1.0\r\n\r\n").rfind("HTTP/1.0 404", 0) == 0);
-    ::close(idle);
-  }
-  CHECK(calls == 2);
-
-  const std::string dir = test::fresh_dir("sock");
-  StatusEndpoint ux;
-  ux.kind = StatusEndpoint::Kind::Unix;
-  ux.path = dir + "/status.sock";
-  {
-    StatusServer us(ux, body);
-    CHECK(fs::is_socket(ux.path));
-    CHECK(test::http_get_unix(ux.path, "GET /status HTTP/1.0\r\n\r\n").find("{\"n\":3}") != std::string::npos);
-  }
-  CHECK_FALSE(fs::exists(ux.path));  // removed by the destructor
-  test::write_text(ux.path, "not a socket");
-  CHECK_THROWS_WITH(StatusServer(ux, body), Catch::Contains("exists and is not a socket"));
-}
+// The status server's tests (routes, httplib, sockets, modes): test_daemon_security.cpp.

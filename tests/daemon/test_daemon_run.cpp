@@ -120,7 +120,7 @@ TEST_CASE("faceboothd: a press records a take and composites it (dubbing: the ta
 
   // The same status over HTTP.
   const std::string http = http_get_tcp(port, "GET /status HTTP/1.0\r\n\r\n");
-  REQUIRE(http.rfind("HTTP/1.0 200 OK", 0) == 0);
+  REQUIRE(http.rfind("HTTP/1.1 200 OK", 0) == 0);  // cpp-httplib answers HTTP/1.1, Connection: close
   const json hs = json::parse(http.substr(http.find("\r\n\r\n") + 4));
   CHECK(hs["state"] == "idle");
   CHECK(hs["last_result"] == out);

@@ -1,5 +1,7 @@
 // systemd/faceboothd.service passes `systemd-analyze verify` (with ExecStart
-// pointing at this build's faceboothd, since verify checks the binary exists).
+// pointing at this build's faceboothd, since verify checks the binary exists),
+// scores at most 2.5 in `systemd-analyze security --offline=yes`, and still
+// reaches the booth's devices (camera, GPIO, sound).
 #include <catch2/catch.hpp>
 
 #include <sys/wait.h>
@@ -27,6 +29,30 @@ std::string find_program(const std::string& name) {
   }
   return "";
 }
+
+// stdout and stderr of a shell command; *status its wait status.
+std::string run(const std::string& cmd, int* status) {
+  FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
+  REQUIRE(p);
+  std::string out;
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, p)) out += buf;
+  *status = ::pclose(p);
+  return out;
+}
+
+// The unit with ExecStart= pointing at this build's faceboothd.
+std::string unit_for_this_build(const std::string& unit_text) {
+  const std::string bin = std::string(FACEBOOTH_BIN_DIR) + "/faceboothd";
+  REQUIRE(fs::exists(bin));
+  const std::string unit = fresh_dir("unit") + "/faceboothd.service";
+  write_text(unit, std::regex_replace(unit_text, std::regex("/usr/bin/faceboothd"), bin));
+  return unit;
+}
+
+bool has_line(const std::string& text, const std::string& line) {
+  return ("\n" + text + "\n").find("\n" + line + "\n") != std::string::npos;
+}
 }  // namespace
 
 TEST_CASE("systemd: faceboothd.service passes systemd-analyze verify", "[daemon][systemd]") {
@@ -43,21 +69,62 @@ TEST_CASE("systemd: faceboothd.service passes systemd-analyze verify", "[daemon]
     INFO(key);
     CHECK(unit_text.find(key) != std::string::npos);
   }
-  const std::string bin = std::string(FACEBOOTH_BIN_DIR) + "/faceboothd";
-  REQUIRE(fs::exists(bin));
-  const std::string dir = fresh_dir("unit");
-  const std::string unit = dir + "/faceboothd.service";
-  write_text(unit, std::regex_replace(unit_text, std::regex("/usr/bin/faceboothd"), bin));
-  const std::string cmd = analyze + " verify --man=no " + unit + " 2>&1";
-  FILE* p = ::popen(cmd.c_str(), "r");
-  REQUIRE(p);
-  std::string out;
-  char buf[512];
-  while (std::fgets(buf, sizeof buf, p)) out += buf;
-  const int st = ::pclose(p);
+  const std::string unit = unit_for_this_build(unit_text);
+  int st = 0;
+  const std::string out = run(analyze + " verify --man=no " + unit, &st);
   INFO(out);
   CHECK(WIFEXITED(st));
   CHECK(WEXITSTATUS(st) == 0);
   // Warnings about other units on this machine are not ours; none may name ours.
   CHECK(out.find("faceboothd.service") == std::string::npos);
+}
+
+TEST_CASE("systemd: the sandbox leaves the camera, GPIO and sound reachable", "[daemon][systemd][security]") {
+  const std::string u = read_text(std::string(FACEBOOTH_SOURCE_DIR) + "/systemd/faceboothd.service");
+  // Device nodes: a closed list, not PrivateDevices= (which would remove them all).
+  for (const char* line : {"DevicePolicy=closed", "DeviceAllow=char-video4linux rw", "DeviceAllow=char-media rw",
+                           "DeviceAllow=char-dma_heap rw", "DeviceAllow=char-gpiochip rw", "DeviceAllow=char-alsa rw",
+                           "SupplementaryGroups=video gpio audio", "User=facebooth"}) {
+    INFO(line);
+    CHECK(has_line(u, line));
+  }
+  CHECK_FALSE(std::regex_search(u, std::regex("\\nPrivateDevices=(yes|true|1|on)")));
+  // Sockets the booth uses: unix (trigger, status, sd_notify), netlink
+  // (libcamera's udev monitor), IPv4 for loopback status only.
+  CHECK(has_line(u, "RestrictAddressFamilies=AF_UNIX AF_INET AF_NETLINK"));
+  CHECK(has_line(u, "IPAddressDeny=any"));
+  CHECK(has_line(u, "IPAddressAllow=localhost"));
+  CHECK_FALSE(std::regex_search(u, std::regex("\\nPrivateNetwork=(yes|true|1|on)")));
+  // W^X with GStreamer: ORC must not JIT.
+  CHECK(has_line(u, "MemoryDenyWriteExecute=yes"));
+  CHECK(has_line(u, "Environment=ORC_CODE=backup"));
+  // No capabilities, no privileged or resource system calls.
+  CHECK(has_line(u, "CapabilityBoundingSet="));
+  CHECK(has_line(u, "SystemCallFilter=@system-service"));
+  CHECK(has_line(u, "SystemCallFilter=~@privileged @resources"));
+  CHECK(has_line(u, "UMask=0027"));
+  // A user namespace that keeps the supplementary groups' device access (see the unit).
+  CHECK(has_line(u, "PrivateUsers=yes"));
+  CHECK(has_line(u, "ProtectProc=invisible"));
+}
+
+TEST_CASE("systemd: systemd-analyze security --offline=yes rates the unit at most 2.5", "[daemon][systemd][security]") {
+  const std::string analyze = find_program("systemd-analyze");
+  if (analyze.empty()) {
+    WARN("systemd-analyze is not installed: the unit's exposure is not measured (install package systemd)");
+    return;
+  }
+  const std::string unit =
+      unit_for_this_build(read_text(std::string(FACEBOOTH_SOURCE_DIR) + "/systemd/faceboothd.service"));
+  int st = 0;
+  const std::string out = run(analyze + " security --offline=yes --no-pager " + unit, &st);
+  std::smatch m;
+  if (!std::regex_search(out, m, std::regex("Overall exposure level for faceboothd\\.service: ([0-9]+\\.[0-9]+)"))) {
+    WARN("systemd-analyze security --offline=yes gave no exposure level (systemd older than 250?):\n" + out);
+    return;
+  }
+  const double exposure = std::stod(m[1].str());
+  INFO(out);
+  std::printf("[daemon] systemd-analyze security --offline=yes faceboothd.service: %.1f\n", exposure);
+  CHECK(exposure <= 2.5);
 }
