@@ -233,14 +233,16 @@ class StatusHttp : public httplib::Server {
  private:
   // One request a connection (Connection: close): no keep-alive, no pipelining.
   bool process_and_close_socket(socket_t sock) override {
-    if (--waiting_ < kMaxWaiting) {
-      LimitedSocketStream s(sock);
-      bool closed = false;
-      process_request(s, true, closed, nullptr);
+    if (--waiting_ >= kMaxWaiting) {  // a flood: no answer, no waiting
+      ::close(sock);
+      return true;
     }
+    LimitedSocketStream s(sock);
+    bool closed = false;
+    process_request(s, true, closed, nullptr);
     // Closing with unread bytes (a body, a pipelined request) would reset
     // the connection and could destroy the reply before the client reads it:
-    // end our side, then drain theirs briefly (at most 100 ms, 64 KiB).
+    // end our side, then drain theirs briefly (each wait ≤ 100 ms, ≤ 64 KiB).
     ::shutdown(sock, SHUT_WR);
     char sink[4096];
     for (int i = 0; i < 16; ++i) {
