@@ -4,7 +4,9 @@
 // reaches the booth's devices (camera, GPIO, sound).
 #include <catch2/catch.hpp>
 
+#include <sys/stat.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -127,4 +129,46 @@ TEST_CASE("systemd: systemd-analyze security --offline=yes rates the unit at mos
   INFO(out);
   std::printf("[daemon] systemd-analyze security --offline=yes faceboothd.service: %.1f\n", exposure);
   CHECK(exposure <= 2.5);
+}
+
+TEST_CASE("systemd: a supplementary group still opens a 0660 file inside a user namespace (PrivateUsers=yes)",
+          "[daemon][systemd][security]") {
+  // What the unit's PrivateUsers=yes rests on: systemd sets the groups, then
+  // enters a user namespace in which they are unmapped ("nogroup"); the
+  // kernel still checks the real group ids, so /dev/video* (root:video 0660)
+  // stays open to the daemon. Here: gid 47011 (any gid; it need not exist)
+  // stands for video, uid/gid 65534 for facebooth.
+  const std::string setpriv = find_program("setpriv"), unshare = find_program("unshare");
+  if (::geteuid() != 0 || setpriv.empty() || unshare.empty()) {
+    WARN("needs root, setpriv and unshare (util-linux): the user namespace's group access is not checked");
+    return;
+  }
+  const std::string dir = fresh_dir("userns");
+  for (fs::path p = dir; p != p.root_path(); p = p.parent_path()) {
+    if (p.string().find("facebooth-test-daemon-") != std::string::npos || p == fs::path(dir)) {
+      fs::permissions(p, fs::perms::owner_all | fs::perms::group_read | fs::perms::group_exec |
+                             fs::perms::others_read | fs::perms::others_exec);
+    }
+  }
+  const std::string file = dir + "/device";
+  write_text(file, "frame\n");
+  REQUIRE(::chown(file.c_str(), 0, 47011) == 0);
+  REQUIRE(::chmod(file.c_str(), 0660) == 0);
+  const std::string as_booth = setpriv + " --reuid 65534 --regid 65534 ";
+  int st = 0;
+  // Without the group: refused (so the check below means something).
+  run(as_booth + "--clear-groups " + unshare + " --user --map-current-user cat " + file, &st);
+  CHECK(WEXITSTATUS(st) != 0);
+  const std::string out =
+      run(as_booth + "--groups 47011 " + unshare + " --user --map-current-user sh -c 'cat " + file +
+              " && echo more >> " + file + " && cat /proc/self/setgroups'", &st);
+  if (out.find("unshare failed") != std::string::npos || out.find("Operation not permitted") != std::string::npos) {
+    WARN("user namespaces are not available here: " + out);
+    return;
+  }
+  INFO(out);
+  CHECK(WEXITSTATUS(st) == 0);
+  CHECK(out.find("frame") != std::string::npos);  // read
+  CHECK(read_text(file) == "frame\nmore\n");       // and written
+  CHECK(out.find("deny") != std::string::npos);   // as systemd's PrivateUsers=: setgroups(2) denied
 }
