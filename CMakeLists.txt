@@ -14,7 +14,8 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 option(FACEBOOTH_WERROR "Treat warnings as errors" OFF)
-option(FACEBOOTH_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+# FACEBOOTH_SANITIZE: OFF, ON (= address: ASan + UBSan) or thread (TSan). scripts/sanitize builds both.
+set(FACEBOOTH_SANITIZE OFF CACHE STRING "OFF, ON/address (ASan + UBSan) or thread (TSan)")
 set(FACEBOOTH_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH
     "Folder with face-data/ and media/ (optional; tests that need it are registered only when it exists)")
 set(FACEBOOTH_CACHE_DIR "${CMAKE_SOURCE_DIR}/.cache" CACHE PATH
@@ -29,7 +30,15 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 if(FACEBOOTH_WERROR)
   add_compile_options(-Werror)
 endif()
-if(FACEBOOTH_SANITIZE)
+if(FACEBOOTH_SANITIZE STREQUAL "thread")
+  # Every program links the TSan runtime; only the code that makes threads is
+  # instrumented (FACEBOOTH_TSAN_TARGETS, at the end): capture/ (LED, triggers),
+  # the daemon (recorder and its tracker queue, status, watchdog, server),
+  # faceboothd and the tests. The pipeline libraries make no threads and are
+  # compiled as in a normal build (ccache hits), like the system libraries.
+  add_link_options(-fsanitize=thread)
+  set(FACEBOOTH_TSAN_OPTIONS -fsanitize=thread -fno-omit-frame-pointer -Wno-maybe-uninitialized)
+elseif(FACEBOOTH_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
   # ASan instrumentation makes GCC 12 report false "maybe-uninitialized" in
@@ -86,5 +95,14 @@ add_subdirectory(bench)
 
 enable_testing()
 add_subdirectory(tests)
+
+if(FACEBOOTH_SANITIZE STREQUAL "thread")
+  set(FACEBOOTH_TSAN_TARGETS fb_capture fb_daemon faceboothd fb_catch_main test_capture test_daemon)
+  foreach(t ${FACEBOOTH_TSAN_TARGETS})
+    if(TARGET ${t})
+      target_compile_options(${t} PRIVATE ${FACEBOOTH_TSAN_OPTIONS})
+    endif()
+  endforeach()
+endif()
 
 install(DIRECTORY ${FACEBOOTH_BUILD_SHARE}/ DESTINATION share/facebooth OPTIONAL)

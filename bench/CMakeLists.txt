@@ -7,10 +7,12 @@ foreach(b ${_benches})
   add_executable(${n} ${b})
   target_link_libraries(${n} PRIVATE fb_common nlohmann_json::nlohmann_json ${FACEBOOTH_LIBS})
 endforeach()
-# bench_daemon drives the daemon library (firmware-app/daemon) and the fixtures.
-if(TARGET bench_daemon)
-  target_link_libraries(bench_daemon PRIVATE fb_daemon fb_fixtures)
-endif()
+# bench_daemon and bench_soak drive the daemon library (firmware-app/daemon) and the fixtures.
+foreach(b bench_daemon bench_soak)
+  if(TARGET ${b})
+    target_link_libraries(${b} PRIVATE fb_daemon fb_fixtures)
+  endif()
+endforeach()
 # bench_track, bench_replay and bench_quality read ../shared/media clips by default.
 foreach(b bench_track bench_replay bench_quality)
   if(TARGET ${b})

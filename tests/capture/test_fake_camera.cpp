@@ -1,6 +1,7 @@
 // FakeCamera: pacing, fast mode, looping, end of stream, start errors.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <vector>
@@ -43,54 +44,66 @@ std::vector<Delivery> read_frames(Camera& cam, int n) {
 }
 
 struct Pacing {
-  double worst_interval_pct = 0;  // max |interval - 1/fps| / (1/fps)
-  double worst_late_ms = 0;       // max |delivery - (origin + pts)|
-  double mean_interval_pct = 0;   // |mean interval - 1/fps| / (1/fps)
+  double rate_error_pct = 0;  // |delivered frame interval - 1/fps| / (1/fps), robust fit
+  double worst_late_ms = 0;   // max (delivery - (origin + pts))
+  double median_late_ms = 0;  // median of the same
 };
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0 : v[v.size() / 2];
+}
 
 Pacing measure(const std::vector<Delivery>& d, int64_t origin_us, double fps) {
   const double nominal_us = 1e6 / fps;
   Pacing p;
+  std::vector<double> late_ms, slopes;
   for (size_t i = 0; i < d.size(); ++i) {
     CHECK(d[i].frame.index == static_cast<int64_t>(i));
     CHECK(d[i].frame.pts_us == std::llround(static_cast<double>(i) * nominal_us));
     const int64_t late_us = d[i].at_us - (origin_us + d[i].frame.pts_us);
     CHECK(late_us >= 0);  // never early: that is the code's part, load can't break it
-    p.worst_late_ms = std::max(p.worst_late_ms, double(late_us) / 1e3);
-    if (i == 0) continue;
-    const double interval = static_cast<double>(d[i].at_us - d[i - 1].at_us);
-    p.worst_interval_pct = std::max(p.worst_interval_pct, 100.0 * std::abs(interval - nominal_us) / nominal_us);
+    late_ms.push_back(double(late_us) / 1e3);
+    for (size_t j = 0; j < i; ++j) slopes.push_back(double(d[i].at_us - d[j].at_us) / double(i - j));
   }
-  const double mean = double(d.back().at_us - d.front().at_us) / double(d.size() - 1);
-  p.mean_interval_pct = 100.0 * std::abs(mean - nominal_us) / nominal_us;
+  // Theil-Sen: the median of all pairwise slopes, the delivered interval
+  // regardless of up to ~29 % of frames delayed by the scheduler.
+  p.rate_error_pct = 100.0 * std::abs(median(slopes) - nominal_us) / nominal_us;
+  p.worst_late_ms = *std::max_element(late_ms.begin(), late_ms.end());
+  p.median_late_ms = median(late_ms);
   return p;
 }
 
-// Starts `cam`, reads n frames and checks every interval within 10 % of 1/fps.
-// The fake's schedule is absolute (origin + i/fps), so lateness never
-// accumulates and no frame is early; but on a saturated machine (ctest -j
-// beside CPU-bound tests) one wake-up can be a scheduler slice (~10 ms) late,
-// which is the machine, not the camera. So: every attempt must be on time on
-// average and never early; the best of up to 5 attempts must have every
-// interval within 10 %. Returns the last attempt's frames.
+// Starts `cam`, reads n frames and checks they keep the 1/fps schedule.
+// The fake's schedule is absolute (origin + i/fps): no frame is ever early
+// and lateness never accumulates, so every frame of every attempt must be
+// never early, with exact pts. What load can break is single wake-ups: on a
+// saturated machine (ctest -j, or builds beside the tests, load ~10 on 2
+// cores) a sleep ends a scheduler slice or more late, so one interval is long
+// and the next short — the machine, not the camera; per-interval limits then
+// fail whatever the camera does. So the rate is fitted robustly (Theil-Sen,
+// within 2 % of 1/fps), and the best of up to 5 attempts must have its
+// median frame less than a quarter of an interval behind its schedule. A
+// camera that ignored the rate, drifted (paced from the last delivery), ran
+// fast or started late fails these.
+// Returns the last attempt's frames.
 std::vector<Delivery> check_paced(Camera& cam, int n, const char* what) {
   std::vector<Delivery> d;
-  Pacing best{1e9, 1e9, 0};
+  Pacing best{1e9, 1e9, 1e9};
   for (int attempt = 1; attempt <= 5; ++attempt) {
     cam.start();
     const double fps = cam.format().fps;
     d = read_frames(cam, n);
     const Pacing p = measure(d, cam.clock_origin_us(), fps);
     cam.stop();
-    std::printf("[capture] %s, attempt %d: %d intervals at %.0f fps, max interval deviation %.2f %%, "
-                "mean %.3f %%, max |delivery - schedule| %.2f ms\n",
-                what, attempt, n - 1, fps, p.worst_interval_pct, p.mean_interval_pct, p.worst_late_ms);
-    CHECK(p.mean_interval_pct < 5.0);
-    if (p.worst_interval_pct < best.worst_interval_pct) best = p;
-    if (best.worst_interval_pct < 10.0 && best.worst_late_ms < 0.1 * 1e3 / fps) break;
+    std::printf("[capture] %s, attempt %d: %d intervals at %.0f fps, fitted interval off by %.2f %%, "
+                "|delivery - schedule| median %.2f ms, worst %.2f ms\n",
+                what, attempt, n - 1, fps, p.rate_error_pct, p.median_late_ms, p.worst_late_ms);
+    if (p.median_late_ms < best.median_late_ms) best = p;
+    if (best.rate_error_pct < 2.0 && best.median_late_ms < 0.25 * 1e3 / fps) break;
   }
-  CHECK(best.worst_interval_pct < 10.0);
-  CHECK(best.worst_late_ms < 0.1 * 1e3 / cam.format().fps);
+  CHECK(best.rate_error_pct < 2.0);
+  CHECK(best.median_late_ms < 0.25 * 1e3 / cam.format().fps);
   return d;
 }
 
@@ -112,11 +125,12 @@ TEST_CASE("Paced fake camera delivers an image folder at 25 fps within 10 %") {
 
 TEST_CASE("Paced fake camera honours an fps override") {
   TempDir tmp;
-  write_image_folder(tmp.path(), 11);
+  write_image_folder(tmp.path(), 26);
   auto o = options_for(tmp.str(), FakeCameraOptions::Pace::Real);
   o.fps = 50;
   FakeCamera cam(o);
-  check_paced(cam, 11, "paced folder, fps=50");
+  const auto d = check_paced(cam, 26, "paced folder, fps=50");
+  CHECK(d.back().frame.pts_us == 500000);  // 25 intervals of 20 ms, not the folder's default 40
   CHECK(cam.format().fps == 50);
 }
 
