@@ -22,6 +22,7 @@ nlohmann::json to_json(const VideoInfo& v) {
       {"path", v.path},           {"container", v.container},     {"codec", v.codec},
       {"width", v.width},         {"height", v.height},           {"fps", v.fps},
       {"frame_count", v.frame_count}, {"duration_s", v.duration_s}, {"audio", nullptr},
+      {"variable_frame_rate", v.variable_frame_rate},
   };
   if (v.audio)
     j["audio"] = {{"codec", v.audio->codec},
@@ -34,7 +35,8 @@ nlohmann::json to_json(const VideoInfo& v) {
 void print_human(const VideoInfo& v) {
   std::printf("file:      %s\n", v.path.c_str());
   std::printf("container: %s\n", v.container.c_str());
-  std::printf("video:     %s, %dx%d, %.3f fps\n", v.codec.c_str(), v.width, v.height, v.fps);
+  std::printf("video:     %s, %dx%d, %.3f fps%s\n", v.codec.c_str(), v.width, v.height, v.fps,
+              v.variable_frame_rate ? " (variable, average)" : "");
   std::printf("frames:    %lld\n", static_cast<long long>(v.frame_count));
   std::printf("duration:  %.3f s\n", v.duration_s);
   if (v.audio)

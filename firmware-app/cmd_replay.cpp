@@ -128,8 +128,11 @@ void run_align(const AlignArgs& a) {
   const Topology& topo = model.topology();
   RetimeOptions ro;
   ro.direction = parse_retime_direction(a.retime);
-  ro.source_fps = source.track.fps > 0 ? source.track.fps : 30;
-  ro.target_fps = target.track.fps > 0 ? target.track.fps : 30;
+  const ClipTiming stime = clip_timing(source), ttime = clip_timing(target);  // each clip's own time
+  ro.source_fps = stime.fps;
+  ro.target_fps = ttime.fps;
+  ro.source_times_s = stime.times_s;
+  ro.target_times_s = ttime.times_s;
   const auto sl = lip_sequence(source.track, model), tl = lip_sequence(target.track, model);
   const RetimeMap map = retime(sl, tl, ro);
   if (!a.plot.empty()) {
@@ -147,7 +150,9 @@ void run_align(const AlignArgs& a) {
     const cv::Size size = target.frames[0].image.size();
     VideoWriterOptions vo;
     const bool to_source = ro.direction == RetimeDirection::TargetToSource;
-    vo.fps = to_source ? ro.source_fps : ro.target_fps;
+    const ClipTiming& out_time = to_source ? stime : ttime;
+    vo.fps = out_time.fps;
+    vo.variable_frame_rate = out_time.variable;
     VideoWriter writer(a.preview, size.width, size.height, vo);
     Progress progress("align " + a.preview, static_cast<int64_t>(map.map.size()), a.c.quiet);
     for (size_t k = 0; k < map.map.size(); ++k) {
@@ -159,10 +164,11 @@ void run_align(const AlignArgs& a) {
                                             source.frames[s].image, target.track.frames[t].pose, size, ao);
         frame = preview_frame(frame, al, topo, mask, a.wireframe);
       }
-      writer.write(frame);
+      if (out_time.variable) writer.write(frame, out_time.pts_us[k]);
+      else writer.write(frame);
       progress.advance();
     }
-    writer.finish();
+    writer.finish(out_time.end_us);
     progress.finish();
   }
   if (a.json) {

@@ -1,5 +1,6 @@
 // `facebooth track VIDEO -o TRACK [--keyframes FILE] [--json] [--overlay OUT.mp4]`:
 // the offline tracker (pipeline/track) over a video file, with progress.
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -39,17 +40,20 @@ void run(const TrackArgs& a) {
     progress.finish();
   }
   if (!a.output.empty()) track.save(a.output);
+  // The clip's own timing (a variable rate's timestamps kept).
   if (!a.overlay.empty()) {
     Progress progress("overlay " + a.overlay, static_cast<int64_t>(frames.size()), a.c.quiet);
     VideoWriterOptions vo;
-    vo.fps = track.fps > 0 ? track.fps : 30;
+    vo.fps = info.fps > 0 ? info.fps : 30;  // a variable rate's average
+    vo.variable_frame_rate = info.variable_frame_rate;
     VideoWriter writer(a.overlay, track.width & ~1, track.height & ~1, vo);
     for (size_t t = 0; t < frames.size(); ++t) {
-      const cv::Mat o = draw_track_overlay(frames[t].image, model, track, t);
-      writer.write(o(cv::Rect(0, 0, track.width & ~1, track.height & ~1)));
+      const cv::Mat o = draw_track_overlay(frames[t].image, model, track, t)(cv::Rect(0, 0, track.width & ~1, track.height & ~1));
+      if (info.variable_frame_rate) writer.write(o, frames[t].pts_us);
+      else writer.write(o);
       progress.advance();
     }
-    writer.finish();
+    writer.finish(frames.front().pts_us + static_cast<int64_t>(std::llround(info.duration_s * 1e6)));
     progress.finish();
   }
   if (a.json) {
@@ -57,7 +61,10 @@ void run(const TrackArgs& a) {
                               {"tracked", track.tracked_count()},
                               {"mean_confidence", track.mean_confidence()},
                               {"landmark_error_iod", track.mean_landmark_error_iod()},
-                              {"fps", track.fps},
+                              // The clip's own timing: a variable rate's average.
+                              {"fps", info.fps},
+                              {"variable_frame_rate", info.variable_frame_rate},
+                              {"duration_s", info.duration_s},
                               {"model_hash", track.model_hash}};
     std::printf("%s\n", j.dump().c_str());
   }

@@ -212,9 +212,10 @@ AacEncoder pick_aac_encoder(int channels, const std::string& subject) {
 }
 
 void mux_with_audio(const std::string& video_mp4, const PcmAudio& audio, const AacEncoder& enc,
-                    const std::string& out_mp4, const std::string& subject) {
+                    const std::string& out_mp4, const std::string& subject, unsigned timescale) {
   Pipeline p = launch(
-      "filesrc name=vsrc ! qtdemux name=demux demux.video_0 ! queue ! h264parse ! mp4mux name=mux ! "
+      "filesrc name=vsrc ! qtdemux name=demux demux.video_0 ! queue ! h264parse ! mp4mux name=mux" +
+          (timescale ? " trak-timescale=" + std::to_string(timescale) : std::string()) + " ! "
       "filesink name=out "
       "appsrc name=asrc format=time is-live=false block=false max-bytes=0 ! audioconvert ! " +
           enc.element + " ! aacparse ! queue ! mux.",

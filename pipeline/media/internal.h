@@ -103,7 +103,13 @@ Inspection inspect(const std::string& path);
 struct Mp4Track {
   int64_t samples = 0;
   double duration_s = 0;
+  bool variable_rate = false;  // its sample durations differ (irregular_intervals), the last aside
+  std::vector<int64_t> pts_us;  // video: presentation times (stts + ctts), display order, from the first
 };
+// The frame-rate rule shared by probe() and frame_timing(): frame intervals
+// (seconds) from `shortest` to `longest` are a variable rate when they differ
+// by more than 1.5 ms and 10 % (a 1 ms track clock's 33/34 ms steps are not).
+bool irregular_intervals(double shortest, double longest);
 struct Mp4Boxes {
   std::optional<Mp4Track> video;  // first 'vide' track
   std::optional<Mp4Track> audio;  // first 'soun' track
@@ -115,6 +121,10 @@ Mp4Boxes read_mp4_boxes(const std::string& path, int64_t file_size);
 struct StreamCount {
   int64_t video_packets = 0;
   double video_duration_s = 0;  // last packet end - first packet start
+  bool video_variable_rate = false;  // irregular intervals between the packets' sorted timestamps
+  // The packets' presentation times, sorted (= display order), from the
+  // first; empty unless every packet is stamped.
+  std::vector<int64_t> video_pts_us;
   double audio_duration_s = 0;
 };
 // Demuxes the whole file (parsebin, no decoding). Throws Error(path,
@@ -146,9 +156,10 @@ AacEncoder pick_aac_encoder(int channels, const std::string& subject);
 // is always round(duration_s * rate).
 PcmAudio decode_audio(const std::string& path, double offset_s, double duration_s, int skip_samples);
 // Remuxes the H.264 of `video_mp4` with `audio` encoded by `enc` into
-// `out_mp4`. Throws Error(subject, ...).
+// `out_mp4`. timescale: the tracks' clock (0: the muxer's choice, from the
+// frame rate; timestamped video needs its 90 kHz kept). Throws Error(subject, ...).
 void mux_with_audio(const std::string& video_mp4, const PcmAudio& audio, const AacEncoder& enc,
-                    const std::string& out_mp4, const std::string& subject);
+                    const std::string& out_mp4, const std::string& subject, unsigned timescale = 0);
 
 // "h264", "mpeg1video", "aac", ... (ffprobe's names) from GStreamer caps.
 std::string codec_name(const GstCaps* caps);

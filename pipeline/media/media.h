@@ -7,7 +7,11 @@
 //   track's sample count (read from the moov box); for containers without a
 //   sample table (MPEG-PS .mpg, AVI, fragmented MP4, ...) the packets counted
 //   by demuxing the whole file (no decoding). duration_s is the video
-//   stream's (MP4: its mdhd; else frame_count / fps). AudioInfo.duration_s is
+//   stream's (MP4: its mdhd; else frame_count / fps, or the packets' span
+//   for a variable rate). variable_frame_rate: the frame intervals differ (MP4:
+//   its sample durations; else the packets' timestamps), and then fps is the
+//   average, frame_count / duration_s, whatever rate the container states
+//   (phone and web clips often say 30/1). AudioInfo.duration_s is
 //   the audio stream's, priming excluded (as ffprobe reports it, ±1 frame).
 //   Errors, each one line "<path>: <problem>": "file does not exist", "is a
 //   directory, not a file", "empty file", "not a video file (no video
@@ -19,7 +23,9 @@
 // - VideoReader decodes any video OpenCV's FFmpeg backend can (H.264/HEVC in
 //   MP4, MPEG-1 in MPG, MJPEG in AVI; GStreamer as a second chance), frame by
 //   frame, 8-bit BGR, each Frame owning its pixels. pts_us comes from the
-//   stream's timestamps, strictly increasing (a missing or repeated stamp is
+//   stream's timestamps (a variable-frame-rate file's from its container,
+//   by one extra demux pass: decoders guess the last frames' times), from 0,
+//   strictly increasing (a missing or repeated stamp is
 //   replaced by the previous one plus 1/fps). The constructor throws the same
 //   one-line Errors as probe(); read() returns false at the end of the
 //   stream, and throws Error(path, "truncated or corrupt (decoding stopped at
@@ -27,7 +33,11 @@
 //   frame_count.
 // - VideoWriter encodes BGR frames to H.264 (High profile, yuv420p, BT.601
 //   limited range, tagged) in MP4, at a fixed rational fps (29.97 is written
-//   30000/1001), frame i at exactly i/fps; a key frame every 2 s. Width and
+//   30000/1001), frame i at exactly i/fps; or, with variable_frame_rate, each
+//   frame at the timestamp it is given (a variable-frame-rate clip's own
+//   timing, to the 90 kHz track clock; no B-frames; the last frame lasts one
+//   average frame, 1/fps, as the muxer stores it, and finish()'s end time
+//   sets the audio's length); a key frame every 2 s. Width and
 //   height must be even (4:2:0): an odd size is refused by the constructor
 //   with an Error naming the output, rather than silently padded or cropped
 //   (the caller decides which). Frames go to a temporary file beside the
@@ -37,7 +47,7 @@
 //   there is untouched, and the temporaries are removed.
 //   Audio: taken from `audio_from` (any file with an audio stream, video
 //   files included), starting at `audio_offset_s` into it, cut to the
-//   video's duration, re-encoded to AAC (mono or stereo, source rate when
+//   video's duration (the last frame's end), re-encoded to AAC (mono or stereo, source rate when
 //   AAC allows it, else 48 kHz). The encoder's priming delay is compensated,
 //   so the sound heard at output time t is the source's offset + t (measured
 //   error < 1 ms); the first ~21 ms are the encoder's priming silence. Where
@@ -57,6 +67,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "pipeline/common/frame.h"
 
@@ -75,13 +86,15 @@ struct VideoInfo {
   std::string codec;      // e.g. "h264", "hevc", "mpeg1video", "mjpeg"
   int width = 0;
   int height = 0;
-  double fps = 0;
+  double fps = 0;           // the nominal rate; a variable-rate clip's average (frame_count / duration_s)
+  bool variable_frame_rate = false;  // frame intervals differ (a phone's or web clip's; MP4: its stts)
   int64_t frame_count = 0;  // always known: probe() throws rather than return 0
   double duration_s = 0;
   std::optional<AudioInfo> audio;
 };
 
 VideoInfo probe(const std::string& path);
+
 
 class VideoReader {
  public:
@@ -100,7 +113,10 @@ class VideoReader {
 };
 
 struct VideoWriterOptions {
-  double fps = 30;
+  double fps = 30;            // fixed rate; with variable_frame_rate the average (key-frame spacing)
+  // Frames carry their own timestamps (write(bgr, pts_us)), kept as they are
+  // (90 kHz track clock): a variable-frame-rate clip's timing, frame for frame.
+  bool variable_frame_rate = false;
   std::string audio_from;     // file whose first audio stream becomes the output's (AAC); empty: none
   double audio_offset_s = 0;  // where in audio_from the output's audio starts
   int crf = 18;               // x264 quality, 0..50 (lower is better); 18: ~1.7 levels mean error
@@ -116,9 +132,15 @@ class VideoWriter {
   // 8-bit BGR of the size given at construction; throws Error otherwise, or
   // if the encoder has failed. Blocks while 4 frames wait for the encoder.
   void write(const cv::Mat& bgr);
+  // variable_frame_rate only: the frame shown from pts_us (µs; the first
+  // frame's time becomes 0) until the next one's. Strictly increasing.
+  void write(const cv::Mat& bgr, int64_t pts_us);
   // Flush, mux audio, rename into place. Returns the number of frames written.
   // Throws Error if no frame was written. A second call returns the count.
-  int64_t finish();
+  // end_us (timestamped frames): where the clip ends, on the same clock as
+  // pts_us (its duration): the audio is cut there; 0: one average frame after
+  // the last frame.
+  int64_t finish(int64_t end_us = 0);
 
  private:
   struct Impl;

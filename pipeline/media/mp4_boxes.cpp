@@ -3,6 +3,7 @@
 // ffprobe's nb_frames for MP4 is exactly that sample count, and GstDiscoverer
 // does not expose it. Only the moov box is read into memory (a few hundred KB
 // even for long clips); mdat is skipped by seeking.
+#include <algorithm>
 #include <cstring>
 #include <fstream>
 #include <vector>
@@ -57,7 +58,13 @@ struct TrackBoxes {
   uint64_t duration = 0;
   int64_t samples = -1;
   int64_t media_time = 0;  // first edit's start in the media: AAC priming to skip
+  uint32_t min_delta = 0, max_delta = 0;  // stts sample durations, the last sample aside
+  std::vector<int64_t> dts;     // stts: decode times (timescale units)
+  std::vector<int64_t> ctts;    // ctts: composition offsets, per sample (empty: none)
 };
+
+// Samples a table may describe: more is a corrupt count, not a video.
+constexpr uint64_t kMaxSamples = uint64_t{1} << 24;
 
 void read_stbl(Span stbl, TrackBoxes& t) {
   for_each_box(stbl, [&](const std::string& type, Span b) {
@@ -65,6 +72,33 @@ void read_stbl(Span stbl, TrackBoxes& t) {
     if (type == "stsz" && b.size >= 12) t.samples = be32(b.data + 8);
     // stz2: version/flags(4) reserved(3) field_size(1) sample_count(4)
     if (type == "stz2" && b.size >= 12) t.samples = be32(b.data + 8);
+    // stts: version/flags(4) entry_count(4), then (sample_count, sample_delta).
+    // The very last sample's duration is often a muxer's guess: left out.
+    if (type == "stts" && b.size >= 8) {
+      const uint32_t n = be32(b.data + 4);
+      uint64_t total = 0;
+      for (uint32_t i = 0; i < n && 8 + (i + 1) * 8 <= b.size; ++i) total += be32(b.data + 8 + i * 8);
+      uint64_t seen = 0;
+      int64_t time = 0;
+      for (uint32_t i = 0; i < n && 8 + (i + 1) * 8 <= b.size; ++i) {
+        const uint32_t count = be32(b.data + 8 + i * 8), delta = be32(b.data + 12 + i * 8);
+        seen += count;
+        for (uint32_t k = 0; k < count && t.dts.size() < kMaxSamples; ++k, time += delta) t.dts.push_back(time);
+        if (count == 0 || (seen == total && count == 1 && i > 0)) continue;
+        if (t.max_delta == 0 || delta < t.min_delta) t.min_delta = delta;
+        if (delta > t.max_delta) t.max_delta = delta;
+      }
+    }
+    // ctts: version/flags(4) entry_count(4), then (sample_count, offset);
+    // offsets are signed in version 1 and in practice in version 0 too.
+    if (type == "ctts" && b.size >= 8) {
+      const uint32_t n = be32(b.data + 4);
+      for (uint32_t i = 0; i < n && 8 + (i + 1) * 8 <= b.size; ++i) {
+        const uint32_t count = be32(b.data + 8 + i * 8);
+        const auto offset = static_cast<int32_t>(be32(b.data + 12 + i * 8));
+        for (uint32_t k = 0; k < count && t.ctts.size() < kMaxSamples; ++k) t.ctts.push_back(offset);
+      }
+    }
   });
 }
 
@@ -162,7 +196,20 @@ Mp4Boxes read_mp4_boxes(const std::string& path, int64_t file_size) {
     if (type != "trak") return;
     const TrackBoxes t = read_trak(trak);
     if (t.samples < 0) return;
-    Mp4Track track{t.samples, t.timescale ? static_cast<double>(t.duration) / t.timescale : 0.0};
+    Mp4Track track;
+    track.samples = t.samples;
+    track.duration_s = t.timescale ? static_cast<double>(t.duration) / t.timescale : 0.0;
+    if (t.timescale && t.max_delta)
+      track.variable_rate = irregular_intervals(static_cast<double>(t.min_delta) / t.timescale,
+                                                static_cast<double>(t.max_delta) / t.timescale);
+    if (t.handler == "vide" && t.timescale && !t.dts.empty()) {
+      // Presentation times = decode time + composition offset, in display order, from the first.
+      std::vector<int64_t> pts = t.dts;
+      for (size_t i = 0; i < pts.size() && i < t.ctts.size(); ++i) pts[i] += t.ctts[i];
+      std::sort(pts.begin(), pts.end());
+      for (int64_t v : pts)
+        track.pts_us.push_back((v - pts.front()) * 1000000 / static_cast<int64_t>(t.timescale));
+    }
     if (t.handler == "vide" && !out.video) out.video = track;
     if (t.handler == "soun" && !out.audio) {
       // Audio's edit skips the encoder's priming samples, which players never

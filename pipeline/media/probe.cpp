@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <mutex>
+#include <vector>
 
 #include "pipeline/common/error.h"
 #include "pipeline/media/internal.h"
@@ -106,6 +107,7 @@ struct Counter {
   // start before the first packet really plays; the frames' lengths do not lie.
   GstClockTime a_sum = 0;
   bool a_sum_valid = true;
+  std::vector<GstClockTime> v_pts;  // for the frame intervals (decode order: sorted later)
 };
 
 struct PadCtx {
@@ -121,7 +123,10 @@ GstPadProbeReturn on_buffer(GstPad*, GstPadProbeInfo* info, gpointer user) {
   Counter& c = *ctx->counter;
   GstClockTime& first = ctx->video ? c.v_first : c.a_first;
   GstClockTime& end = ctx->video ? c.v_end : c.a_end;
-  if (ctx->video) ++c.video_packets;
+  if (ctx->video) {
+    ++c.video_packets;
+    if (GST_CLOCK_TIME_IS_VALID(GST_BUFFER_PTS(buf))) c.v_pts.push_back(GST_BUFFER_PTS(buf));
+  }
   if (!ctx->video) {
     const GstClockTime d = GST_BUFFER_DURATION(buf);
     if (GST_CLOCK_TIME_IS_VALID(d)) c.a_sum += d;
@@ -193,6 +198,22 @@ StreamCount count_streams(const std::string& path) {
   StreamCount out;
   out.video_packets = counter.video_packets;
   out.video_duration_s = seconds(counter.v_first, counter.v_end);
+  std::vector<GstClockTime>& pts = counter.v_pts;
+  std::sort(pts.begin(), pts.end());
+  // Only where every packet is stamped (MPEG-PS leaves some without), and
+  // only when many intervals stray from the median: one jump is a
+  // discontinuity in the stream (a joined MPEG-PS), not a variable rate.
+  if (pts.size() >= 3 && static_cast<int64_t>(pts.size()) == counter.video_packets) {
+    std::vector<double> d;
+    for (size_t i = 1; i < pts.size(); ++i) d.push_back(static_cast<double>(pts[i] - pts[i - 1]) / GST_SECOND);
+    std::vector<double> sorted = d;
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+    const double median = sorted[sorted.size() / 2];
+    size_t off = 0;
+    for (double x : d) off += irregular_intervals(std::min(x, median), std::max(x, median));
+    out.video_variable_rate = off >= std::max<size_t>(2, d.size() / 50);
+    for (GstClockTime t : pts) out.video_pts_us.push_back(static_cast<int64_t>((t - pts.front()) / 1000));
+  }
   out.audio_duration_s = counter.a_sum_valid && counter.a_sum > 0
                              ? static_cast<double>(counter.a_sum) / GST_SECOND
                              : seconds(counter.a_first, counter.a_end);
@@ -226,20 +247,31 @@ VideoInfo probe(const std::string& path) {
   if (boxes && boxes->video && boxes->video->samples > 0) {
     v.frame_count = boxes->video->samples;
     v.duration_s = boxes->video->duration_s;
+    v.variable_frame_rate = boxes->video->variable_rate;
     if (v.audio && boxes->audio && boxes->audio->duration_s > 0) v.audio->duration_s = boxes->audio->duration_s;
   } else {
     // No sample table (MPEG-PS, fragmented MP4, AVI without an index...):
     // count what the demuxer delivers, as ffprobe -count_packets does.
     const StreamCount c = count_streams(path);
     v.frame_count = c.video_packets;
-    v.duration_s = v.fps > 0 ? static_cast<double>(v.frame_count) / v.fps : c.video_duration_s;
+    v.variable_frame_rate = c.video_variable_rate;
+    v.duration_s = v.fps > 0 && !v.variable_frame_rate ? static_cast<double>(v.frame_count) / v.fps
+                                                       : c.video_duration_s;
     if (v.audio && c.audio_duration_s > 0) v.audio->duration_s = c.audio_duration_s;
   }
   if (v.frame_count == 0) throw Error(path, "truncated or corrupt (no video frames)");
   if (v.duration_s <= 0) v.duration_s = in.duration_s;
-  // Variable frame rate: GStreamer reports 0/1; the average is what players show.
-  if (v.fps <= 0 && v.duration_s > 0) v.fps = static_cast<double>(v.frame_count) / v.duration_s;
+  // Variable frame rate: GStreamer reports 0/1, or the container's nominal
+  // rate (30/1 for a phone clip averaging 22); the average is the real one.
+  if ((v.fps <= 0 || v.variable_frame_rate) && v.duration_s > 0)
+    v.fps = static_cast<double>(v.frame_count) / v.duration_s;
   return v;
 }
+
+namespace media_detail {
+bool irregular_intervals(double shortest, double longest) {
+  return longest - shortest > std::max(0.0015, 0.1 * shortest);
+}
+}  // namespace media_detail
 
 }  // namespace facebooth

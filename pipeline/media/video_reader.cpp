@@ -6,6 +6,7 @@
 #include <opencv2/videoio.hpp>
 
 #include "pipeline/common/error.h"
+#include "pipeline/media/internal.h"
 #include "pipeline/media/media.h"
 
 namespace facebooth {
@@ -24,6 +25,7 @@ struct VideoReader::Impl {
   int64_t next_index = 0;
   int64_t last_pts_us = -1;
   bool ended = false;
+  std::vector<int64_t> container_pts_us;  // variable frame rate: the container's, display order
 };
 
 VideoReader::VideoReader(const std::string& path) : impl_(std::make_unique<Impl>()) {
@@ -41,6 +43,18 @@ VideoReader::VideoReader(const std::string& path) : impl_(std::make_unique<Impl>
   if (w > 0 && h > 0) {
     impl_->info.width = w;
     impl_->info.height = h;
+  }
+  // A variable rate's timing is the container's: FFmpeg guesses the times of
+  // the frames it drains at the end (measured: the last two of a 45-frame clip
+  // 10-20 ms off), which a constant rate hides and a variable one does not.
+  if (impl_->info.variable_frame_rate) {
+    using namespace media_detail;
+    if (looks_like_mp4(path)) {  // the sample table (stts + ctts): exact, no demuxing
+      const Mp4Boxes b = read_mp4_boxes(path, check_regular_file(path));
+      if (b.video) impl_->container_pts_us = b.video->pts_us;
+    } else {
+      impl_->container_pts_us = count_streams(path).video_pts_us;
+    }
   }
 }
 
@@ -70,6 +84,8 @@ bool VideoReader::read(Frame& out) {
   // Frame timestamps must be strictly increasing for the later stages
   // (retiming keys on them). Missing or repeated stamps (some MPEG-1 and
   // AVI files) are replaced by the previous one plus a frame period.
+  const size_t i = static_cast<size_t>(m.next_index);
+  if (i < m.container_pts_us.size()) pts = m.container_pts_us[i];
   if (pts < 0 || pts <= m.last_pts_us) pts = m.last_pts_us < 0 ? 0 : m.last_pts_us + step_us;
   m.last_pts_us = pts;
 

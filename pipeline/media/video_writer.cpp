@@ -32,6 +32,8 @@ namespace {
 // Frames queued ahead of the encoder: enough to keep x264 busy, few enough
 // that a fast producer cannot fill memory with raw 1080p frames.
 constexpr int kQueuedFrames = 4;
+// The track clock of timestamped (variable-rate) video: MPEG's 90 kHz.
+constexpr unsigned kTimestampClock = 90000;
 
 }  // namespace
 
@@ -51,10 +53,22 @@ struct VideoWriter::Impl {
   GstElement* appsrc = nullptr;
   int64_t frames = 0;
   bool finished = false;
+  // Timestamped frames (variable_frame_rate): a frame's duration is known
+  // only when the next one arrives, so each is held back until then.
+  struct BufferUnref {
+    void operator()(GstBuffer* b) const {
+      if (b) gst_buffer_unref(b);
+    }
+  };
+  std::unique_ptr<GstBuffer, BufferUnref> held;
+  int64_t first_pts_us = 0, last_pts_us = -1, end_us = 0;  // end_us: where the last frame ends, from the first
 
   explicit Impl(const std::string& p) : path(p), output(p) {}
 
   const std::string& encode_target() const { return scratch ? scratch->temp_path() : output.temp_path(); }
+
+  GstBuffer* convert(const cv::Mat& bgr);  // checks the frame, BGR -> an I420 buffer (no timestamps)
+  void push(GstBuffer* buf, int64_t pts_us);  // takes buf; pts_us < 0: the fixed rate's next frame
 
   void fail_if_broken(const char* doing) {
     const std::string err = pending_error(pipeline.get());
@@ -85,6 +99,9 @@ VideoWriter::VideoWriter(const std::string& path, int width, int height, VideoWr
     m.scratch.emplace(path);  // a second, never-committed temporary beside the output
   }
   ensure_gstreamer();
+  // Timestamped frames too state their average rate in the caps: x264's
+  // rate control and the muxer (the last sample's duration) want one; the
+  // timestamps themselves pass through to the file unchanged.
   gst_util_double_to_fraction(m.opt.fps, &m.fps_num, &m.fps_den);
   const auto up4 = [](size_t v) { return (v + 3) & ~size_t{3}; };
   m.y_stride = up4(static_cast<size_t>(width));
@@ -96,7 +113,15 @@ VideoWriter::VideoWriter(const std::string& path, int width, int height, VideoWr
       "appsrc name=src format=time is-live=false block=false ! "
       "x264enc speed-preset=veryfast pass=qual quantizer=" +
           std::to_string(m.opt.crf) + " key-int-max=" + std::to_string(keyint) +
-          " ! video/x-h264,profile=high ! h264parse ! mp4mux ! filesink name=sink",
+          // Timestamped frames without B-frames: decode order is display order,
+          // so the muxer's sample durations are exactly the frames' intervals
+          // (with reordering, x264 re-derives decode times and the track comes
+          // out a frame short).
+          std::string(m.opt.variable_frame_rate ? " bframes=0" : "") +
+          " ! video/x-h264,profile=high ! h264parse ! mp4mux" +
+          // 90 kHz (MPEG's clock) for timestamps that follow no fixed rate: 11 µs steps.
+          std::string(m.opt.variable_frame_rate ? " trak-timescale=" + std::to_string(kTimestampClock) : "") +
+          " ! filesink name=sink",
       path);
   g_object_set(m.pipeline.by_name("sink"), "location", m.encode_target().c_str(), nullptr);
   m.appsrc = m.pipeline.by_name("src");
@@ -118,7 +143,32 @@ VideoWriter::VideoWriter(const std::string& path, int width, int height, VideoWr
 VideoWriter::~VideoWriter() = default;  // Impl: pipeline to NULL, then temporaries removed
 
 void VideoWriter::write(const cv::Mat& bgr) {
+  if (impl_->opt.variable_frame_rate)
+    throw Error(impl_->path, "frame " + std::to_string(impl_->frames) + " has no timestamp (the writer was opened for timestamped frames)");
+  impl_->push(impl_->convert(bgr), -1);
+}
+
+void VideoWriter::write(const cv::Mat& bgr, int64_t pts_us) {
   Impl& m = *impl_;
+  if (!m.opt.variable_frame_rate)
+    throw Error(m.path, "a timestamped frame, but the writer was opened for a fixed rate");
+  if (pts_us < 0) throw Error(m.path, "frame " + std::to_string(m.frames) + " has a negative timestamp");
+  if (m.frames > 0 && pts_us <= m.last_pts_us)
+    throw Error(m.path, "frame " + std::to_string(m.frames) + " at " + std::to_string(pts_us) +
+                            " us is not after the previous one (" + std::to_string(m.last_pts_us) + " us)");
+  GstBuffer* buf = m.convert(bgr);
+  if (m.frames == 0) m.first_pts_us = pts_us;
+  if (m.held) {
+    GST_BUFFER_DURATION(m.held.get()) = static_cast<GstClockTime>(pts_us - m.last_pts_us) * 1000;
+    m.push(m.held.release(), m.last_pts_us);
+  }
+  m.held.reset(buf);
+  m.last_pts_us = pts_us;
+  ++m.frames;
+}
+
+GstBuffer* VideoWriter::Impl::convert(const cv::Mat& bgr) {
+  Impl& m = *this;
   if (m.finished || !m.appsrc) throw Error(m.path, "write() after finish()");
   if (bgr.type() != CV_8UC3 || bgr.cols != m.width || bgr.rows != m.height)
     throw Error(m.path, "frame " + std::to_string(m.frames) + " is " + std::to_string(bgr.cols) + "x" +
@@ -152,27 +202,46 @@ void VideoWriter::write(const cv::Mat& bgr) {
     std::memcpy(dst_v + m.c_stride * y, src_v + (w / 2) * y, w / 2);
   }
   gst_buffer_unmap(buf, &map);
-  // Rational timestamps: frame i is at i * den / num seconds exactly, so the
-  // muxer writes a constant frame duration and ffprobe reports num/den.
-  const auto ts = [&](int64_t i) {
-    return gst_util_uint64_scale(static_cast<guint64>(i), GST_SECOND * static_cast<guint64>(m.fps_den),
-                                 static_cast<guint64>(m.fps_num));
-  };
-  GST_BUFFER_PTS(buf) = ts(m.frames);
+  return buf;
+}
+
+// Fixed rate (pts_us < 0): frame i at i * den / num seconds exactly, as a
+// rational, so the muxer writes a constant frame duration and ffprobe reports
+// num/den. Timestamped: at pts_us from the first frame, duration already set.
+void VideoWriter::Impl::push(GstBuffer* buf, int64_t pts_us) {
+  Impl& m = *this;
+  if (pts_us < 0) {
+    const auto ts = [&](int64_t i) {
+      return gst_util_uint64_scale(static_cast<guint64>(i), GST_SECOND * static_cast<guint64>(m.fps_den),
+                                   static_cast<guint64>(m.fps_num));
+    };
+    GST_BUFFER_PTS(buf) = ts(m.frames);
+    GST_BUFFER_DURATION(buf) = ts(m.frames + 1) - ts(m.frames);
+  } else {
+    GST_BUFFER_PTS(buf) = static_cast<GstClockTime>(pts_us - m.first_pts_us) * 1000;
+  }
   GST_BUFFER_DTS(buf) = GST_CLOCK_TIME_NONE;
-  GST_BUFFER_DURATION(buf) = ts(m.frames + 1) - ts(m.frames);
   if (gst_app_src_push_buffer(GST_APP_SRC(m.appsrc), buf) != GST_FLOW_OK) {
     m.fail_if_broken("encoding");
     throw Error(m.path, "encoding failed (the encoder stopped accepting frames)");
   }
-  ++m.frames;
+  if (pts_us < 0) ++m.frames;
 }
 
-int64_t VideoWriter::finish() {
+int64_t VideoWriter::finish(int64_t end_us) {
   Impl& m = *impl_;
   if (m.finished) return m.frames;
   if (!m.appsrc) throw Error(m.path, "finish() called again after it failed");
   if (m.frames == 0) throw Error(m.path, "no frames were written");
+  if (m.held) {
+    // The last frame lasts until end_us; without one, as long as the average frame.
+    const int64_t average = m.frames > 1 ? (m.last_pts_us - m.first_pts_us) / (m.frames - 1)
+                                         : static_cast<int64_t>(std::llround(1e6 / m.opt.fps));
+    const int64_t d = end_us > m.last_pts_us ? end_us - m.last_pts_us : std::max<int64_t>(1, average);
+    GST_BUFFER_DURATION(m.held.get()) = static_cast<GstClockTime>(d) * 1000;
+    m.end_us = m.last_pts_us + d - m.first_pts_us;
+    m.push(m.held.release(), m.last_pts_us);
+  }
   gst_app_src_end_of_stream(GST_APP_SRC(m.appsrc));
   m.appsrc = nullptr;  // owned by the pipeline, which goes next
   // Only the few queued frames and x264's look-ahead are left to encode.
@@ -188,14 +257,16 @@ int64_t VideoWriter::finish() {
                             std::to_string(boxes.video ? boxes.video->samples : 0) + " in the file)");
 
   if (m.scratch) {
-    const double duration_s = static_cast<double>(m.frames) * m.fps_den / m.fps_num;
+    const double duration_s = m.opt.variable_frame_rate ? static_cast<double>(m.end_us) * 1e-6
+                                                        : static_cast<double>(m.frames) * m.fps_den / m.fps_num;
     ensure_gstreamer();
     const AacEncoder enc = pick_aac_encoder(2, m.path);
     // Start the source that much later: the encoder's priming silence then
     // stands in for it, and the audio heard at time t is the source's
     // offset + t, in sync with frame t * fps.
     const PcmAudio audio = decode_audio(m.opt.audio_from, m.opt.audio_offset_s, duration_s, enc.priming_samples);
-    mux_with_audio(m.scratch->temp_path(), audio, enc, m.output.temp_path(), m.path);
+    mux_with_audio(m.scratch->temp_path(), audio, enc, m.output.temp_path(), m.path,
+                   m.opt.variable_frame_rate ? kTimestampClock : 0);
   }
   m.output.commit();
   m.finished = true;

@@ -1,4 +1,5 @@
 // Tracked clips: prepared targets and sources (replay.h).
+#include <cmath>
 #include <filesystem>
 
 #include "pipeline/common/atomic_file.h"
@@ -53,6 +54,26 @@ void TrackedClip::load_frames() {
   if (!track.frames.empty() && track.frames.size() != frames.size())
     throw Error(video, "has " + std::to_string(frames.size()) + " frames but its track has " +
                            std::to_string(track.frames.size()));
+}
+
+ClipTiming clip_timing(const TrackedClip& clip) {
+  if (clip.frames.empty()) throw Error(clip.video, "no frames decoded (load_frames first)");
+  const VideoInfo info = probe(clip.video);
+  ClipTiming c;
+  for (const Frame& f : clip.frames) {
+    c.pts_us.push_back(f.pts_us);
+    c.times_s.push_back(static_cast<double>(f.pts_us - clip.frames.front().pts_us) * 1e-6);
+  }
+  // Constant or variable as the container says (probe); a constant rate's
+  // frame k is at exactly k / fps.
+  c.variable = info.variable_frame_rate;
+  c.fps = info.fps > 0 ? info.fps : 30;
+  if (!c.variable)
+    for (size_t k = 0; k < c.times_s.size(); ++k) c.times_s[k] = static_cast<double>(k) / c.fps;
+  const double span = static_cast<double>(c.pts_us.back() - c.pts_us.front()) * 1e-6;
+  c.duration_s = info.duration_s > span ? info.duration_s : span + 1.0 / c.fps;
+  c.end_us = c.pts_us.front() + static_cast<int64_t>(std::llround(c.duration_s * 1e6));
+  return c;
 }
 
 namespace {

@@ -92,10 +92,14 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   t0 = Clock::now();
   stage("retime", 0);
   const std::vector<Eigen::Matrix3Xf> slips = lip_sequence(source.track, model), tlips = lip_sequence(target.track, model);
+  // Time is each clip's own: its frames' presentation times (variable rates included).
+  const ClipTiming stime = clip_timing(source), ttime = clip_timing(target);
   RetimeOptions ro;
   ro.direction = o.retime;
-  ro.source_fps = source.track.fps > 0 ? source.track.fps : 30;
-  ro.target_fps = target.track.fps > 0 ? target.track.fps : 30;
+  ro.source_fps = stime.fps;
+  ro.target_fps = ttime.fps;
+  ro.source_times_s = stime.times_s;
+  ro.target_times_s = ttime.times_s;
   result.retime = retime(slips, tlips, ro);
   std::vector<Pairing> pairs;
   if (o.retime == RetimeDirection::TargetToSource) {
@@ -104,7 +108,9 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
     for (size_t t = 0; t < result.retime.map.size(); ++t) pairs.push_back({result.retime.map[t], static_cast<int>(t)});
   }
   result.stage_seconds["retime"] = seconds_since(t0);
-  const double out_fps = o.retime == RetimeDirection::TargetToSource ? ro.source_fps : ro.target_fps;
+  // The output has the driving clip's frames at its times: the target's
+  // (source->target, off) or the source's (target->source).
+  const ClipTiming& out_time = o.retime == RetimeDirection::TargetToSource ? stime : ttime;
   const size_t T = pairs.size();
 
   // --- mask on the mesh --------------------------------------------------------
@@ -260,14 +266,17 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
 
   // --- blend + encode ----------------------------------------------------------
   VideoWriterOptions vo;
-  vo.fps = out_fps;
+  vo.fps = out_time.fps;
+  vo.variable_frame_rate = out_time.variable;  // a variable rate keeps its timestamps, frame for frame
   vo.crf = o.crf;
   if (o.audio == AudioChoice::Target && probe(target.video).audio) {
     vo.audio_from = target.video;
-    vo.audio_offset_s = o.retime == RetimeDirection::TargetToSource ? pairs[0].target / ro.target_fps : 0.0;
+    vo.audio_offset_s =
+        o.retime == RetimeDirection::TargetToSource ? ttime.times_s[static_cast<size_t>(pairs[0].target)] : 0.0;
   } else if (o.audio == AudioChoice::Source && probe(source.video).audio) {
     vo.audio_from = source.video;
-    vo.audio_offset_s = o.retime == RetimeDirection::TargetToSource ? 0.0 : pairs[0].source / ro.source_fps;
+    vo.audio_offset_s =
+        o.retime == RetimeDirection::TargetToSource ? 0.0 : stime.times_s[static_cast<size_t>(pairs[0].source)];
   }
   if (!o.debug_dir.empty()) {
     std::error_code ec;
@@ -349,13 +358,14 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
       cv::resize(region, sm, size / flicker_step, 0, 0, cv::INTER_NEAREST);
       flicker.add(st, {so}, sm);
       const Clock::time_point te = Clock::now();
-      writer.write(out);
+      if (out_time.variable) writer.write(out, out_time.pts_us[k]);
+      else writer.write(out);
       encode_s += seconds_since(te);
       progress.advance();
       stage("blend", static_cast<double>(k + 1) / static_cast<double>(T));
     }
     const Clock::time_point te = Clock::now();
-    result.frames = writer.finish();
+    result.frames = writer.finish(out_time.end_us);
     encode_s += seconds_since(te);
   }
   progress.finish();

@@ -7,9 +7,12 @@
 //   prepare_target(): the target clip's track is then not recomputed), an
 //   output path and ReplayOptions; the FaceModel and LandmarkDetector.
 // Guarantees:
-//   - Output: H.264 MP4 (yuv420p) of the target's size and frame rate; with
-//     retime SourceToTarget/Off one frame per target frame, TargetToSource one
-//     per source frame. Audio as asked (target's, source's — for dubbing, cut
+//   - Output: H.264 MP4 (yuv420p) of the target's size; with retime
+//     SourceToTarget/Off one frame per target frame, at the target frame's
+//     time, TargetToSource one per source frame at its time: the driving
+//     clip's duration and frame timing (a variable frame rate keeps its
+//     timestamps, a constant one its rate; ClipTiming), the retime on both
+//     clips' real frame times. Audio as asked (target's, source's — for dubbing, cut
 //     to the source frames the retime map shows first —, or none). Written to
 //     a temporary name and renamed: a failed replay leaves no output and an
 //     existing file untouched.
@@ -87,6 +90,20 @@ struct TrackedClip {
   std::vector<Frame> frames;  // decoded; empty until load_frames()
   void load_frames();         // decodes `video` (throws Error on a bad file)
 };
+
+// A clip's own timing (issue 12): its decoded frames' presentation times and
+// the file's duration. Variable-frame-rate clips (probe: variable_frame_rate) keep
+// their timestamps in every output that follows their frames; constant ones
+// are written at their container's rate. Needs load_frames().
+struct ClipTiming {
+  std::vector<int64_t> pts_us;  // one a frame, as decoded
+  std::vector<double> times_s;  // from the first frame
+  double fps = 30;              // constant: the container's rate; variable: the average
+  bool variable = false;
+  int64_t end_us = 0;           // where the last frame ends, on the pts clock
+  double duration_s = 0;
+};
+ClipTiming clip_timing(const TrackedClip& clip);
 
 // Tracks `video` once and writes DIR/target.json (the track, with the video's
 // absolute path and size) so replays into it skip tracking, and keeps the clip

@@ -52,9 +52,11 @@ void draw_panel(cv::Mat& img, cv::Rect box, const std::string& title, const std:
   }
 }
 
-Curve curve(const std::vector<float>& y, double fps, cv::Scalar colour, std::string label) {
+// Sample i at times[i] (the clip's frame times) where they fit, else at i / fps.
+Curve curve(const std::vector<float>& y, double fps, const std::vector<double>& times, cv::Scalar colour,
+            std::string label) {
   Curve c{{}, y, colour, std::move(label)};
-  for (size_t i = 0; i < y.size(); ++i) c.t.push_back(static_cast<double>(i) / fps);
+  for (size_t i = 0; i < y.size(); ++i) c.t.push_back(times.size() == y.size() ? times[i] : static_cast<double>(i) / fps);
   return c;
 }
 
@@ -72,10 +74,11 @@ cv::Mat retime_plot(const std::vector<float>& source_y, const std::vector<float>
   for (int k : m.map) retimed.push_back(other[static_cast<size_t>(std::clamp(k, 0, static_cast<int>(other.size()) - 1))]);
 
   const cv::Scalar red(40, 40, 220), blue(200, 90, 20);
-  const Curve src = curve(source_y, m.source_fps, red, "source");
-  const Curve tgt = curve(target_y, m.target_fps, blue, "target");
+  const Curve src = curve(source_y, m.source_fps, m.source_times_s, red, "source");
+  const Curve tgt = curve(target_y, m.target_fps, m.target_times_s, blue, "target");
   const double drive_fps = to_target ? m.target_fps : m.source_fps;
-  const Curve ret = curve(retimed, drive_fps, to_target ? red : blue, to_target ? "source, retimed" : "target, retimed");
+  const Curve ret = curve(retimed, drive_fps, to_target ? m.target_times_s : m.source_times_s, to_target ? red : blue,
+                          to_target ? "source, retimed" : "target, retimed");
 
   float lo = std::numeric_limits<float>::infinity(), hi = -lo;
   for (const auto* v : {&source_y, &target_y})

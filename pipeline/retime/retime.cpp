@@ -20,15 +20,39 @@ void check_sequence(const Sequence& s, const char* what) {
       throw Error("retime", std::string(what) + " lip loop changes size or is empty");
 }
 
-// First-order differences in time, centred (one-sided at the ends).
-Sequence velocities(const Sequence& s) {
+// First-order differences in time, centred (one-sided at the ends), per
+// second of `times` (per frame when it is empty).
+Sequence velocities(const Sequence& s, const std::vector<double>& times) {
   const size_t n = s.size();
   Sequence m(n, Eigen::Matrix3Xf::Zero(3, s.front().cols()));
   if (n < 2) return m;
-  m[0] = s[1] - s[0];
-  m[n - 1] = s[n - 1] - s[n - 2];
-  for (size_t t = 1; t + 1 < n; ++t) m[t] = 0.5f * (s[t + 1] - s[t - 1]);
+  const auto at = [&](size_t i) { return times.empty() ? static_cast<double>(i) : times[i]; };
+  const auto diff = [&](size_t a, size_t b) {
+    return ((s[b] - s[a]) / static_cast<float>(std::max(at(b) - at(a), 1e-9))).eval();
+  };
+  m[0] = diff(0, 1);
+  m[n - 1] = diff(n - 2, n - 1);
+  for (size_t t = 1; t + 1 < n; ++t) m[t] = diff(t - 1, t + 1);
   return m;
+}
+
+// A sequence's frame times in seconds from its first frame: the given ones
+// when they fit (one a frame, strictly increasing), else k / fps.
+std::vector<double> frame_times(size_t n, const std::vector<double>& given, double fps) {
+  bool ok = given.size() == n;
+  for (size_t i = 1; ok && i < n; ++i) ok = given[i] > given[i - 1] && std::isfinite(given[i]);
+  std::vector<double> t(n);
+  for (size_t i = 0; i < n; ++i) t[i] = ok ? given[i] - given[0] : static_cast<double>(i) / fps;
+  return t;
+}
+
+// The fractional frame index at time x (seconds) of a sequence with frame
+// times `t` (linear between frames, clamped to the ends).
+double index_at(const std::vector<double>& t, double x) {
+  if (x <= t.front()) return 0;
+  if (x >= t.back()) return static_cast<double>(t.size() - 1);
+  const size_t i = static_cast<size_t>(std::upper_bound(t.begin(), t.end(), x) - t.begin()) - 1;
+  return static_cast<double>(i) + (x - t[i]) / (t[i + 1] - t[i]);
 }
 
 // Eq. 6 for one pair: both directions of the sum of minimum distances.
@@ -44,13 +68,13 @@ double pair_cost(const Eigen::Matrix3Xf& a, const Eigen::Matrix3Xf& b, Eigen::Ve
   return static_cast<double>(row_min.cwiseSqrt().sum() + col_min.cwiseSqrt().sum());
 }
 
-// Linear interpolation of the sequence at times k / rate, k = 0 … ⌊(n−1)·rate/fps⌋.
-Sequence resample(const Sequence& s, double fps, double rate) {
-  if (fps == rate) return s;
-  const auto m = static_cast<size_t>(std::floor(static_cast<double>(s.size() - 1) * rate / fps + 1e-9)) + 1;
+// Linear interpolation of the sequence (frame times `t`) at times k / rate,
+// k = 0 … ⌊t_last·rate⌋.
+Sequence resample(const Sequence& s, const std::vector<double>& t, double rate) {
+  const auto m = static_cast<size_t>(std::floor(t.back() * rate + 1e-9)) + 1;
   Sequence out(m);
   for (size_t k = 0; k < m; ++k) {
-    const double x = std::min(static_cast<double>(k) * fps / rate, static_cast<double>(s.size() - 1));
+    const double x = index_at(t, static_cast<double>(k) / rate);
     const auto i = static_cast<size_t>(std::floor(x));
     const auto f = static_cast<float>(x - static_cast<double>(i));
     out[k] = i + 1 < s.size() ? ((1 - f) * s[i] + f * s[i + 1]).eval() : s[i];
@@ -119,10 +143,14 @@ DtwPath dtw(const Eigen::MatrixXd& c) {
   return out;
 }
 
-Eigen::MatrixXd retime_cost_matrix(const Sequence& source_lip, const Sequence& target_lip) {
+Eigen::MatrixXd retime_cost_matrix(const Sequence& source_lip, const Sequence& target_lip,
+                                   const std::vector<double>& source_times, const std::vector<double>& target_times) {
   check_sequence(source_lip, "source");
   check_sequence(target_lip, "target");
-  const Sequence ms = velocities(source_lip), mt = velocities(target_lip);
+  if ((!source_times.empty() && source_times.size() != source_lip.size()) ||
+      (!target_times.empty() && target_times.size() != target_lip.size()))
+    throw Error("retime", "frame times do not match the frames");
+  const Sequence ms = velocities(source_lip, source_times), mt = velocities(target_lip, target_times);
   Eigen::MatrixXd cost(static_cast<Eigen::Index>(ms.size()), static_cast<Eigen::Index>(mt.size()));
   Eigen::VectorXf row_min, col_min;
   for (size_t a = 0; a < ms.size(); ++a)
@@ -141,22 +169,34 @@ RetimeMap retime(const Sequence& source_lip, const Sequence& target_lip, const R
   out.direction = o.direction;
   out.source_fps = o.source_fps;
   out.target_fps = o.target_fps;
-  if (o.direction == RetimeDirection::Off) {
+  out.source_times_s = frame_times(source_lip.size(), o.source_times_s, o.source_fps);
+  out.target_times_s = frame_times(target_lip.size(), o.target_times_s, o.target_fps);
+  const std::vector<double>&st = out.source_times_s, &tt = out.target_times_s;
+  if (o.direction == RetimeDirection::Off) {  // the source frame at the target frame's time
     for (int k = 0; k < nt; ++k) {
-      out.smooth.push_back(std::min(k * o.source_fps / o.target_fps, static_cast<double>(ns - 1)));
+      out.smooth.push_back(index_at(st, tt[static_cast<size_t>(k)]));
       out.map.push_back(static_cast<int>(std::lround(out.smooth.back())));
     }
     return out;
   }
 
-  // DTW on a common time base (the finer frame rate) so equal indices are equal times.
-  const double rate = std::max(o.source_fps, o.target_fps);
-  const Sequence s = resample(source_lip, o.source_fps, rate), t = resample(target_lip, o.target_fps, rate);
-  const DtwPath d = dtw(retime_cost_matrix(s, t));
+  // DTW on a common time base (the finer average frame rate) so equal indices
+  // are equal times, whatever each clip's own (variable) timing.
+  const auto average = [](const std::vector<double>& t, double fps) {
+    return t.size() >= 2 && t.back() > 0 ? static_cast<double>(t.size() - 1) / t.back() : fps;
+  };
+  const double rate = std::max(average(st, o.source_fps), average(tt, o.target_fps));
+  const Sequence s = resample(source_lip, st, rate), t = resample(target_lip, tt, rate);
+  std::vector<double> base_s(s.size()), base_t(t.size());
+  for (size_t k = 0; k < base_s.size(); ++k) base_s[k] = static_cast<double>(k) / rate;
+  for (size_t k = 0; k < base_t.size(); ++k) base_t[k] = static_cast<double>(k) / rate;
+  const DtwPath d = dtw(retime_cost_matrix(s, t, base_s, base_t));  // Eq. 6 velocities per second
   out.cost = d.cost;
+  const auto frame_of = [](const std::vector<double>& times, double x) {
+    return static_cast<int>(std::lround(index_at(times, x)));
+  };
   for (const auto& [i, j] : d.path) {
-    const std::pair<int, int> p{std::min(ns - 1, static_cast<int>(std::lround(i * o.source_fps / rate))),
-                                std::min(nt - 1, static_cast<int>(std::lround(j * o.target_fps / rate)))};
+    const std::pair<int, int> p{frame_of(st, i / rate), frame_of(tt, j / rate)};
     if (out.path.empty() || out.path.back() != p) out.path.push_back(p);
   }
 
@@ -172,12 +212,13 @@ RetimeMap retime(const Sequence& source_lip, const Sequence& target_lip, const R
   for (size_t k = 0; k < drive_n; ++k) sum[k] /= count[k];  // every index is on a monotonic path
   const std::vector<double> smooth = lowpass(sum, o.lowpass_sigma_s * rate);
 
-  // Back to the driving sequence's own frames and the other one's frame numbers.
-  const double drive_fps = to_target ? o.target_fps : o.source_fps;
-  const double other_fps = to_target ? o.source_fps : o.target_fps;
+  // Back to the driving sequence's own frames (at their times) and the other
+  // one's frame numbers (the frame at the matched time).
+  const std::vector<double>& drive_t = to_target ? tt : st;
+  const std::vector<double>& other_t = to_target ? st : tt;
   const int drive_frames = to_target ? nt : ns, other_frames = to_target ? ns : nt;
   for (int k = 0; k < drive_frames; ++k) {
-    const double v = interpolate(smooth, k * rate / drive_fps) * other_fps / rate;
+    const double v = index_at(other_t, interpolate(smooth, drive_t[static_cast<size_t>(k)] * rate) / rate);
     out.smooth.push_back(std::clamp(v, 0.0, static_cast<double>(other_frames - 1)));
     out.map.push_back(static_cast<int>(std::lround(out.smooth.back())));
   }

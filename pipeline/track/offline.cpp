@@ -15,13 +15,16 @@ using namespace track_detail;
 
 namespace {
 
-// Zero-lag smoothing of one tracked run: One-Euro forward, then backward over the result.
-void smooth_run(std::vector<FitResult>& fits, size_t begin, size_t end, const TrackOptions& o, double dt,
-                const std::vector<double>& face_px) {
+// Zero-lag smoothing of one tracked run: One-Euro forward, then backward over
+// the result. gap_s[t]: seconds from frame t-1 to frame t (the clip's own
+// timing: a variable-rate clip's longer gaps let the filter follow further).
+void smooth_run(std::vector<FitResult>& fits, size_t begin, size_t end, const TrackOptions& o,
+                const std::vector<double>& gap_s, const std::vector<double>& face_px) {
   for (int pass = 0; pass < 2; ++pass) {
     StateFilter f(o);
     for (size_t k = 0; k < end - begin; ++k) {
       const size_t t = pass == 0 ? begin + k : end - 1 - k;
+      const double dt = pass == 0 ? gap_s[t] : gap_s[std::min(t + 1, gap_s.size() - 1)];
       f.apply(fits[t], dt, face_px[t]);
     }
   }
@@ -120,7 +123,12 @@ Track track_frames(const std::vector<Frame>& frames, double fps, const FaceModel
     }
   }
   // 4. Refine over the whole sequence: zero-lag smoothing of each tracked run.
+  // Per-frame intervals from the presentation times (1/fps where they are
+  // missing or not increasing).
   const double dt = track.fps > 0 ? 1.0 / track.fps : 1.0 / 30.0;
+  std::vector<double> gap_s(T, dt);
+  for (size_t t = 1; t < T; ++t)
+    if (frames[t].pts_us > frames[t - 1].pts_us) gap_s[t] = static_cast<double>(frames[t].pts_us - frames[t - 1].pts_us) * 1e-6;
   std::vector<double> face_px(T);
   for (size_t t = 0; t < T; ++t) face_px[t] = 2.5 * iod[t];
   if (options.filter) {
@@ -128,7 +136,7 @@ Track track_frames(const std::vector<Frame>& frames, double fps, const FaceModel
       if (!tracked[t]) { ++t; continue; }
       size_t e = t;
       while (e < T && tracked[e]) ++e;
-      smooth_run(fits, t, e, options, dt, face_px);
+      smooth_run(fits, t, e, options, gap_s, face_px);
       t = e;
     }
   }
