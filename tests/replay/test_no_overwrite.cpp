@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "firmware-app/daemon/job.h"
 #include "pipeline/common/error.h"
 #include "pipeline/common/same_file.h"
 #include "pipeline/media/media.h"
@@ -111,6 +112,23 @@ TEST_CASE("a prepared target keeps working when its clip is moved, and knows its
   const std::string before = bytes(copy);
   prepare_target(copy, dir, model(), fbtest::detector());
   CHECK(bytes(copy) == before);
+  // The daemon's jobs: a record whose output or take is one of the target's files is refused.
+  {
+    daemon::Job j;
+    j.target = dir;
+    j.take = (d / "take.mp4").string();
+    j.track = (d / "take.track.json").string();
+    j.output = (d / "out.mp4").string();
+    CHECK_NOTHROW(daemon::check_job_paths(j));
+    for (const std::string& bad : {copy, (fs::path(dir) / "target.json").string(), j.take}) {
+      daemon::Job k = j;
+      k.output = bad;
+      CHECK_THROWS_WITH(daemon::check_job_paths(k), Catch::Contains("is the same file as the input"));
+    }
+    daemon::Job k = j;
+    k.take = copy;
+    CHECK_THROWS_WITH(daemon::check_job_paths(k), Catch::Contains(copy));
+  }
   // Both gone: one line naming the folder's copy and the original.
   fs::remove(copy);
   fs::remove(moved);
