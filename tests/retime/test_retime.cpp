@@ -202,6 +202,40 @@ TEST_CASE("different frame rates (source 25 fps, target 30 fps) are resampled by
   check_smooth_map(back, static_cast<int>(target.size()));
 }
 
+TEST_CASE("a variable-frame-rate target is retimed on its frames' real times") {
+  // The target speaks warp(t) at 30 fps with every 4th frame dropped (its
+  // times kept): 0.75 of the frames, irregular intervals, average 22.5 fps.
+  const double T = 9.6;
+  const Warp warp{0.25, T};
+  const auto source = lips("canonical", static_cast<int>(T * 30) + 1, 30, [](double t) { return t; });
+  const auto full = lips("id3", static_cast<int>(T * 30) + 1, 30, warp);
+  std::vector<Eigen::Matrix3Xf> target;
+  std::vector<double> times;
+  for (size_t k = 0; k < full.size(); ++k)
+    if (k % 4 != 0) target.push_back(full[k]), times.push_back(static_cast<double>(k) / 30);
+  RetimeOptions o;
+  o.source_fps = 30;
+  o.target_fps = static_cast<double>(target.size()) / T;
+  o.target_times_s = times;
+  const RetimeMap r = retime(source, target, o);
+  REQUIRE(r.map.size() == target.size());
+  CHECK(r.target_times_s.back() == Approx(times.back() - times.front()));
+  const auto truth = [&](int k) { return 30 * warp(times[static_cast<size_t>(k)]); };
+  const double real = recovered(r, truth, "source->VFR target, real times");
+  CHECK(real >= 0.95);
+  // Monotonic; a dropped frame is a step of two source frames (three where the warp runs fast).
+  for (size_t k = 1; k < r.map.size(); ++k) CHECK((r.map[k] >= r.map[k - 1] && r.map[k] - r.map[k - 1] <= 3));
+  // Without its times (frame k at k / average fps, as before) DTW makes up for
+  // much of it, but not all (measured 92 % against 99 %).
+  RetimeOptions blind = o;
+  blind.target_times_s.clear();
+  CHECK(recovered(retime(source, target, blind), truth, "source->VFR target, times ignored") < real);
+  // Off: the source frame at each target frame's real time.
+  o.direction = RetimeDirection::Off;
+  const RetimeMap off = retime(source, target, o);
+  for (size_t k = 0; k < off.map.size(); ++k) CHECK(std::abs(off.map[k] - 30 * (times[k] - times[0])) <= 0.5 + 1e-9);
+}
+
 TEST_CASE("retime off is the identity by time, clamped to the source") {
   std::vector<Eigen::Matrix3Xf> s(50, Eigen::Matrix3Xf::Zero(3, 4)), t(70, Eigen::Matrix3Xf::Zero(3, 4));
   RetimeOptions o;
