@@ -16,6 +16,7 @@ endif()
 option(FACEBOOTH_WERROR "Treat warnings as errors" OFF)
 # FACEBOOTH_SANITIZE: OFF, ON (= address: ASan + UBSan) or thread (TSan). scripts/sanitize builds both.
 set(FACEBOOTH_SANITIZE OFF CACHE STRING "OFF, ON/address (ASan + UBSan) or thread (TSan)")
+option(FACEBOOTH_FUZZ "Build the libFuzzer targets in fuzz/ (clang; instruments everything for ASan+UBSan; see scripts/fuzz)" OFF)
 set(FACEBOOTH_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH
     "Folder with face-data/ and media/ (optional; tests that need it are registered only when it exists)")
 set(FACEBOOTH_CACHE_DIR "${CMAKE_SOURCE_DIR}/.cache" CACHE PATH
@@ -29,6 +30,11 @@ file(MAKE_DIRECTORY ${FACEBOOTH_BUILD_SHARE})
 add_compile_options(-Wall -Wextra -Wpedantic)
 if(FACEBOOTH_WERROR)
   add_compile_options(-Werror)
+endif()
+if(FACEBOOTH_FUZZ)
+  # Coverage for libFuzzer in every library; the fuzz targets link -fsanitize=fuzzer.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 if(FACEBOOTH_SANITIZE STREQUAL "thread")
   # Every program links the TSan runtime; only the code that makes threads is
@@ -91,6 +97,9 @@ foreach(lib fb_media fb_landmarks fb_identity fb_model fb_track fb_align fb_colo
   endif()
 endforeach()
 add_subdirectory(firmware-app)
+if(FACEBOOTH_FUZZ)
+  add_subdirectory(fuzz)
+endif()
 add_subdirectory(bench)
 
 enable_testing()

@@ -176,6 +176,18 @@ std::unique_ptr<Trigger> make_trigger(const std::string& spec) {
   throw Error(spec, "unknown trigger kind (known: script:, gpio:, socket:)");
 }
 
+void check_trigger_spec(const std::string& spec) {
+  if (spec.rfind("script:", 0) == 0) {
+    (void)load_trigger_script(spec.substr(7));
+  } else if (spec.rfind("gpio:", 0) == 0) {
+    (void)parse_gpio_trigger_spec(spec);
+  } else if (spec.rfind("socket:", 0) == 0) {
+    (void)parse_socket_trigger_spec(spec);
+  } else {
+    (void)make_trigger(spec);  // the unknown-kind Error
+  }
+}
+
 std::unique_ptr<StatusLed> make_status_led(const std::string& spec) {
   return std::make_unique<StatusLed>(parse_status_led_spec(spec));
 }

@@ -62,5 +62,8 @@ class Trigger {
 // a listening socket), so a wrong line is reported when the config is read.
 // Throws Error "<spec>: <problem>" (bad spec) or "<description>: <problem>".
 std::unique_ptr<Trigger> make_trigger(const std::string& spec);
+// Checks a trigger spec as make_trigger would read it, opening no device
+// (a script: file is read and parsed): `faceboothd --check`. Throws the same Errors.
+void check_trigger_spec(const std::string& spec);
 
 }  // namespace facebooth

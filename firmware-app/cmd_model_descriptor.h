@@ -26,10 +26,10 @@ inline void add_model_descriptor_command(CLI::App* model) {
   d->add_option("-o,--output", a->output, "dlib file to write (face_descriptor.dat)")->required();
   d->callback([a] {
     const std::string dir = a->tfjs.empty() ? cache_dir() + "/face-api" : a->tfjs;
-    std::fprintf(stderr, "model: reading face-api's TF.js face recognition net from %s\n", dir.c_str());
-    convert_tfjs_face_descriptor(dir, a->output);
+    convert_tfjs_face_descriptor(dir, a->output);  // an error is one line on stderr, nothing before it
     FaceDescriptorNet check(a->output);  // it loads as dlib's network
-    std::printf("%s: dlib ResNet face descriptor (dlib_face_recognition_resnet_model_v1)\n", a->output.c_str());
+    std::printf("%s: dlib ResNet face descriptor (dlib_face_recognition_resnet_model_v1), from face-api's TF.js net in %s\n",
+                a->output.c_str(), dir.c_str());
   });
 }
 

@@ -60,7 +60,6 @@ void run_replay(const ReplayArgs& a) {
     for (BlendMethod m : {BlendMethod::MaskSeam, BlendMethod::FrameSeam, BlendMethod::Classic})
       refuse_overwrite(with_suffix(a.output, to_string(m)), inputs);
   const FaceModel model = a.c.load_model();
-  const LandmarkDetector detector(a.c.predictor);
   ReplayOptions o;
   o.mask = a.mask;
   o.retime = parse_retime_direction(a.retime);
@@ -78,6 +77,10 @@ void run_replay(const ReplayArgs& a) {
     (void)region_mask(model.topology(), a.mask);
   }
   if (!fs::exists(a.source)) throw Error(a.source, "file does not exist");
+  // The clips are probed before the (slow) predictor load: a bad file fails at once.
+  (void)probe(a.source);
+  if (!fs::is_directory(a.target)) (void)probe(a.target);
+  const LandmarkDetector detector(a.c.predictor);
   auto tt = std::chrono::steady_clock::now();
   TrackedClip target = load_target(a.target, model, detector, a.c.quiet);
   TrackedClip source = load_source(a.source, model, detector, nullptr, a.c.quiet);
@@ -247,9 +250,10 @@ void add_replay_commands(CLI::App& app) {
     add_common(cmd, a->c);
     cmd->callback([a] {
       refuse_overwrite(a->dir, {a->video});  // before the model loads (prepare_target checks again)
+      const int64_t frames = probe(a->video).frame_count;  // a bad clip fails before the slow loads
       const FaceModel model = a->c.load_model();
       const LandmarkDetector detector(a->c.predictor);
-      Progress progress("prepare " + a->video, probe(a->video).frame_count, a->c.quiet);
+      Progress progress("prepare " + a->video, frames, a->c.quiet);
       prepare_target(a->video, a->dir, model, detector, &progress);
       progress.finish();
     });

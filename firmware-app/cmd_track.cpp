@@ -26,12 +26,24 @@ struct TrackArgs {
 void run(const TrackArgs& a) {
   if (a.output.empty() && a.overlay.empty() && !a.json)
     throw Error("track", "nothing to do: give -o TRACK, --overlay OUT.mp4 or --json");
-  const FaceModel model = a.c.load_model();
-  const LandmarkDetector detector(a.c.predictor);
   refuse_overwrite(a.output, {a.video, a.keyframes});
   refuse_overwrite(a.overlay, {a.video, a.keyframes, a.output});
+  // Inputs are checked before the (slow) model and predictor loads.
   const std::vector<Keyframe> keys = a.keyframes.empty() ? std::vector<Keyframe>{} : load_keyframes(a.keyframes);
   const VideoInfo info = probe(a.video);
+  for (const Keyframe& k : keys) {
+    const std::string at = "key frame " + std::to_string(k.frame);
+    if (k.frame >= info.frame_count)
+      throw Error(a.keyframes, at + " is past the video's end (" + a.video + " has " +
+                                   std::to_string(info.frame_count) + " frames)");
+    for (const cv::Point2f& p : k.landmarks)
+      if (p.x < -info.width || p.x > 2.0 * info.width || p.y < -info.height || p.y > 2.0 * info.height)
+        throw Error(a.keyframes, at + ": a landmark at (" + std::to_string(p.x) + ", " + std::to_string(p.y) +
+                                     ") is far outside the " + std::to_string(info.width) + "x" +
+                                     std::to_string(info.height) + " frame");
+  }
+  const FaceModel model = a.c.load_model();
+  const LandmarkDetector detector(a.c.predictor);
   std::vector<Frame> frames;
   Track track;
   {

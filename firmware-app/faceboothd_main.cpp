@@ -11,6 +11,9 @@
 
 #include <CLI/CLI.hpp>
 
+#include "capture/camera.h"
+#include "capture/status_led.h"
+#include "capture/trigger.h"
 #include "firmware-app/daemon/config.h"
 #include "firmware-app/daemon/daemon.h"
 #include "pipeline/common/error.h"
@@ -33,7 +36,21 @@ int main(int argc, char** argv) {
 
   try {
     facebooth::daemon::Config cfg = facebooth::daemon::load_config(config);
-    if (check) return 0;
+    if (check) {
+      // The device specs too, opening nothing (a camera is built without I/O);
+      // their errors are the config file's.
+      const auto spec = [&](const char* key, const std::string& value, void (*check_one)(const std::string&)) {
+        try {
+          if (!value.empty()) check_one(value);
+        } catch (const facebooth::Error& e) {
+          throw facebooth::Error(cfg.file, std::string(key) + ": " + e.what());
+        }
+      };
+      spec("camera.spec", cfg.camera, [](const std::string& s) { (void)facebooth::make_camera(s); });
+      spec("trigger.spec", cfg.trigger, facebooth::check_trigger_spec);
+      spec("led.spec", cfg.led, [](const std::string& s) { (void)facebooth::parse_status_led_spec(s); });
+      return 0;
+    }
     facebooth::daemon::Daemon daemon(std::move(cfg));
     std::atomic<bool> stop{false};
     std::thread signals([&] {

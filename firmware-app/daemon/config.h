@@ -5,8 +5,9 @@
 // them), unknown tables or keys and bad values throw facebooth::Error with one
 // line "<file>:<line>: <key>: <problem>" (line 0 when the key is missing).
 // Checks are on the values only (a target folder is checked when the daemon
-// loads it; camera and trigger specs when they are built), so a config can be
-// validated on a machine without the booth's hardware (`faceboothd --check`).
+// loads it; camera and trigger specs when they are built, and by
+// `faceboothd --check`, which parses them opening no device), so a config can be
+// validated on a machine without the booth's hardware.
 // Plain value type; no I/O besides reading the file.
 #pragma once
 

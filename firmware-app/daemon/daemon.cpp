@@ -105,8 +105,6 @@ struct Daemon::Impl {
         model(FaceModel::load(cfg.model.empty() ? FaceModel::default_path() : cfg.model)),
         detector(cfg.predictor.empty() ? LandmarkDetector::kDefaultPredictor : cfg.predictor),
         status(cfg.state_dir) {
-    fs::create_directories(cfg.output_dir);
-    fs::create_directories(fs::path(cfg.state_dir) / "takes");
     camera = make_camera(cfg.camera);
     trigger = make_trigger(cfg.trigger);
     if (!cfg.led.empty()) led = make_status_led(cfg.led);
@@ -116,6 +114,9 @@ struct Daemon::Impl {
       throw Error(cfg.active_target, "not a prepared target (no target.json; run `facebooth prepare`)");
     }
     const TrackedClip target = load_target(cfg.active_target, model, detector, true);
+    // Folders are made once the config's inputs are known good: a bad start leaves nothing behind.
+    fs::create_directories(cfg.output_dir);
+    fs::create_directories(fs::path(cfg.state_dir) / "takes");
     const double fps = target.track.fps > 0 ? target.track.fps : 30;
     take_length_s = cfg.take_length_s > 0 ? cfg.take_length_s : static_cast<double>(target.track.frames.size()) / fps;
     try {

@@ -57,7 +57,11 @@ std::vector<TfjsTensor> read_tfjs_weights(const std::string& dir, const std::str
       std::string bytes;
       std::string shards;
       for (const auto& p : group.at("paths")) {
-        const std::string shard = (fs::path(dir) / p.get<std::string>()).string();
+        // A shard is a file beside the manifest, never a path out of its folder.
+        const std::string name = p.get<std::string>();
+        if (name.empty() || name.find('/') != std::string::npos || name == "." || name == "..")
+          throw Error(manifest_path, "shard '" + name + "' is not a file name in the manifest's folder");
+        const std::string shard = (fs::path(dir) / name).string();
         bytes += read_all(shard);
         shards += (shards.empty() ? "" : ", ") + shard;
       }
@@ -65,10 +69,17 @@ std::vector<TfjsTensor> read_tfjs_weights(const std::string& dir, const std::str
       for (const auto& w : group.at("weights")) {
         TfjsTensor t;
         t.name = w.at("name").get<std::string>();
+        // Each dimension 0..2^31, the product below 2^50 (then checked against
+        // the shards' size): an absurd shape is refused before anything is allocated.
         size_t n = 1;
         for (const auto& d : w.at("shape")) {
+          if (!d.is_number_integer() || d.get<int64_t>() < 0 || d.get<int64_t>() > (int64_t{1} << 31) - 1 ||
+              (d.is_number_unsigned() && d.get<uint64_t>() > (uint64_t{1} << 31)))
+            throw Error(manifest_path, t.name + ": shape entry " + d.dump().substr(0, 40) + " is not a size");
           t.shape.push_back(d.get<int>());
-          n *= static_cast<size_t>(t.shape.back());
+          const size_t dim = static_cast<size_t>(t.shape.back());
+          if (dim != 0 && n > (size_t{1} << 50) / dim) throw Error(manifest_path, t.name + ": shape is absurdly large");
+          n *= dim;
         }
         const std::string dtype = w.at("dtype").get<std::string>();
         if (dtype != "float32") throw Error(manifest_path, t.name + ": dtype " + dtype + " (only float32 tensors are read)");
@@ -85,7 +96,7 @@ std::vector<TfjsTensor> read_tfjs_weights(const std::string& dir, const std::str
         const size_t width = qdtype.empty() ? 4 : qdtype == "uint8" ? 1 : 2;
         if (!qdtype.empty() && qdtype != "uint8" && qdtype != "uint16" && qdtype != "float16")
           throw Error(manifest_path, t.name + ": unsupported quantization dtype " + qdtype);
-        if (at + n * width > bytes.size())
+        if (n * width > bytes.size() - at)
           throw Error(shards, "shorter than the manifest says (at " + t.name + ")");
         t.values.resize(n);
         const char* p = bytes.data() + at;

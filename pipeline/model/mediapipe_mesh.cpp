@@ -86,7 +86,11 @@ std::vector<std::array<int32_t, 2>> parse_pairs(const std::string& text) {
   std::vector<std::array<int32_t, 2>> out;
   static const std::regex pair_re(R"(\[\s*(\d+)\s*,\s*(\d+)\s*\])");
   for (auto it = std::sregex_iterator(text.begin(), text.end(), pair_re); it != std::sregex_iterator(); ++it)
-    out.push_back({std::stoi((*it)[1]), std::stoi((*it)[2])});
+    try {
+      out.push_back({std::stoi((*it)[1]), std::stoi((*it)[2])});
+    } catch (const std::exception&) {  // out_of_range
+      out.push_back({-1, -1});         // refused by the caller as an index out of range
+    }
   return out;
 }
 
@@ -102,7 +106,13 @@ CanonicalMesh load_canonical_mesh(const std::string& dir) {
       R"re("filename"\s*:\s*"[^"]*geometry_pipeline_metadata_landmarks\.binarypb"\s*,\s*"start"\s*:\s*(\d+)\s*,\s*"end"\s*:\s*(\d+))re");
   if (!std::regex_search(loader, m, entry_re))
     throw Error(loader_path, "no geometry_pipeline_metadata_landmarks.binarypb entry (unexpected package version?)");
-  const size_t start = std::stoul(m[1]), stop = std::stoul(m[2]);
+  size_t start = 0, stop = 0;
+  try {
+    start = std::stoul(m[1]);
+    stop = std::stoul(m[2]);
+  } catch (const std::exception&) {  // out_of_range: more digits than a size holds
+    throw Error(loader_path, "mesh offsets out of range");
+  }
   const std::string data = slurp(data_path);
   if (stop > data.size() || start >= stop) throw Error(data_path, "truncated packed assets (mesh offsets out of range)");
   const std::string pb = data.substr(start, stop - start);
@@ -157,6 +167,9 @@ CanonicalMesh load_canonical_mesh(const std::string& dir) {
     if (close == std::string::npos) throw Error(js_path, std::string("unterminated ") + js_name);
     mesh.contours[name] = parse_pairs(js.substr(at, close + 2 - at));
     if (mesh.contours[name].empty()) throw Error(js_path, std::string("empty ") + js_name);
+    for (const auto& pair : mesh.contours[name])
+      for (int32_t v : pair)
+        if (v < 0 || v >= n) throw Error(js_path, std::string(js_name) + ": vertex index out of range");
   }
   return mesh;
 }

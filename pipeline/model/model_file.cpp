@@ -35,7 +35,7 @@ struct Cursor {
   const std::string& buf;
   size_t pos = 0;
   void need(size_t n) {
-    if (pos + n > buf.size()) throw Error(path, "truncated model file (payload ends early)");
+    if (n > buf.size() - pos) throw Error(path, "truncated model file (payload ends early)");
   }
   template <typename T>
   T get() {
@@ -51,6 +51,24 @@ struct Cursor {
     pos += n * sizeof(float);
   }
 };
+
+// An integer field of the header within [lo, hi] (a float, a string or an
+// absurd value is a corrupt header, not a conversion with undefined result).
+int64_t header_int(const nlohmann::json& v, const std::string& what, int64_t lo, int64_t hi, const std::string& path) {
+  if (!v.is_number_integer() || (v.is_number_unsigned() && v.get<uint64_t>() > static_cast<uint64_t>(hi)) ||
+      v.get<int64_t>() < lo || v.get<int64_t>() > hi)
+    throw Error(path, "corrupt model header (" + what + " is " + v.dump().substr(0, 40) + ", expected " +
+                          std::to_string(lo) + ".." + std::to_string(hi) + ")");
+  return v.get<int64_t>();
+}
+// A list of vertex indices, each checked against the vertex count.
+std::vector<int32_t> header_indices(const nlohmann::json& v, const std::string& what, int vertex_count,
+                                    const std::string& path) {
+  if (!v.is_array()) throw Error(path, "corrupt model header (" + what + " is not a list)");
+  std::vector<int32_t> out;
+  for (const nlohmann::json& i : v) out.push_back(static_cast<int32_t>(header_int(i, what + " vertex", 0, vertex_count - 1, path)));
+  return out;
+}
 
 std::string hex64(uint64_t h) {
   char s[17];
@@ -107,6 +125,7 @@ void FaceModel::save(const std::string& path) const {
 }
 
 FaceModel FaceModel::load(const std::string& path) {
+  if (std::filesystem::is_directory(path)) throw Error(path, "is a directory, not a model file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(path, std::filesystem::exists(path) ? "cannot read model file" : "model file does not exist");
   std::stringstream ss;
@@ -143,20 +162,46 @@ FaceModel FaceModel::load(const std::string& path) {
 
   FaceModel m;
   try {
-    m.vertex_count_ = j.at("vertex_count");
+    if (!j.is_object()) throw Error(path, "corrupt model header (not a JSON object)");
+    // Sizes are checked against the payload before anything is allocated.
+    constexpr int64_t kMaxVertices = 10'000'000, kMaxScans = 100'000;
+    m.vertex_count_ = static_cast<int>(header_int(j.at("vertex_count"), "vertex_count", 1, kMaxVertices, path));
     m.source_ = j.at("source");
     m.units_ = j.at("units");
-    const auto ranks = j.at("ranks").get<std::vector<int>>();
-    const auto scans = j.at("scans").get<std::vector<int>>();
+    std::vector<int> ranks, scans;
+    for (const char* key : {"ranks", "scans"}) {
+      const nlohmann::json& a = j.at(key);
+      if (!a.is_array() || a.size() != 3) throw Error(path, std::string("corrupt model header (") + key + " is not 3 numbers)");
+      for (size_t i = 0; i < 3; ++i)
+        (std::string(key) == "ranks" ? ranks : scans).push_back(static_cast<int>(header_int(a[i], key, 1, kMaxScans, path)));
+    }
+    for (int a = 0; a < 3; ++a)
+      if (ranks[static_cast<size_t>(a)] > scans[static_cast<size_t>(a)])
+        throw Error(path, "corrupt model header (a rank is larger than its number of scans)");
     const auto names = j.at("names").get<std::vector<std::vector<std::string>>>();
-    const size_t ntri = j.at("triangles");
-    m.topology_.landmarks = j.at("landmarks").get<std::array<int32_t, 68>>();
-    m.topology_.inner_lip_loop = j.at("inner_lip_loop").get<std::vector<int32_t>>();
-    m.topology_.lower_lip_centre = j.at("lower_lip_centre");
-    m.topology_.boundary_loop = j.at("boundary_loop").get<std::vector<int32_t>>();
-    m.topology_.regions = j.at("regions").get<std::map<std::string, std::vector<int32_t>>>();
-    m.topology_.hole_centres = j.at("hole_centres").get<std::vector<int32_t>>();
-    if (ranks.size() != 3 || scans.size() != 3 || names.size() != 3) throw Error(path, "corrupt model header");
+    const size_t ntri = static_cast<size_t>(header_int(j.at("triangles"), "triangles", 0, int64_t{1} << 40, path));
+    {
+      // Bytes the arrays need, in double: no overflow for absurd counts.
+      double need = static_cast<double>(ntri) * 12;
+      for (int a = 0; a < 3; ++a)
+        need += 4.0 * (static_cast<double>(scans[static_cast<size_t>(a)]) + 1) * ranks[static_cast<size_t>(a)];
+      need += 4.0 * ranks[0] * ranks[1] * ranks[2] * 3.0 * m.vertex_count_;
+      if (need > static_cast<double>(body.size() - c.pos))
+        throw Error(path, "truncated model file (the header's sizes need " + std::to_string(need) + " bytes, " +
+                              std::to_string(body.size() - c.pos) + " follow)");
+    }
+    const int nv = m.vertex_count_;
+    const std::vector<int32_t> landmarks = header_indices(j.at("landmarks"), "landmark", nv, path);
+    if (landmarks.size() != m.topology_.landmarks.size()) throw Error(path, "corrupt model header (not 68 landmarks)");
+    std::copy(landmarks.begin(), landmarks.end(), m.topology_.landmarks.begin());
+    m.topology_.inner_lip_loop = header_indices(j.at("inner_lip_loop"), "inner-lip loop", nv, path);
+    m.topology_.lower_lip_centre = static_cast<int32_t>(header_int(j.at("lower_lip_centre"), "lower_lip_centre", -1, nv - 1, path));
+    m.topology_.boundary_loop = header_indices(j.at("boundary_loop"), "boundary loop", nv, path);
+    if (!j.at("regions").is_object()) throw Error(path, "corrupt model header (regions is not an object)");
+    for (const auto& [name, list] : j.at("regions").items())
+      m.topology_.regions[name] = header_indices(list, "region '" + name + "'", nv, path);
+    m.topology_.hole_centres = header_indices(j.at("hole_centres"), "hole centre", nv, path);
+    if (names.size() != 3) throw Error(path, "corrupt model header (names is not 3 lists)");
     m.topology_.triangles.resize(ntri);
     for (auto& t : m.topology_.triangles)
       for (auto& v : t) {
@@ -173,6 +218,9 @@ FaceModel FaceModel::load(const std::string& path) {
     }
     m.core_[0].resize(static_cast<Eigen::Index>(ranks[0]) * ranks[1] * ranks[2], 3 * m.vertex_count_);
     c.floats(m.core_[0].data(), static_cast<size_t>(m.core_[0].size()));
+    bool finite = m.core_[0].allFinite();
+    for (int a = 0; a < 3; ++a) finite = finite && m.modes_[a].allFinite() && m.means_[a].allFinite();
+    if (!finite) throw Error(path, "corrupt model file (numbers that are not finite)");
   } catch (const nlohmann::json::exception& e) {
     throw Error(path, std::string("corrupt model header: ") + e.what());
   }

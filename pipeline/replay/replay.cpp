@@ -3,6 +3,8 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -121,7 +123,18 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   std::vector<uint8_t> mask;
   const bool painted = o.mask.size() > 4 && o.mask.substr(o.mask.size() - 4) == ".png";
   if (painted) {
-    const cv::Mat png = cv::imread(o.mask, cv::IMREAD_GRAYSCALE);
+    // A PNG cut short makes libpng print its own line before failing: the
+    // signature and the closing IEND chunk are checked first.
+    std::string bytes;
+    {
+      std::ifstream in(o.mask, std::ios::binary);
+      bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    }
+    static const std::string kSignature("\x89PNG\r\n\x1a\n", 8), kEnd("IEND\xae\x42\x60\x82", 8);
+    if (bytes.compare(0, 8, kSignature) != 0) throw Error(o.mask, "cannot read the painted mask (not a PNG file)");
+    if (bytes.size() < 20 || bytes.compare(bytes.size() - 8, 8, kEnd) != 0)
+      throw Error(o.mask, "cannot read the painted mask (truncated PNG: no IEND chunk at its end)");
+    const cv::Mat png = cv::imdecode(cv::Mat(1, static_cast<int>(bytes.size()), CV_8UC1, bytes.data()), cv::IMREAD_GRAYSCALE);
     if (png.empty()) throw Error(o.mask, "cannot read the painted mask (PNG)");
     if (png.size() != size)
       throw Error(o.mask, "painted mask is " + std::to_string(png.cols) + "x" + std::to_string(png.rows) +
@@ -132,6 +145,8 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
     const AlignedFrame self = align_frame(topo, tt.face(model, first), tt.frames[first].pose,
                                           target.frames[first].image, tt.frames[first].pose, size);
     mask = painted_mask(topo, png, self.target_xy, self.visible);
+    if (std::none_of(mask.begin(), mask.end(), [](uint8_t v) { return v != 0; }))
+      throw Error(o.mask, "the painted mask covers none of the target's face (paint the part to replace, non-black)");
   } else {
     mask = region_mask(topo, o.mask);
   }

@@ -66,8 +66,34 @@ double Track::mean_landmark_error_iod() const {
 
 namespace {
 json vec(const Eigen::VectorXf& v) { return std::vector<float>(v.data(), v.data() + v.size()); }
-Eigen::VectorXf to_vec(const json& j) {
-  const std::vector<float> v = j.get<std::vector<float>>();
+
+// Numbers of a track or key-frame file. JSON has no NaN, but 1e999 reads as
+// infinity and 1e300 overflows a float: both are refused here, as is a
+// fraction or an out-of-range value where an integer belongs (a bare
+// conversion of those is undefined behaviour).
+constexpr double kMaxCoordinate = 1e7;
+double finite(const json& v, const std::string& what, const std::string& path, double limit = 1e30) {
+  if (!v.is_number()) throw Error(path, what + " is not a number");
+  const double x = v.get<double>();
+  if (!std::isfinite(x) || std::abs(x) > limit) throw Error(path, what + " is not a finite number in range");
+  return x;
+}
+int64_t integer(const json& v, const std::string& what, int64_t lo, int64_t hi, const std::string& path) {
+  if (!v.is_number_integer() || (v.is_number_unsigned() && v.get<uint64_t>() > static_cast<uint64_t>(hi)) ||
+      v.get<int64_t>() < lo || v.get<int64_t>() > hi)
+    throw Error(path, what + " is " + v.dump().substr(0, 40) + ", not an integer in " + std::to_string(lo) + ".." +
+                          std::to_string(hi));
+  return v.get<int64_t>();
+}
+std::vector<float> floats(const json& j, const std::string& what, const std::string& path, double limit = 1e30) {
+  if (!j.is_array()) throw Error(path, what + " is not a list of numbers");
+  std::vector<float> v;
+  v.reserve(j.size());
+  for (const json& x : j) v.push_back(static_cast<float>(finite(x, what, path, limit)));
+  return v;
+}
+Eigen::VectorXf to_vec(const json& j, const std::string& what, const std::string& path) {
+  const std::vector<float> v = floats(j, what, path);
   return Eigen::Map<const Eigen::VectorXf>(v.data(), static_cast<Eigen::Index>(v.size()));
 }
 }  // namespace
@@ -127,30 +153,34 @@ Track Track::load(const std::string& path, const FaceModel* model) {
   try {
     t.model_hash = j.at("model_hash").get<std::string>();
     t.video = j.value("video", "");
-    t.width = j.at("width").get<int>();
-    t.height = j.at("height").get<int>();
-    t.fps = j.at("fps").get<double>();
-    t.identity = to_vec(j.at("identity"));
-    const Eigen::VectorXf off = to_vec(j.value("identity_offsets", json::array()));
+    t.width = static_cast<int>(integer(j.at("width"), "width", 1, 65536, path));
+    t.height = static_cast<int>(integer(j.at("height"), "height", 1, 65536, path));
+    t.fps = finite(j.at("fps"), "fps", path, 1000);
+    if (t.fps < 0) throw Error(path, "fps is negative");
+    t.identity = to_vec(j.at("identity"), "identity", path);
+    const Eigen::VectorXf off = to_vec(j.value("identity_offsets", json::array()), "identity offsets", path);
     if (off.size() % 3 != 0) throw Error(path, "identity offsets are not 3-vectors");
     t.identity_offsets = Eigen::Map<const Eigen::Matrix3Xf>(off.data(), 3, off.size() / 3);
     for (const json& f : j.at("frames")) {
       FaceState s;
-      t.pts_us.push_back(f.at("pts_us").get<int64_t>());
+      const std::string fn = "frame " + std::to_string(t.frames.size());
+      t.pts_us.push_back(integer(f.at("pts_us"), fn + ": pts_us", int64_t{-1} << 53, int64_t{1} << 53, path));
       s.tracked = f.at("tracked").get<bool>();
       s.detected = f.value("detected", false);
       s.keyframe = f.value("keyframe", false);
-      s.confidence = f.at("confidence").get<float>();
+      s.confidence = static_cast<float>(finite(f.at("confidence"), fn + ": confidence", path));
       if (s.tracked) {
-        s.pose.s = f.at("s").get<double>();
-        const std::vector<double> R = f.at("R").get<std::vector<double>>();
-        if (R.size() != 9) throw Error(path, "a frame's rotation does not have 9 entries");
-        s.pose.R = Eigen::Map<const Eigen::Matrix3d>(R.data());
-        s.pose.t = {f.at("t").at(0).get<double>(), f.at("t").at(1).get<double>()};
-        s.expr = to_vec(f.at("expr"));
-        s.vis = to_vec(f.at("vis"));
-        s.landmark_error_iod = f.value("landmark_error_iod", 0.0);
-        const std::vector<float> lm = f.at("landmarks").get<std::vector<float>>();
+        s.pose.s = finite(f.at("s"), fn + ": scale", path, kMaxCoordinate);
+        const json& rj = f.at("R");
+        if (!rj.is_array() || rj.size() != 9) throw Error(path, "a frame's rotation does not have 9 entries");
+        for (int k = 0; k < 9; ++k) s.pose.R.data()[k] = finite(rj[static_cast<size_t>(k)], fn + ": rotation", path, 2);
+        if (!f.at("t").is_array() || f.at("t").size() != 2) throw Error(path, fn + ": translation is not [x, y]");
+        s.pose.t = {finite(f.at("t")[0], fn + ": translation", path, kMaxCoordinate),
+                    finite(f.at("t")[1], fn + ": translation", path, kMaxCoordinate)};
+        s.expr = to_vec(f.at("expr"), fn + ": expression weights", path);
+        s.vis = to_vec(f.at("vis"), fn + ": viseme weights", path);
+        s.landmark_error_iod = f.contains("landmark_error_iod") ? finite(f["landmark_error_iod"], fn + ": landmark error", path) : 0.0;
+        const std::vector<float> lm = floats(f.at("landmarks"), fn + ": landmarks", path, kMaxCoordinate);
         if (lm.size() != 2 * kNumLandmarks) throw Error(path, "a frame's landmarks are not 68 points");
         for (int i = 0; i < kNumLandmarks; ++i) s.landmarks.pt[static_cast<size_t>(i)] = {lm[2 * i], lm[2 * i + 1]};
         s.landmarks.box = box_from_landmarks(s.landmarks);
@@ -189,13 +219,15 @@ std::vector<Keyframe> load_keyframes(const std::string& path) {
     const json j = json::parse(in);
     for (const json& k : j.at("keyframes")) {
       Keyframe kf;
-      kf.frame = k.at("frame").get<int>();
+      kf.frame = static_cast<int>(integer(k.at("frame"), "key frame: frame", 0, 1 << 30, path));
       const json& lm = k.at("landmarks");
       if (!lm.is_array() || lm.size() != kNumLandmarks)
         throw Error(path, "key frame " + std::to_string(kf.frame) + ": expected 68 [x, y] landmarks, got " +
                               std::to_string(lm.size()));
       for (int i = 0; i < kNumLandmarks; ++i)
-        kf.landmarks[static_cast<size_t>(i)] = {lm.at(i).at(0).get<float>(), lm.at(i).at(1).get<float>()};
+        kf.landmarks[static_cast<size_t>(i)] = {
+            static_cast<float>(finite(lm.at(i).at(0), "key frame " + std::to_string(kf.frame) + ": landmark", path, kMaxCoordinate)),
+            static_cast<float>(finite(lm.at(i).at(1), "key frame " + std::to_string(kf.frame) + ": landmark", path, kMaxCoordinate))};
       out.push_back(kf);
     }
   } catch (const Error&) {
