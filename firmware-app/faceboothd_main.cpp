@@ -33,6 +33,10 @@ int main(int argc, char** argv) {
   sigaddset(&set, SIGTERM);
   sigaddset(&set, SIGINT);
   pthread_sigmask(SIG_BLOCK, &set, nullptr);
+  // A file-size limit (LimitFSIZE=, ulimit -f) makes an over-long write fail
+  // with EFBIG — a take or result that fails with one clear line, like a full
+  // disk — instead of killing the daemon with SIGXFSZ mid-take.
+  signal(SIGXFSZ, SIG_IGN);
 
   try {
     facebooth::daemon::Config cfg = facebooth::daemon::load_config(config);

@@ -134,11 +134,21 @@ struct Daemon::Impl {
     if (led) led->set(m);
   }
 
+  // Never throws: a record that cannot be written (a full disk) is said on
+  // stderr, and the booth goes on (a restart then sees the older record).
+  void save_job_or_warn(const Job& job) {
+    try {
+      save_job(cfg.state_dir, job);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "faceboothd: warning: %s: job record not saved (%s)\n", job.id.c_str(), e.what());
+    }
+  }
+
   void fail(Job& job, const std::string& why) {
     job.state = Job::State::Failed;
     job.error = why;
     job.finished = now_iso8601();
-    save_job(cfg.state_dir, job);
+    save_job_or_warn(job);
     status.error(job.id + ": " + why);
     status.set_state("error", why, job.id);
   }
@@ -146,7 +156,7 @@ struct Daemon::Impl {
   void process(Job& job, int64_t take_end_us) {
     const int64_t t0 = take_end_us > 0 ? take_end_us : steady_now_us();
     job.state = Job::State::Processing;
-    save_job(cfg.state_dir, job);
+    save_job_or_warn(job);  // "recorded" is resumed the same way if this one is not written
     status.set_state("processing", "replay into " + job.target, job.id);
     set_led(StatusLed::Mode::Blink);
     watchdog.alive();
@@ -251,7 +261,15 @@ struct Daemon::Impl {
     job.colour = to_string(cfg.colour);
     job.crf = cfg.crf;
     job.created = now_iso8601();
-    save_job(cfg.state_dir, job);
+    try {
+      save_job(cfg.state_dir, job);  // no record, no crash safety: no take (a full disk says so here)
+    } catch (const std::exception& e) {
+      job.take.clear();
+      job.track.clear();
+      fail(job, std::string("cannot start a take: ") + e.what());
+      status.set_state("idle", "waiting for the button");
+      return job;
+    }
     char detail[64];
     std::snprintf(detail, sizeof detail, "%.1f s take", take_length_s);
     status.set_state("recording", detail, job.id);
@@ -291,18 +309,21 @@ struct Daemon::Impl {
       std::fprintf(stderr, "faceboothd: warning: %s\n", e.what());
     }
     job.state = Job::State::Recorded;
-    save_job(cfg.state_dir, job);
+    save_job_or_warn(job);
     process(job, r.take_end_us);
     return job;
   }
 
-  // Leftovers of a crash: AtomicFile/VideoWriter temporaries (".<name>.tmp-…").
+  // Leftovers of a crash: AtomicFile/VideoWriter temporaries (".<name>.tmp-…")
+  // of takes, tracks, results, job records and the status file.
   void remove_temporaries() {
-    for (const fs::path& dir : {fs::path(cfg.output_dir), fs::path(cfg.state_dir) / "takes"}) {
+    const fs::path state(cfg.state_dir);
+    for (const fs::path& dir : {fs::path(cfg.output_dir), state / "takes", state / "jobs", state}) {
       std::error_code ec;
       for (const auto& e : fs::directory_iterator(dir, ec)) {
         const std::string n = e.path().filename().string();
-        if (n.rfind(".take-", 0) == 0 && n.find(".tmp") != std::string::npos) fs::remove_all(e.path(), ec);
+        const bool ours = n.rfind(".take-", 0) == 0 || (dir == state && n.rfind(".status.tmp-", 0) == 0);
+        if (ours && n.find(".tmp-") != std::string::npos) fs::remove_all(e.path(), ec);
         if (n.rfind("take-", 0) == 0 && (n.ends_with(".video.mp4") || n.ends_with(".wav"))) fs::remove(e.path(), ec);
       }
     }
@@ -385,7 +406,14 @@ int Daemon::run(const std::atomic<bool>& stop) {
     if (stop.load()) break;
     if (!ev || ev->kind != TriggerEvent::Kind::Press) continue;
     if (ev->time_us < idle_since) continue;  // pressed while busy: not a request for the next take
-    d.take(*ev);
+    try {
+      d.take(*ev);
+    } catch (const std::exception& e) {  // take() reports its own failures; this is the last resort
+      d.status.error(e.what());
+      d.status.set_state("error", e.what());
+      d.set_led(StatusLed::Mode::Off);
+      d.status.set_state("idle", "waiting for the button");
+    }
     idle_since = steady_now_us();
   }
   sd_notify(0, "STOPPING=1");

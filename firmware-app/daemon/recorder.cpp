@@ -165,6 +165,11 @@ TakeResult record_take(Camera& camera, Trigger& trigger, const FaceModel& model,
   cv::Mat last;
   int64_t last_index = -1;
   int64_t last_frame_us = steady_now_us();
+  // A press stops the take only once it is recording (first frame on disk)
+  // and ≥ 0.3 s after the press that started it (its bounce): presses made
+  // before — queued while the daemon started, or while the camera came up —
+  // cannot be a reaction to the recording, and are dropped.
+  int64_t recording_since_us = -1;
   const auto record = [&](const Frame& f) {
     const cv::Mat img = f.image.cols == r.width && f.image.rows == r.height
                             ? f.image
@@ -182,7 +187,9 @@ TakeResult record_take(Camera& camera, Trigger& trigger, const FaceModel& model,
     while (r.frames < length) {
       bool stop = false;
       while (const auto ev = trigger.wait(std::chrono::microseconds(0))) {
-        if (ev->kind == TriggerEvent::Kind::Press && ev->time_us > rq.started_by_us + 300000) stop = true;
+        if (ev->kind == TriggerEvent::Kind::Press && recording_since_us >= 0 && ev->time_us >= recording_since_us &&
+            ev->time_us > rq.started_by_us + 300000)
+          stop = true;
       }
       if (stop) {
         std::fprintf(stderr, "faceboothd: take stopped by a press after %lld frames\n",
@@ -193,6 +200,7 @@ TakeResult record_take(Camera& camera, Trigger& trigger, const FaceModel& model,
       if (c.status == CameraResult::Status::Frame) {
         if (r.frames == 0 && audio) audio->start();
         last_frame_us = steady_now_us();
+        if (recording_since_us < 0) recording_since_us = last_frame_us;
         if (last_index >= 0) {
           for (int64_t gap = c.frame.index - last_index - 1; gap > 0 && r.frames < length; --gap) {
             Frame fill;

@@ -16,7 +16,9 @@
 // (`filled`), so the take runs at the camera's delivered fps in real time and
 // its sound stays in sync. Odd sizes are cropped to even (H.264 4:2:0).
 // The take ends after round(length_s × fps) frames, at a second press (a
-// press ≥ 0.3 s after the take began), or when a finite (fake) camera ends.
+// press ≥ 0.3 s after the one that started it and made after the first frame
+// arrived — earlier presses, e.g. queued while the daemon started, are
+// dropped), or when a finite (fake) camera ends.
 // With audio_capture, sound is recorded from the first frame to the end
 // (AudioRecorder) and muxed into the take; the take then has an AAC track.
 // Failure (camera error, no frame for camera_timeout_s, no frames, audio

@@ -155,10 +155,10 @@ void DaemonProcess::kill_hard() {
   pid_ = -1;
 }
 
-int DaemonProcess::terminate() {
+int DaemonProcess::terminate(double timeout_s) {
   if (pid_ <= 0) return -1;
   ::kill(pid_, SIGTERM);
-  for (int i = 0; i < 1000; ++i) {
+  for (int i = 0; i < static_cast<int>(timeout_s * 100); ++i) {
     int st = 0;
     if (::waitpid(pid_, &st, WNOHANG) == pid_) {
       pid_ = -1;

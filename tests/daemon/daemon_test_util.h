@@ -33,7 +33,7 @@ class DaemonProcess {
   ~DaemonProcess();  // SIGTERM, then SIGKILL after 10 s
   pid_t pid() const { return pid_; }
   void kill_hard();           // SIGKILL and reap
-  int terminate();            // SIGTERM, wait; exit status
+  int terminate(double timeout_s = 10);  // SIGTERM, wait up to timeout_s (then SIGKILL: -2); exit status
   bool running();
  private:
   pid_t pid_ = -1;
