@@ -404,9 +404,11 @@ TEST_CASE("faceboothd: a take where no face is ever found fails, keeps the take,
   CHECK(s["last_error"] == job.id + ": " + job.error);
 }
 
-// Hidden ([.]) for now: passed on the 17:48 tree (one take, but then stopped
-// at 0 frames by the queued bounces — the recorder fix), crashed (SIGSEGV in
-// Daemon::run, not yet looked into) on the 18:31 tree. Run it by name.
+// Hidden ([.]) for now: on the 17:48 tree it found the queued-presses defect
+// (the take stopped at 0 frames; fixed in the recorder); on the 18:31 tree it
+// crashed in the take's quality report (SIGSEGV in ~FlickerMeter inside
+// evaluate_result, as faceboothd under gdb did), not in this path. Unhide once
+// that is fixed. Run it by name.
 TEST_CASE("faceboothd: a bouncing press starts one take, which records in full", "[.][daemon][faults][trigger]") {
   const std::string dir = fresh_dir("bounce-run");
   const FixtureClips& clips = fixture_clips(320, 320, 90);

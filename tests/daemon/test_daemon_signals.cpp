@@ -83,10 +83,12 @@ bool idle_after_takes(const json& j, int takes) {
 
 }  // namespace
 
-// Hidden ([.]) for now: "idle" passes; "recording" and "processing" found a real
-// defect not yet fixed — the daemon takes the SIGTERM ("stopping after the
-// current step"), finishes the take and its replay, then dies of a SIGTERM
-// (exit 143) during the quality report. Run it by name: [signals].
+// Hidden ([.]) for now: "idle" passes; in "recording" and "processing" the
+// daemon takes the SIGTERM ("stopping after the current step"), finishes the
+// take and its replay, then crashed in the take's quality report on the
+// working tree of 16 Dec 18:30 (SIGSEGV: free() of a bad pointer in
+// ~FlickerMeter inside evaluate_result, gdb; exit 139, 143 in one run) —
+// not in the signal handling. Unhide once that is fixed. Run it by name: [signals].
 TEST_CASE("faceboothd: SIGTERM in every state is a clean stop", "[.][daemon][faults][signals]") {
   const FixtureClips& clips = fixture_clips(320, 320, 90);
   for (const std::string when : {"starting", "idle", "recording", "processing"}) {
@@ -124,7 +126,8 @@ TEST_CASE("faceboothd: SIGTERM in every state is a clean stop", "[.][daemon][fau
   }
 }
 
-// Hidden ([.]) with the SIGTERM test until that defect is fixed; "kill during recording" passed.
+// Hidden ([.]) with the SIGTERM test until the quality-report crash is fixed;
+// "kill during recording" passed.
 TEST_CASE("faceboothd: SIGKILL at random points, the restart resumes and leaves no temporary",
           "[.][daemon][faults][signals]") {
   const FixtureClips& clips = fixture_clips(320, 320, 90);
