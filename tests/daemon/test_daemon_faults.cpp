@@ -407,8 +407,9 @@ TEST_CASE("faceboothd: a take where no face is ever found fails, keeps the take,
 // Hidden ([.]) for now: on the 17:48 tree it found the queued-presses defect
 // (the take stopped at 0 frames; fixed in the recorder); on the 18:31 tree it
 // crashed in the take's quality report (SIGSEGV in ~FlickerMeter inside
-// evaluate_result, as faceboothd under gdb did), not in this path. Unhide once
-// that is fixed. Run it by name.
+// evaluate_result, as faceboothd under gdb did), not in this path — likely
+// objects built against two versions of blend.h (changed mid-build). Unhide
+// after a run on a clean build. Run it by name.
 TEST_CASE("faceboothd: a bouncing press starts one take, which records in full", "[.][daemon][faults][trigger]") {
   const std::string dir = fresh_dir("bounce-run");
   const FixtureClips& clips = fixture_clips(320, 320, 90);

@@ -88,7 +88,10 @@ bool idle_after_takes(const json& j, int takes) {
 // take and its replay, then crashed in the take's quality report on the
 // working tree of 16 Dec 18:30 (SIGSEGV: free() of a bad pointer in
 // ~FlickerMeter inside evaluate_result, gdb; exit 139, 143 in one run) —
-// not in the signal handling. Unhide once that is fixed. Run it by name: [signals].
+// not in the signal handling. Likely a build artefact: pipeline/blend/blend.h
+// (FlickerMeter) changed at 18:04 during that build, and metrics.cpp.o was
+// older than it while evaluate.cpp.o was newer (two layouts of one class).
+// Unhide after a run on a clean build. Run it by name: [signals].
 TEST_CASE("faceboothd: SIGTERM in every state is a clean stop", "[.][daemon][faults][signals]") {
   const FixtureClips& clips = fixture_clips(320, 320, 90);
   for (const std::string when : {"starting", "idle", "recording", "processing"}) {
