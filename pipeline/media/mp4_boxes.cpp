@@ -61,6 +61,7 @@ struct TrackBoxes {
   uint32_t min_delta = 0, max_delta = 0;  // stts sample durations, the last sample aside
   std::vector<int64_t> dts;     // stts: decode times (timescale units)
   std::vector<int64_t> ctts;    // ctts: composition offsets, per sample (empty: none)
+  uint64_t max_samples = 0;     // no more times than the file has bytes (a crafted count costs nothing)
 };
 
 // Samples a table may describe: more is a corrupt count, not a video.
@@ -83,7 +84,7 @@ void read_stbl(Span stbl, TrackBoxes& t) {
       for (uint32_t i = 0; i < n && 8 + (i + 1) * 8 <= b.size; ++i) {
         const uint32_t count = be32(b.data + 8 + i * 8), delta = be32(b.data + 12 + i * 8);
         seen += count;
-        for (uint32_t k = 0; k < count && t.dts.size() < kMaxSamples; ++k, time += delta) t.dts.push_back(time);
+        for (uint32_t k = 0; k < count && t.dts.size() < t.max_samples; ++k, time += delta) t.dts.push_back(time);
         if (count == 0 || (seen == total && count == 1 && i > 0)) continue;
         if (t.max_delta == 0 || delta < t.min_delta) t.min_delta = delta;
         if (delta > t.max_delta) t.max_delta = delta;
@@ -96,7 +97,7 @@ void read_stbl(Span stbl, TrackBoxes& t) {
       for (uint32_t i = 0; i < n && 8 + (i + 1) * 8 <= b.size; ++i) {
         const uint32_t count = be32(b.data + 8 + i * 8);
         const auto offset = static_cast<int32_t>(be32(b.data + 12 + i * 8));
-        for (uint32_t k = 0; k < count && t.ctts.size() < kMaxSamples; ++k) t.ctts.push_back(offset);
+        for (uint32_t k = 0; k < count && t.ctts.size() < t.max_samples; ++k) t.ctts.push_back(offset);
       }
     }
   });
@@ -121,8 +122,9 @@ void read_edts(Span edts, TrackBoxes& t) {
   });
 }
 
-TrackBoxes read_trak(Span trak) {
+TrackBoxes read_trak(Span trak, uint64_t max_samples) {
   TrackBoxes t;
+  t.max_samples = max_samples;
   for_each_box(trak, [&](const std::string& type, Span mdia) {
     if (type == "edts") read_edts(mdia, t);
     if (type != "mdia") return;
@@ -194,7 +196,7 @@ Mp4Boxes read_mp4_boxes(const std::string& path, int64_t file_size) {
   Mp4Boxes out;
   for_each_box(Span{moov.data(), moov.size()}, [&](const std::string& type, Span trak) {
     if (type != "trak") return;
-    const TrackBoxes t = read_trak(trak);
+    const TrackBoxes t = read_trak(trak, std::min<uint64_t>(kMaxSamples, total));
     if (t.samples < 0) return;
     Mp4Track track;
     track.samples = t.samples;
@@ -208,7 +210,8 @@ Mp4Boxes read_mp4_boxes(const std::string& path, int64_t file_size) {
       for (size_t i = 0; i < pts.size() && i < t.ctts.size(); ++i) pts[i] += t.ctts[i];
       std::sort(pts.begin(), pts.end());
       for (int64_t v : pts)
-        track.pts_us.push_back((v - pts.front()) * 1000000 / static_cast<int64_t>(t.timescale));
+        track.pts_us.push_back(static_cast<int64_t>(  // in double, clamped: no overflow for absurd times
+            std::min(9e18, static_cast<double>(v - pts.front()) * 1e6 / static_cast<double>(t.timescale))));
     }
     if (t.handler == "vide" && !out.video) out.video = track;
     if (t.handler == "soun" && !out.audio) {
