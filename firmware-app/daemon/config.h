@@ -51,6 +51,7 @@ struct Config {
   AudioChoice audio = AudioChoice::Target;
   BlendMethod method = BlendMethod::Seam;
   ColourMode colour = ColourMode::Auto;
+  int core_rings = 2;  // mask face: the source keeps everything this many rings inside the outline
   int crf = 18;
 
   // Audio recorded with the take: "" none, "alsa:<device>" (GStreamer's

@@ -175,6 +175,7 @@ struct Daemon::Impl {
       o.method = parse_blend_method(job.method);
       o.colour = parse_colour_mode(job.colour);
       o.crf = job.crf;
+      o.core_rings = job.core_rings;
       o.quiet = true;
       o.on_progress = [this](const std::string& stage, double fraction) {
         watchdog.alive();
@@ -260,6 +261,7 @@ struct Daemon::Impl {
     job.method = to_string(cfg.method);
     job.colour = to_string(cfg.colour);
     job.crf = cfg.crf;
+    job.core_rings = cfg.core_rings;
     job.created = now_iso8601();
     try {
       save_job(cfg.state_dir, job);  // no record, no crash safety: no take (a full disk says so here)

@@ -189,12 +189,16 @@ double temporal_flicker(const std::vector<cv::Mat>& output, const std::vector<cv
 // target, one frame per output (always `outputs` of them), the mask of frame t
 // (empty = whole frame). flicker(i) = E(output i) / E(target) over the frames
 // so far; it equals temporal_flicker() on the same frames. Errors as there.
+// worst_frame(i): the frame t (≥ 1) whose step from t−1 adds the most to
+// output i's flicker — the largest per-pixel residual above the target's own
+// at that step (−1 before two frames).
 class FlickerMeter {
  public:
   explicit FlickerMeter(int outputs = 1);
   void add(const cv::Mat& target, const std::vector<cv::Mat>& outputs, const cv::Mat& mask = cv::Mat());
   int frames() const { return frames_; }
   double flicker(int output = 0) const;
+  int worst_frame(int output = 0) const;
 
  private:
   int frames_ = 0;
@@ -202,6 +206,8 @@ class FlickerMeter {
   std::vector<cv::Mat> prev_outputs_;
   double target_sum_ = 0, target_count_ = 0;
   std::vector<double> sum_, count_;
+  std::vector<double> worst_excess_;
+  std::vector<int> worst_frame_;
 };
 
 }  // namespace facebooth

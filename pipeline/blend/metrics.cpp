@@ -74,6 +74,8 @@ FlickerMeter::FlickerMeter(int outputs) {
   if (outputs < 1) throw Error("flicker", "need at least one output, got " + std::to_string(outputs));
   sum_.assign(static_cast<size_t>(outputs), 0);
   count_.assign(static_cast<size_t>(outputs), 0);
+  worst_excess_.assign(static_cast<size_t>(outputs), -1.0);
+  worst_frame_.assign(static_cast<size_t>(outputs), -1);
 }
 
 void FlickerMeter::add(const cv::Mat& target, const std::vector<cv::Mat>& outputs, const cv::Mat& mask) {
@@ -97,6 +99,10 @@ void FlickerMeter::add(const cv::Mat& target, const std::vector<cv::Mat>& output
       Residual r;
       accumulate(prev_outputs_[i], outputs[i], flow, mask, r);
       sum_[i] += r.sum, count_[i] += r.count;
+      if (r.count > 0) {
+        const double excess = r.sum / r.count - (tr.count > 0 ? tr.sum / tr.count : 0.0);
+        if (excess > worst_excess_[i]) worst_excess_[i] = excess, worst_frame_[i] = frames_;
+      }
     }
   }
   prev_target_ = target;
@@ -112,6 +118,11 @@ double FlickerMeter::flicker(int output) const {
     throw Error("flicker", "the target does not change inside the mask (nothing to compare with)");
   const size_t i = static_cast<size_t>(output);
   return (sum_[i] / count_[i]) / (target_sum_ / target_count_);
+}
+
+int FlickerMeter::worst_frame(int output) const {
+  if (output < 0 || static_cast<size_t>(output) >= sum_.size()) throw Error("flicker", "no output " + std::to_string(output));
+  return worst_frame_[static_cast<size_t>(output)];
 }
 
 double temporal_flicker(const std::vector<cv::Mat>& output, const std::vector<cv::Mat>& target,

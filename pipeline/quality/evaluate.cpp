@@ -78,6 +78,7 @@ void write_debug(const QualityReport& q, const QualityMeter& meter, const std::s
   if (q.uncovered_worst_frame >= 0) wanted[q.uncovered_worst_frame].push_back("uncovered");
   if (q.seam_worst_frame >= 0) wanted[q.seam_worst_frame].push_back("seam");
   if (q.psnr_background_worst_frame >= 0) wanted[q.psnr_background_worst_frame].push_back("background");
+  if (q.flicker_worst_frame >= 0) wanted[q.flicker_worst_frame].push_back("flicker");
   if (wanted.empty()) return;
   VideoReader result(result_video);
   ClipFrames frames(target);

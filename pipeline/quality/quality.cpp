@@ -354,6 +354,7 @@ QualityReport QualityMeter::finish() const {
   if (o_.flicker && flicker_.frames() >= 2) {
     try {
       q.flicker = flicker_.flicker();
+      q.flicker_worst_frame = flicker_.worst_frame();
     } catch (const Error&) {
       // A perfectly still target has no flicker scale: NaN.
     }
@@ -380,6 +381,7 @@ nlohmann::json to_json(const QualityReport& r) {
   return {{"frames", r.frames},
           {"face_frames", r.face_frames},
           {"flicker", num(r.flicker)},
+          {"flicker_worst_frame", r.flicker_worst_frame},
           {"psnr_face_vs_target", num(r.psnr_face)},
           {"identity", id},
           {"artefacts",

@@ -61,6 +61,9 @@
 //   - flicker: FlickerMeter (blend.h) on half-size frames inside the face
 //     mask, exactly as eval measured it: 1 = as steady as the target. NaN
 //     (JSON null) with < 2 frames or a perfectly still target.
+//     flicker_worst_frame: the result frame whose step from the one before
+//     flickers most above the target's own (FlickerMeter::worst_frame), −1
+//     without flicker.
 //   to_json(): nested objects, NaN as null; the keys `flicker` and
 //   `psnr_face_vs_target` are the ones eval printed before.
 // Cost (the loaded 2-core dev machine): evaluate_result without descriptors
@@ -138,6 +141,7 @@ struct QualityReport {
   int64_t seam_worst_frame = -1;
 
   double flicker = kNaN;
+  int64_t flicker_worst_frame = -1;
   double psnr_face = kNaN;                 // psnr_face_vs_target
   double psnr_background = kNaN;           // pooled over frames
   double psnr_background_min = kNaN;       // worst frame

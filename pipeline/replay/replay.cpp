@@ -31,7 +31,7 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 // The composite stays this many pixels inside what the aligned source covers.
 constexpr int kValidMargin = 2;
 // σ (frames) of the membrane's smoothing in time on the mesh.
-constexpr double kMembraneSigma = 2.0;
+constexpr double kMembraneSigma = 4.0;
 
 // Distance between the eye centres (68-point landmarks 36–41, 42–47), pixels.
 double inter_ocular(const FaceState& f) {

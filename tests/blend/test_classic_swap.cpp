@@ -112,6 +112,18 @@ TEST_CASE("temporal flicker: the target is 1, per-frame brightness noise is > 1.
   CHECK(meter.flicker(2) == Approx(steady).epsilon(1e-12));
   CHECK_THROWS_AS(meter.flicker(3), Error);
   CHECK_THROWS_AS(meter.add(seq.images[0], {seq.images[0]}, masks[0]), Error);
+  // The worst frame: one frame of the target brightened by 40 inside the mask
+  // is where the flicker is (the step into it or out of it).
+  FlickerMeter one(1);
+  CHECK(one.worst_frame() == -1);
+  for (size_t t = 0; t < seq.images.size(); ++t) {
+    cv::Mat x = seq.images[t].clone();
+    if (t == 7) cv::add(x, cv::Scalar(40, 40, 40), x, masks[t]);
+    one.add(seq.images[t], {x}, masks[t]);
+  }
+  INFO("worst flicker frame " << one.worst_frame());
+  CHECK((one.worst_frame() == 7 || one.worst_frame() == 8));
+  CHECK_THROWS_AS(one.worst_frame(1), Error);
 }
 
 TEST_CASE("blend with the mesh fitted to a real face: a lighting change between source and target is blended away") {
