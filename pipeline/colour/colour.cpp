@@ -132,12 +132,20 @@ inline void turn_chroma(cv::Vec3f& lab, const cv::Vec2f& z) {
 
 inline bool is_identity(const cv::Vec2f& z) { return z[0] == 1.0f && z[1] == 0.0f; }
 
-// g·s, one gain for all three channels; highlights roll off softly into 255
-// (a knee at 224) instead of clipping flat, and the hue is kept.
+// g·s, one gain for all three channels, the hue kept. A brightening gain
+// (g > 1) rolls highlights off into 255 instead of clipping them flat: above
+// the knee (224) the brightest channel x = g·max(s) ∈ [224, 255 g] maps by
+// f(x) = 224 + 31 t (1 + c) / (t + c), t = (x − 224) / (255 g − 224),
+// c = 31 / (255 (g − 1)) — f(224) = 224 with slope 1, f(255 g) = 255. g ≤ 1
+// (and g = 1 exactly: a same-person replay) is the plain product.
 inline cv::Vec3f gained(const cv::Vec3f& s, float g) {
   constexpr float kKnee = 224.0f, kRoom = 255.0f - kKnee;
-  const float top = g * std::max({s[0], s[1], s[2]});
-  if (top > kKnee) g *= (kKnee + kRoom * std::tanh((top - kKnee) / kRoom)) / top;
+  const float x = g * std::max({s[0], s[1], s[2]});
+  if (g > 1.0f && x > kKnee) {
+    const float top = 255.0f * g, c = kRoom / (top - 255.0f);
+    const float t = std::min(1.0f, (x - kKnee) / (top - kKnee));
+    g *= (kKnee + kRoom * t * (1 + c) / (t + c)) / x;
+  }
   return s * g;
 }
 

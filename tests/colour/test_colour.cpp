@@ -161,17 +161,23 @@ TEST_CASE("colour: applying a gain keeps the hue where a channel would pass 255,
   const cv::Mat out = apply_gain(img, cover, m.topology(), xy, gain);
   const cv::Vec3b in_face = out.at<cv::Vec3b>(200, 320), hole = out.at<cv::Vec3b>(240, 320),
                   outside = out.at<cv::Vec3b>(5, 5);
-  // 2 × (50, 100, 200) = (100, 200, 400): rolled off to keep red at ≈ 255 → (64, 128, 255), hue kept.
-  CHECK(in_face[2] >= 254);
-  CHECK(std::abs(in_face[0] - 64) <= 1);
-  CHECK(std::abs(in_face[1] - 128) <= 1);
+  // 2 × (50, 100, 200) = (100, 200, 400): red rolled off to f(400) = 253.0
+  // (t = 176/286, c = 31/255), all three scaled alike → (63.3, 126.5, 253.0), hue kept.
+  CHECK(std::abs(in_face[2] - 253) <= 1);
+  CHECK(std::abs(in_face[0] - 63) <= 1);
+  CHECK(std::abs(in_face[1] - 127) <= 1);
   CHECK(hole == cv::Vec3b(50, 100, 200));     // not covered: untouched
   CHECK(outside == cv::Vec3b(50, 100, 200));  // off the mesh: untouched
   GainField one;
   one.gain = {{2, 2, 2}};
   const std::vector<cv::Vec3f> v = apply_gain(std::vector<cv::Vec3f>{{50, 100, 200}}, one);
-  CHECK(v[0][2] == Approx(255).margin(0.5));
-  CHECK(v[0][0] == Approx(63.75).margin(0.25));
+  CHECK(v[0][2] == Approx(253.0).margin(0.1));
+  CHECK(v[0][0] == Approx(63.25).margin(0.05));
+  // A gain of exactly 1 changes nothing, highlights included (a same-person replay).
+  GainField unit;
+  unit.gain = {{1, 1, 1}};
+  const std::vector<cv::Vec3f> same = apply_gain(std::vector<cv::Vec3f>{{240, 250, 255}}, unit);
+  CHECK(same[0] == cv::Vec3f(240, 250, 255));
   // Below the knee (224) the gain is exact.
   const std::vector<cv::Vec3f> low = apply_gain(std::vector<cv::Vec3f>{{50, 60, 100}}, one);
   CHECK(low[0][2] == Approx(200));
