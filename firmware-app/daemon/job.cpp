@@ -60,6 +60,23 @@ void save_job(const std::string& state_dir, const Job& j) {
   write_file_atomically(job_path(state_dir, j.id), o.dump(2) + "\n");
 }
 
+namespace {
+
+// An integer field of a record, within [lo, hi]: a float, a string or a huge
+// number is a bad record, not an undefined conversion.
+int64_t bounded_integer(const json& o, const char* key, int64_t fallback, int64_t lo, int64_t hi,
+                        const std::string& path) {
+  if (!o.contains(key)) return fallback;
+  const json& v = o.at(key);
+  if (!v.is_number_integer()) throw Error(path, std::string("bad job record (") + key + " is not an integer)");
+  if (v.is_number_unsigned() ? v.get<uint64_t>() > static_cast<uint64_t>(hi) : (v.get<int64_t>() < lo || v.get<int64_t>() > hi))
+    throw Error(path, std::string("bad job record (") + key + " is out of range [" + std::to_string(lo) + ", " +
+                          std::to_string(hi) + "])");
+  return v.is_number_unsigned() ? static_cast<int64_t>(v.get<uint64_t>()) : v.get<int64_t>();
+}
+
+}  // namespace
+
 Job load_job(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw Error(path, "cannot read job record");
@@ -78,11 +95,12 @@ Job load_job(const std::string& path) {
     j.audio = op.at("audio").get<std::string>();
     j.method = op.at("method").get<std::string>();
     j.colour = op.value("colour", "auto");
-    j.crf = op.value("crf", 18);
-    j.core_rings = op.value("core_rings", 2);
-    j.frames = o.value("frames", int64_t{0});
-    j.filled_frames = o.value("filled_frames", int64_t{0});
-    j.tracked_live = o.value("tracked_live", int64_t{0});
+    constexpr int64_t kMaxFrames = int64_t{1} << 40;
+    j.crf = static_cast<int>(bounded_integer(op, "crf", 18, 0, 51, path));
+    j.core_rings = static_cast<int>(bounded_integer(op, "core_rings", 2, 0, 20, path));
+    j.frames = bounded_integer(o, "frames", 0, 0, kMaxFrames, path);
+    j.filled_frames = bounded_integer(o, "filled_frames", 0, 0, kMaxFrames, path);
+    j.tracked_live = bounded_integer(o, "tracked_live", 0, 0, kMaxFrames, path);
     j.error = o.value("error", "");
     j.created = o.value("created", "");
     j.finished = o.value("finished", "");

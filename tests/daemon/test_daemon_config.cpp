@@ -238,6 +238,27 @@ TEST_CASE("job records: round trip, unfinished, unique ids", "[daemon][job]") {
 
   test::write_text(job_path(dir, "take-bad"), "{\"id\": 3}");
   CHECK_THROWS_WITH(load_job(job_path(dir, "take-bad")), Catch::Contains("take-bad.json: bad job record"));
+  // Numbers a conversion cannot hold are bad records, not undefined behaviour.
+  {
+    Job ok;
+    ok.id = "take-num";
+    ok.state = Job::State::Done;
+    save_job(dir, ok);
+    const std::string file = job_path(dir, ok.id);
+    const nlohmann::json saved = nlohmann::json::parse(test::read_text(file));
+    const std::vector<std::pair<std::string, std::string>> cases = {
+        {"crf", "crf is not an integer"}, {"core_rings", "core_rings is out of range"}, {"frames", "frames is not an integer"}};
+    for (const auto& [key, message] : cases) {
+      nlohmann::json bad = saved;
+      if (key == "crf") bad["options"]["crf"] = 1e300;
+      if (key == "core_rings") bad["options"]["core_rings"] = 99999999999LL;
+      if (key == "frames") bad["frames"] = "many";
+      test::write_text(file, bad.dump());
+      CHECK_THROWS_WITH(load_job(file), Catch::Contains("take-num.json: bad job record (" + message));
+    }
+    test::write_text(file, saved.dump());
+    CHECK(load_job(file).crf == 18);
+  }
 }
 
 TEST_CASE("status: transitions in the file and in history", "[daemon][status]") {
