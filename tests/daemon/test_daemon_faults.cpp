@@ -404,13 +404,10 @@ TEST_CASE("faceboothd: a take where no face is ever found fails, keeps the take,
   CHECK(s["last_error"] == job.id + ": " + job.error);
 }
 
-// Hidden ([.]) for now: on the 17:48 tree it found the queued-presses defect
-// (the take stopped at 0 frames; fixed in the recorder); on the 18:31 tree it
-// crashed in the take's quality report (SIGSEGV in ~FlickerMeter inside
-// evaluate_result, as faceboothd under gdb did), not in this path — likely
-// objects built against two versions of blend.h (changed mid-build). Unhide
-// after a run on a clean build. Run it by name.
-TEST_CASE("faceboothd: a bouncing press starts one take, which records in full", "[.][daemon][faults][trigger]") {
+// On the 17:48 tree this found the queued-presses defect (the take stopped
+// at 0 frames; fixed in the recorder). A crash in the quality report seen
+// once was objects built against two versions of blend.h; a clean build passes.
+TEST_CASE("faceboothd: a bouncing press starts one take, which records in full", "[daemon][faults][trigger]") {
   const std::string dir = fresh_dir("bounce-run");
   const FixtureClips& clips = fixture_clips(320, 320, 90);
   daemon::Config cfg = booth(dir, "file:" + clips.source + "?pace=fast", "[take]\nlength_s = 1\n");
