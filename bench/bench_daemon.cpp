@@ -16,6 +16,7 @@
 
 #include "firmware-app/daemon/config.h"
 #include "firmware-app/daemon/daemon.h"
+#include "bench/bench_fixture.h"
 #include "fixtures/fixtures.h"
 #include "pipeline/common/paths.h"
 #include "pipeline/media/media.h"
@@ -36,21 +37,7 @@ int main(int argc, char** argv) {
     const fs::path dir = fs::temp_directory_path() / ("facebooth-bench-daemon-" + std::to_string(getpid()));
     fs::create_directories(dir);
     LandmarkDetector detector;
-    fixtures::FixtureSpec spec;
-    spec.width = width;
-    spec.height = height;
-    spec.frames = frames;
-    spec.fps = 30;
-    const fixtures::Pair pair = fixtures::generate_pair(spec, 0.1 * (frames - 1) / spec.fps, detector);
-    for (const auto* q : {&pair.source, &pair.target}) {
-      VideoWriterOptions o;
-      o.fps = spec.fps;
-      VideoWriter w((dir / (q == &pair.source ? "source.mp4" : "target.mp4")).string(), width, height, o);
-      for (const auto& img : q->images) w.write(img);
-      w.finish();
-    }
-    const FaceModel model = FaceModel::load(FaceModel::default_path());
-    prepare_target((dir / "target.mp4").string(), (dir / "prepared").string(), model, detector);
+    bench::write_fixture_clips(dir, width, height, frames, detector);
     std::FILE* f = std::fopen((dir / "presses.txt").c_str(), "w");
     std::fclose(f);
 

@@ -25,6 +25,7 @@
 #include "capture/clock.h"
 #include "firmware-app/daemon/config.h"
 #include "firmware-app/daemon/daemon.h"
+#include "bench/bench_fixture.h"
 #include "fixtures/fixtures.h"
 #include "pipeline/media/media.h"
 #include "pipeline/model/model.h"
@@ -84,21 +85,7 @@ int main(int argc, char** argv) {
     fs::create_directories(dir);
     {
       LandmarkDetector detector;
-      fixtures::FixtureSpec spec;
-      spec.width = size;
-      spec.height = size;
-      spec.frames = frames;
-      spec.fps = 30;
-      const fixtures::Pair pair = fixtures::generate_pair(spec, 0.1 * (frames - 1) / spec.fps, detector);
-      for (const auto* q : {&pair.source, &pair.target}) {
-        VideoWriterOptions o;
-        o.fps = spec.fps;
-        VideoWriter w((dir / (q == &pair.source ? "source.mp4" : "target.mp4")).string(), size, size, o);
-        for (const auto& img : q->images) w.write(img);
-        w.finish();
-      }
-      const FaceModel model = FaceModel::load(FaceModel::default_path());
-      prepare_target((dir / "target.mp4").string(), (dir / "prepared").string(), model, detector);
+      bench::write_fixture_clips(dir, size, size, frames, detector);
     }
     std::ofstream(dir / "presses.txt").flush();
     // The camera loops the source, so any take length works.
