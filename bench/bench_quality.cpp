@@ -170,7 +170,7 @@ int main(int argc, char** argv) try {
                           {"worst_frames",
                            {{"artefacts", r.artefacts_worst_frame}, {"uncovered", r.uncovered_worst_frame},
                             {"seam", r.seam_worst_frame}, {"background", r.psnr_background_worst_frame},
-                            {"flicker", r.flicker_worst_frame}}},
+                            {"flicker", r.flicker_worst_frame}, {"identity", r.identity_worst_frame}}},
                           {"replay_metrics", rr.metrics}};
       if (p.first == p.second) j["psnr_face_vs_target"] = q.at("psnr_face_vs_target");
       std::printf("%s\n", j.dump().c_str());

@@ -35,7 +35,8 @@ struct ReplayArgs {
   CommonArgs c;
   std::string source, target, output, mask = "face", retime = "source", audio = "target", method = "seam", debug;
   std::string colour = "auto";
-  int core_rings = 2;
+  std::string membrane = "ratio";
+  int core_rings = 1;
   bool json = false, compare = false;
 };
 
@@ -66,6 +67,7 @@ void run_replay(const ReplayArgs& a) {
   o.audio = parse_audio_choice(a.audio);
   o.method = parse_blend_method(a.method);
   o.colour = parse_colour_mode(a.colour);
+  o.membrane = parse_membrane_kind(a.membrane);
   if (a.core_rings < 0) throw Error("--core-rings " + std::to_string(a.core_rings), "must be 0 or more");
   o.core_rings = a.core_rings;
   o.debug_dir = a.debug;
@@ -225,9 +227,10 @@ void run_eval(const EvalArgs& a) {
   std::printf("%s: %lld frames, %lld with a face\n", a.result.c_str(), static_cast<long long>(r.frames),
               static_cast<long long>(r.face_frames));
   if (r.identity)
-    std::printf("  identity: distance to source %s, to target %s, nearer the source on %s of %lld frames (min margin %s)\n",
+    std::printf("  identity: distance to source %s, to target %s, nearer the source on %s of %lld frames (min margin %s at frame %lld)\n",
                 f(r.distance_to_source).c_str(), f(r.distance_to_target).c_str(), f(r.nearer_source_fraction).c_str(),
-                static_cast<long long>(r.identity_frames), f(r.min_margin).c_str());
+                static_cast<long long>(r.identity_frames), f(r.min_margin).c_str(),
+                static_cast<long long>(r.identity_worst_frame));
   else
     std::printf("  identity: unavailable (%s)\n", r.identity_note.c_str());
   std::printf("  artefacts: %s px a frame (%lld in all%s); uncovered: %s px a frame (%lld in all)\n",
@@ -269,8 +272,11 @@ void add_replay_commands(CLI::App& app) {
     cmd->add_option("--audio", a->audio, "target | source | none");
     cmd->add_option("--method", a->method, "seam (the paper) | mask | frame | classic (comparators)");
     cmd->add_option("--colour", a->colour, "auto (match the source's colour and lighting to the target) | off");
+    cmd->add_option("--membrane", a->membrane,
+                    "ratio (the seam's residual corrects brightness ratios: features keep their contrast) | additive "
+                    "(the paper's)");
     cmd->add_option("--core-rings", a->core_rings,
-                    "mask face: the source also keeps everything this many rings inside the outline (2; 0 = features only, "
+                    "mask face: the source also keeps everything this many rings inside the outline (1; 0 = features only, "
                     "for two takes of one person)");
     cmd->add_flag("--compare", a->compare, "run all four methods; the others go to OUTPUT.<method>.mp4");
     cmd->add_option("--debug", a->debug, "folder for debug PNGs (seam, aligned source, membrane, retime plot)");

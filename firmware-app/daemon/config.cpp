@@ -27,7 +27,7 @@ const std::map<std::string, std::set<std::string>>& schema() {
       {"targets", {"folders", "active"}},
       {"take", {"length_s", "track_queue_frames"}},
       {"paths", {"output", "state", "model", "predictor"}},
-      {"replay", {"mask", "retime", "audio", "method", "colour", "core_rings", "crf"}},
+      {"replay", {"mask", "retime", "audio", "method", "colour", "membrane", "core_rings", "crf"}},
       {"audio", {"capture"}},
       {"status", {"listen"}},
   };
@@ -218,6 +218,7 @@ Config parse_config(const std::string& text, const std::string& name) {
   r.choice("replay", "audio", c.audio, parse_audio_choice);
   r.choice("replay", "method", c.method, parse_blend_method);
   r.choice("replay", "colour", c.colour, parse_colour_mode);
+  r.choice("replay", "membrane", c.membrane, parse_membrane_kind);
   r.integer("replay", "core_rings", c.core_rings, 0, 20);
   r.integer("replay", "crf", c.crf, 0, 51);
 

@@ -51,7 +51,8 @@ struct Config {
   AudioChoice audio = AudioChoice::Target;
   BlendMethod method = BlendMethod::Seam;
   ColourMode colour = ColourMode::Auto;
-  int core_rings = 2;  // mask face: the source keeps everything this many rings inside the outline
+  MembraneKind membrane = MembraneKind::Ratio;
+  int core_rings = 1;  // mask face: the source keeps everything this many rings inside the outline
   int crf = 18;
 
   // Audio recorded with the take: "" none, "alsa:<device>" (GStreamer's

@@ -174,6 +174,7 @@ struct Daemon::Impl {
       o.audio = parse_audio_choice(job.audio);
       o.method = parse_blend_method(job.method);
       o.colour = parse_colour_mode(job.colour);
+      o.membrane = parse_membrane_kind(job.membrane);
       o.crf = job.crf;
       o.core_rings = job.core_rings;
       o.quiet = true;
@@ -260,6 +261,7 @@ struct Daemon::Impl {
     job.audio = audio_name(cfg.audio);
     job.method = to_string(cfg.method);
     job.colour = to_string(cfg.colour);
+    job.membrane = to_string(cfg.membrane);
     job.crf = cfg.crf;
     job.core_rings = cfg.core_rings;
     job.created = now_iso8601();

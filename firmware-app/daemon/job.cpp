@@ -50,7 +50,7 @@ void save_job(const std::string& state_dir, const Job& j) {
                   {"take", j.take},        {"track", j.track},
                   {"target", j.target},    {"output", j.output},
                   {"options", {{"mask", j.mask}, {"retime", j.retime}, {"audio", j.audio}, {"method", j.method},
-                               {"colour", j.colour}, {"core_rings", j.core_rings}, {"crf", j.crf}}},
+                               {"colour", j.colour}, {"membrane", j.membrane}, {"core_rings", j.core_rings}, {"crf", j.crf}}},
                   {"frames", j.frames},    {"filled_frames", j.filled_frames},
                   {"tracked_live", j.tracked_live},
                   {"error", j.error},      {"created", j.created},
@@ -95,9 +95,10 @@ Job load_job(const std::string& path) {
     j.audio = op.at("audio").get<std::string>();
     j.method = op.at("method").get<std::string>();
     j.colour = op.value("colour", "auto");
+    j.membrane = op.value("membrane", "ratio");
     constexpr int64_t kMaxFrames = int64_t{1} << 40;
     j.crf = static_cast<int>(bounded_integer(op, "crf", 18, 0, 51, path));
-    j.core_rings = static_cast<int>(bounded_integer(op, "core_rings", 2, 0, 20, path));
+    j.core_rings = static_cast<int>(bounded_integer(op, "core_rings", 1, 0, 20, path));
     j.frames = bounded_integer(o, "frames", 0, 0, kMaxFrames, path);
     j.filled_frames = bounded_integer(o, "filled_frames", 0, 0, kMaxFrames, path);
     j.tracked_live = bounded_integer(o, "tracked_live", 0, 0, kMaxFrames, path);

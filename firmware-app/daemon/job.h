@@ -38,9 +38,9 @@ struct Job {
   std::string target;  // prepared target folder
   std::string output;  // result video
   // Replay options as config strings (parse_* in replay.h).
-  std::string mask, retime, audio, method, colour = "auto";
+  std::string mask, retime, audio, method, colour = "auto", membrane = "ratio";
   int crf = 18;
-  int core_rings = 2;
+  int core_rings = 1;
   int64_t frames = 0;          // recorded
   int64_t filled_frames = 0;   // camera drops filled by repeating the last frame
   int64_t tracked_live = 0;    // frames tracked during the take (the rest from the file)

@@ -16,7 +16,12 @@
 //   - blend_frame(): d_k = I_T(p_k) − I_S(p_k) at the visible seam vertices
 //     (BlendInput::seam_difference when given — robust patch medians —, else
 //     each a 3×3 mean of bilinear samples at ±sample_step px, so a linear
-//     colour field is sampled exactly and pixel noise is averaged). The d_k
+//     colour field is sampled exactly and pixel noise is averaged); with
+//     MembraneKind::Ratio (the default) d_k = L·ln((I_T + ε)/(I_S + ε)) and
+//     every "S + r" below reads (S + ε)·exp(r/L) − ε (see MembraneKind).
+//     Where BlendInput::seam_trusted marks a d_k untrusted (hair, a shadow:
+//     not skin in one of the images), it is bridged linearly from the nearest
+//     trusted ones along its loop before anything else. The d_k
 //     are robust along the seam (a Hampel filter): a channel further than
 //     max(10 levels, 3 robust σ) from the median of the 2·seam_median+1 values
 //     around it on its loop takes that median, so one outlier vertex — hair,
@@ -29,13 +34,14 @@
 //     channel to [min_k d_k, max_k d_k] (MVC weights go negative in concave
 //     polygons; the membrane never exceeds what the seam differences
 //     explain), r interpolated barycentrically across each region triangle,
-//     out = S + r composited into T with an inward feather: α = min(1,
+//     out = S + r (or the ratio form) composited into T with an inward feather: α = min(1,
 //     dist/(feather_px + 1)) with dist the chessboard distance to the nearest
 //     pixel outside the region (1 on its edge; the frame edge does not
 //     count), so pixels outside `region` are the target's bit for bit. Where
 //     S + r would leave [0, 255] in a channel, r is shortened (the same factor
 //     in all three) so the pixel stays in range with S's hue, never clipped
-//     per channel. The region is the union of the triangles whose three
+//     per channel (the ratio form: r shortened alike so that no channel passes
+//     255). The region is the union of the triangles whose three
 //     vertices are source-labelled and visible (pixel centres at integer
 //     coordinates), AND BlendInput::valid: no pixel the aligned source does
 //     not cover is composited. Where S ≡ T the output is T exactly; where
@@ -59,6 +65,7 @@
 
 #include <array>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -85,7 +92,24 @@ Eigen::VectorXd mean_value_coordinates(const Eigen::Vector2d& x,
 
 // --- blending ----------------------------------------------------------------
 
+// How the membrane corrects the source (see blend_frame()). Additive is the
+// paper's (Farbman et al.): out = S + r. Ratio corrects brightness ratios
+// instead: out = (S + ε)·exp(r / L) − ε, r interpolating L·ln((T + ε)/(S + ε)):
+// a lighting difference is a factor, so a seam 40 levels brighter lifts dark
+// brows, lashes and lips by a fraction of that, not by 40 — the features keep
+// their contrast (and the face its identity) instead of washing out.
+enum class MembraneKind { Additive, Ratio };
+MembraneKind parse_membrane_kind(const std::string& s);  // "ratio" | "additive"
+const char* to_string(MembraneKind k);
+constexpr double kRatioEpsilon = 16;   // ε, 8-bit levels: keeps ratios of near-black pixels tame
+constexpr double kRatioUnits = 128;    // L: a ratio membrane of 10 is ≈ 10 levels at mid-grey
+
+// d_k for every vertex: T − S (additive) or L·ln((T + ε)/(S + ε)) (ratio), per channel.
+std::vector<cv::Vec3f> seam_differences(const std::vector<cv::Vec3f>& target, const std::vector<cv::Vec3f>& source,
+                                        MembraneKind kind);
+
 struct BlendOptions {
+  MembraneKind membrane = MembraneKind::Ratio;
   float feather_px = 2;    // inward ramp width of the composite (0 = hard edge)
   float sample_step = 1;   // seam colour = mean of 3×3 bilinear samples this far apart (0 = one sample)
   int seam_median = 3;     // outliers judged against ±this many neighbours along the seam loop (0 = off)
@@ -113,6 +137,13 @@ struct BlendInput {
   // module); when given they are d_k at the seam vertices instead of the 3×3
   // bilinear means. Vertices on the seam must have one.
   std::vector<cv::Vec3f> seam_difference;
+  // K flags: the seam difference at this vertex can be trusted (both images
+  // show the face's skin there, colour.h skin_like()); empty = all. Along
+  // each seam loop an untrusted d_k is replaced by the linear interpolation
+  // of the nearest trusted ones on either side — the source's hair across a
+  // forehead corner or the target's shadowed jaw line then cannot lift the
+  // brows or darken a cheek. A loop with no trusted vertex keeps its own.
+  std::vector<uint8_t> seam_trusted;
   // K membrane values r(v) to use as they are (e.g. vertex_membrane() smoothed
   // in time); empty = computed here from the seam.
   std::vector<cv::Vec3f> vertex_membrane;

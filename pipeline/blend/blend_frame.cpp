@@ -127,6 +127,29 @@ std::vector<std::vector<int32_t>> source_region_loops(const Topology& topology,
   return loops;
 }
 
+MembraneKind parse_membrane_kind(const std::string& s) {
+  if (s == "ratio") return MembraneKind::Ratio;
+  if (s == "additive") return MembraneKind::Additive;
+  throw Error("membrane \"" + s + "\"", "unknown kind (ratio | additive)");
+}
+
+const char* to_string(MembraneKind k) { return k == MembraneKind::Ratio ? "ratio" : "additive"; }
+
+std::vector<cv::Vec3f> seam_differences(const std::vector<cv::Vec3f>& target, const std::vector<cv::Vec3f>& source,
+                                        MembraneKind kind) {
+  if (target.size() != source.size())
+    throw Error("blend", std::to_string(target.size()) + " target colours for " + std::to_string(source.size()) +
+                             " source colours");
+  std::vector<cv::Vec3f> d(target.size());
+  for (size_t v = 0; v < d.size(); ++v)
+    for (int c = 0; c < 3; ++c)
+      d[v][c] = kind == MembraneKind::Additive
+                    ? target[v][c] - source[v][c]
+                    : static_cast<float>(kRatioUnits * std::log((std::max(0.0f, target[v][c]) + kRatioEpsilon) /
+                                                                (std::max(0.0f, source[v][c]) + kRatioEpsilon)));
+  return d;
+}
+
 VertexMembrane vertex_membrane(const BlendInput& in, const BlendOptions& options) {
   check_input(in, in.seam_difference.empty());
   const Topology& topo = *in.topology;
@@ -178,8 +201,36 @@ VertexMembrane vertex_membrane(const BlendInput& in, const BlendOptions& options
         continue;
       }
       const Eigen::Vector2d p = pos(v);
-      loop_d.push_back(neighbourhood_mean(in.target, p.x(), p.y(), options.sample_step) -
-                       neighbourhood_mean(in.aligned_source, p.x(), p.y(), options.sample_step));
+      const Eigen::Vector3d t = neighbourhood_mean(in.target, p.x(), p.y(), options.sample_step);
+      const Eigen::Vector3d s = neighbourhood_mean(in.aligned_source, p.x(), p.y(), options.sample_step);
+      if (options.membrane == MembraneKind::Additive) {
+        loop_d.push_back(t - s);
+      } else {
+        Eigen::Vector3d q;
+        for (int c = 0; c < 3; ++c) q(c) = kRatioUnits * std::log((t(c) + kRatioEpsilon) / (s(c) + kRatioEpsilon));
+        loop_d.push_back(q);
+      }
+    }
+    if (!in.seam_trusted.empty()) {
+      if (in.seam_trusted.size() != k)
+        throw Error("blend", std::to_string(in.seam_trusted.size()) + " trust flags for " + std::to_string(k) +
+                                 " vertices");
+      std::vector<size_t> good;
+      for (size_t i = 0; i < ids.size(); ++i)
+        if (in.seam_trusted[static_cast<size_t>(ids[i])]) good.push_back(i);
+      if (!good.empty() && good.size() < ids.size()) {
+        const size_t n = ids.size();
+        std::vector<Eigen::Vector3d> filled = loop_d;
+        for (size_t g = 0; g < good.size(); ++g) {  // the untrusted run after good[g], up to the next trusted one
+          const size_t a = good[g], b = good[(g + 1) % good.size()];
+          const size_t gap = (b + n - a) % n == 0 ? n : (b + n - a) % n;
+          for (size_t j = 1; j < gap; ++j) {
+            const double t = static_cast<double>(j) / static_cast<double>(gap);
+            filled[(a + j) % n] = (1 - t) * loop_d[a] + t * loop_d[b];
+          }
+        }
+        loop_d = std::move(filled);
+      }
     }
     // Robust along the loop (a Hampel filter): per channel, a value further
     // than max(kOutlier, 3 MAD·1.48) from the median of the window around it
@@ -307,17 +358,31 @@ BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
     for (int x = roi.x; x < roi.x + roi.width; ++x) {
       if (!g[x]) continue;
       const float alpha = dr ? std::min(1.0f, static_cast<float>(dr[x - roi.x]) / ramp) : 1.0f;
-      // S + r kept in range with S's hue: shorten r alike in all channels.
+      // The corrected source kept in range with S's hue: shorten r alike in
+      // all channels.
       float scale = 1;
-      for (int c = 0; c < 3; ++c) {
-        const float sc = s[x][c], mc = m[x][c];
-        if (sc + mc > 255.0f && mc > 0) scale = std::min(scale, (255.0f - sc) / mc);
-        if (sc + mc < 0.0f && mc < 0) scale = std::min(scale, -sc / mc);
+      cv::Vec3f blended;
+      if (options.membrane == MembraneKind::Additive) {
+        for (int c = 0; c < 3; ++c) {
+          const float sc = s[x][c], mc = m[x][c];
+          if (sc + mc > 255.0f && mc > 0) scale = std::min(scale, (255.0f - sc) / mc);
+          if (sc + mc < 0.0f && mc < 0) scale = std::min(scale, -sc / mc);
+        }
+        for (int c = 0; c < 3; ++c) blended[c] = static_cast<float>(s[x][c]) + scale * m[x][c];
+      } else {
+        // (S + ε)·exp(r/L) − ε ≤ 255 ⇔ r ≤ L·ln((255 + ε)/(S + ε)); ≥ 0 always
+        // holds for ε > 0 only when exp(r/L) ≥ ε/(S + ε).
+        constexpr float eps = static_cast<float>(kRatioEpsilon), units = static_cast<float>(kRatioUnits);
+        for (int c = 0; c < 3; ++c) {
+          const float sc = s[x][c] + eps, mc = m[x][c];
+          const float hi = units * std::log((255.0f + eps) / sc), lo = units * std::log(eps / sc);
+          if (mc > hi && mc > 0) scale = std::min(scale, hi / mc);
+          if (mc < lo && mc < 0) scale = std::min(scale, lo / mc);
+        }
+        for (int c = 0; c < 3; ++c)
+          blended[c] = (static_cast<float>(s[x][c]) + eps) * std::exp(scale * m[x][c] / units) - eps;
       }
-      for (int c = 0; c < 3; ++c) {
-        const float blended = static_cast<float>(s[x][c]) + scale * m[x][c];
-        o[x][c] = cv::saturate_cast<uint8_t>(o[x][c] + alpha * (blended - o[x][c]));
-      }
+      for (int c = 0; c < 3; ++c) o[x][c] = cv::saturate_cast<uint8_t>(o[x][c] + alpha * (blended[c] - o[x][c]));
     }
   }
   return out;

@@ -366,4 +366,29 @@ cv::Mat draw_gain(const cv::Mat& target, const Topology& topo, const Eigen::Matr
   return out;
 }
 
+std::vector<uint8_t> skin_like(const VertexColours& colours, const std::vector<uint8_t>& skin, double min_luma_ratio,
+                               double min_chroma) {
+  const size_t k = colours.colour.size();
+  if (colours.valid.size() != k || skin.size() != k) throw Error("colour", "colours, valid flags and skin sizes differ");
+  std::vector<uint8_t> out(k, 0);
+  std::vector<cv::Vec3f> lab = colours.colour;
+  to_lab(lab);
+  std::vector<double> l, a, b;
+  for (size_t v = 0; v < k; ++v)
+    if (colours.valid[v] && skin[v]) l.push_back(luma(colours.colour[v])), a.push_back(lab[v][1]), b.push_back(lab[v][2]);
+  if (l.size() < 12) return out;
+  auto median = [](std::vector<double> x) {
+    std::nth_element(x.begin(), x.begin() + static_cast<long>(x.size() / 2), x.end());
+    return x[x.size() / 2];
+  };
+  const double ml = median(l), ma = median(a), mb = median(b);
+  std::vector<double> dev;
+  for (size_t i = 0; i < a.size(); ++i) dev.push_back(std::hypot(a[i] - ma, b[i] - mb));
+  const double reach = std::max(min_chroma, 3 * 1.4826 * median(dev));
+  for (size_t v = 0; v < k; ++v)
+    out[v] = colours.valid[v] && luma(colours.colour[v]) >= min_luma_ratio * ml &&
+             std::hypot(lab[v][1] - ma, lab[v][2] - mb) <= reach;
+  return out;
+}
+
 }  // namespace facebooth

@@ -93,6 +93,16 @@ int sample_radius(double iod_px);
 
 std::vector<uint8_t> skin_vertices(const FaceModel& model);
 
+// Which sampled vertices look like this face's skin in this frame: valid, a
+// luma at least `min_luma_ratio` of the median luma of the valid `skin`
+// vertices, and a CIE Lab chroma within max(min_chroma, 3 robust σ) of their
+// median chroma. Hair across the forehead, a shadowed jaw line, the
+// background past the cheek fail; the skin under a light from one side
+// passes. All zeros when fewer than 12 skin vertices are valid. The membrane
+// trusts seam differences only where both images pass (blend.h).
+std::vector<uint8_t> skin_like(const VertexColours& colours, const std::vector<uint8_t>& skin,
+                               double min_luma_ratio = 0.6, double min_chroma = 8);
+
 struct ColourOptions {
   double smoothness = 2;     // μ: larger = smoother field
   double time_sigma = 15;    // frames, smooth_gains_in_time

@@ -309,7 +309,7 @@ QualityReport QualityMeter::finish() const {
       if (!r.descriptor) continue;
       const double a = descriptor_distance(*r.descriptor, s), b = descriptor_distance(*r.descriptor, tg);
       ds += a, dt += b, nearer += a < b;
-      margin = std::min(margin, b - a);
+      if (b - a < margin) margin = b - a, q.identity_worst_frame = r.index;
       ++q.identity_frames;
     }
     if (q.identity_frames == 0) {
@@ -374,6 +374,7 @@ nlohmann::json to_json(const QualityReport& r) {
     id["distance_to_target"] = num(r.distance_to_target);
     id["nearer_source_fraction"] = num(r.nearer_source_fraction);
     id["min_margin"] = num(r.min_margin);
+    id["worst_frame"] = r.identity_worst_frame;
     id["reference_distance"] = num(r.reference_distance);
   } else {
     id["note"] = r.identity_note;

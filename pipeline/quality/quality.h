@@ -128,6 +128,7 @@ struct QualityReport {
   double distance_to_source = kNaN, distance_to_target = kNaN;  // means over identity frames
   double nearer_source_fraction = kNaN;  // share of identity frames with d_s < d_t
   double min_margin = kNaN;              // min (d_t − d_s); > 0: all nearer the source
+  int64_t identity_worst_frame = -1;     // the result frame of min_margin
   double reference_distance = kNaN;      // source reference ↔ target reference (how different the people are)
 
   bool source_colours = false;  // artefacts judged against both inputs (else the target's alone)

@@ -202,7 +202,9 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   std::vector<GainField> gains(T);
   std::vector<Eigen::Matrix2Xf> xy(T);
   std::vector<std::vector<uint8_t>> visible(T);
+  std::vector<std::vector<uint8_t>> trusted(T);  // seam differences the membrane may use (skin in both)
   const std::vector<uint8_t> skin = skin_vertices(model);
+  const std::vector<int32_t> features = default_core(model);  // never taken for an occluder, even dark
   double align_s = 0;
   for (size_t k = 0; k < T; ++k) {
     const cv::Mat& timg = target.frames[static_cast<size_t>(pairs[k].target)].image;
@@ -218,12 +220,22 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
       for (size_t v = 0; v < act.size(); ++v) want[v] = (mask[v] || skin[v]) && a.visible[v];
       const VertexColours sc = robust_vertex_colours(a.image, valid_source(a, kValidMargin), a.target_xy, want, radius);
       const VertexColours tc = robust_vertex_colours(timg, cv::Mat(), a.target_xy, want, radius);
-      // A vertex takes part only where the aligned source is valid around it:
-      // the seam's hard labels then never put an uncovered vertex on the source side.
-      for (size_t v = 0; v < act.size(); ++v) act[v] = mask[v] && a.visible[v] && sc.valid[v] && tc.valid[v];
+      // A vertex takes part only where the aligned source is valid around it
+      // and shows the source's face, not something over it: the seam's hard
+      // labels then never put an uncovered vertex, or the source's hair across
+      // a forehead corner, on the source side.
+      const std::vector<uint8_t> source_skin = skin_like(sc, skin);
+      const bool judged = std::find(source_skin.begin(), source_skin.end(), 1) != source_skin.end();
+      const std::vector<uint8_t> over =
+          judged ? occluded_from_outside(topo, source_skin, skin, features) : std::vector<uint8_t>(act.size(), 0);
+      for (size_t v = 0; v < act.size(); ++v)
+        act[v] = mask[v] && a.visible[v] && sc.valid[v] && tc.valid[v] && !over[v];
       if (o.colour == ColourMode::Auto) gains[k] = gain_field(topo, sc, tc, skin);
       problem.source[k] = sc.colour;
       problem.target[k] = tc.colour;
+      trusted[k] = source_skin;
+      const std::vector<uint8_t> target_skin = skin_like(tc, skin);
+      for (size_t v = 0; v < act.size(); ++v) trusted[k][v] = trusted[k][v] && target_skin[v];
       xy[k] = a.target_xy;
       visible[k] = a.visible;
       if (o.mask == "face") {  // the target's brows, eyes, nose and mouth always under the source
@@ -266,10 +278,11 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
       in.xy = xy[k];
       in.visible = visible[k];
       in.source_label = labels.source[k];
-      in.seam_difference.resize(problem.target[k].size());
-      for (size_t v = 0; v < in.seam_difference.size(); ++v)
-        in.seam_difference[v] = problem.target[k][v] - problem.source[k][v];
-      membranes[k] = vertex_membrane(in);
+      BlendOptions bo;
+      bo.membrane = o.membrane;
+      in.seam_difference = seam_differences(problem.target[k], problem.source[k], o.membrane);
+      in.seam_trusted = trusted[k];
+      membranes[k] = vertex_membrane(in, bo);
     }
     smooth_membrane_in_time(membranes, kMembraneSigma);
   }
@@ -338,6 +351,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
           in.valid = valid_source(a, kValidMargin);
           in.vertex_membrane = membranes[k].r;
           BlendOptions bo;  // the feather grows with the face: a residual step is spread, not shown
+          bo.membrane = o.membrane;
           bo.feather_px = static_cast<float>(
               std::clamp(0.06 * inter_ocular(target.track.frames[static_cast<size_t>(pairs[k].target)]), 2.0, 10.0));
           BlendOutput b = blend_frame(in, bo);

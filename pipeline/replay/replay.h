@@ -22,7 +22,11 @@
 //     people (issue 11): the aligned source is colour- and light-matched to the
 //     target first (ColourMode::Auto, pipeline/colour); only pixels the aligned
 //     source covers (less 2 px) are composited and only vertices with a valid
-//     patch take part; seam colours are patch medians; the membrane is robust,
+//     patch take part, less what covers the source's face from outside it
+//     (its hair across a forehead corner or a cheek: occluded_from_outside on
+//     skin_like samples), which stays the target's; seam colours are patch
+//     medians; the membrane is robust, trusts only seam vertices where both
+//     faces show skin, is a brightness ratio by default (MembraneKind),
 //     bounded and smoothed in time on the mesh; the face mask's core is the
 //     brows, eyes, nose and mouth (default_core), the target's own features in
 //     each frame (target_feature_core) and everything core_rings rings inside
@@ -48,6 +52,7 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/blend/blend.h"
 #include "pipeline/colour/colour.h"
 #include "pipeline/common/frame.h"
 #include "pipeline/landmarks/landmarks.h"
@@ -72,11 +77,12 @@ struct ReplayOptions {
   AudioChoice audio = AudioChoice::Target;
   BlendMethod method = BlendMethod::Seam;
   ColourMode colour = ColourMode::Auto;  // colour and lighting transfer before the seam (colour.h)
+  MembraneKind membrane = MembraneKind::Ratio;  // how the seam's residual is spread (blend.h)
   // Mask "face": the core also holds every vertex this many rings inside the
   // outline (2: a different person's face, the seam only in the outer rings;
   // 0: only the features, the seam free to find where two takes of one
   // person agree — a multi-take montage).
-  int core_rings = 2;
+  int core_rings = 1;
   std::string debug_dir;      // empty: no debug PNGs
   int crf = 18;
   bool quiet = false;         // no progress lines

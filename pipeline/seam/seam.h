@@ -115,7 +115,7 @@ std::vector<cv::Vec3f> sample_colours(const cv::Mat& bgr, const Eigen::Matrix2Xf
 
 // A default core for source_hard: the vertices inside the convex hull of the
 // brow, nose, eye and mouth landmarks (68-point 17–67), the brows lifted by
-// half their distance to the eyes, in the mean face's model (x, y) — the features a replacement must bring across, brows
+// a quarter of their distance to the eyes, in the mean face's model (x, y) — the features a replacement must bring across, brows
 // included (a seam between brow and eye left the target's brows over the
 // source's eyes: a different person's brows read as the wrong expression);
 // forehead, cheeks and jaw are left to the seam — minus the boundary loop and
@@ -130,6 +130,20 @@ std::vector<int32_t> default_core(const FaceModel& model);
 // or the target's moustache beside the source's mouth, cannot happen).
 std::vector<int32_t> target_feature_core(const Eigen::Matrix2Xf& xy, const std::vector<uint8_t>& allowed,
                                          const std::array<cv::Point2f, 68>& target_landmarks);
+
+// Something over the source's face that reaches in from outside it — hair
+// across a forehead corner or a cheek, a hand at the jaw: the vertices that
+// do not look like skin (`looks_like_skin`, colour.h skin_like()) and are
+// connected to the mesh's boundary loop through such vertices, walking only
+// over the model's skin vertices (`skin`) and the boundary loop with its
+// one-ring, never over `features` (e.g. default_core: the brows — lifted —,
+// eyes, nose and lips; empty = none). Dark features and a dark patch inside
+// the face (a mole, a shadow) are not taken, nor a brow that hair touches; a
+// beard that reaches the jaw line is. K flags; the caller keeps them on the
+// target side.
+std::vector<uint8_t> occluded_from_outside(const Topology& topology, const std::vector<uint8_t>& looks_like_skin,
+                                           const std::vector<uint8_t>& skin,
+                                           const std::vector<int32_t>& features = {});
 
 // Debug picture (the paper's Fig. 5) over a copy of `frame` (8-bit BGR): the
 // source region tinted, the mask boundary (boundary of the active vertices'

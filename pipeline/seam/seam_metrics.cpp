@@ -142,4 +142,40 @@ std::vector<int32_t> target_feature_core(const Eigen::Matrix2Xf& xy, const std::
   return core;
 }
 
+std::vector<uint8_t> occluded_from_outside(const Topology& topo, const std::vector<uint8_t>& looks_like_skin,
+                                           const std::vector<uint8_t>& skin, const std::vector<int32_t>& features) {
+  const size_t k = looks_like_skin.size();
+  if (skin.size() != k) throw Error("seam problem", "skin flags do not match the vertices");
+  std::vector<uint8_t> walkable = skin;
+  {
+    std::vector<uint8_t> loop(k, 0);
+    for (int32_t v : topo.boundary_loop)
+      if (static_cast<size_t>(v) < k) loop[static_cast<size_t>(v)] = 1;
+    for (const auto& t : topo.triangles)
+      if (loop[static_cast<size_t>(t[0])] || loop[static_cast<size_t>(t[1])] || loop[static_cast<size_t>(t[2])])
+        for (int32_t v : t) walkable[static_cast<size_t>(v)] = 1;
+    for (int32_t v : features)
+      if (v >= 0 && static_cast<size_t>(v) < k) walkable[static_cast<size_t>(v)] = 0;
+  }
+  std::vector<std::vector<int32_t>> next(k);
+  for (const auto& e : mesh_edges(topo)) {
+    next[static_cast<size_t>(e[0])].push_back(e[1]);
+    next[static_cast<size_t>(e[1])].push_back(e[0]);
+  }
+  std::vector<uint8_t> out(k, 0);
+  std::vector<int32_t> todo;
+  for (int32_t v : topo.boundary_loop)
+    if (static_cast<size_t>(v) < k && !looks_like_skin[static_cast<size_t>(v)] && !out[static_cast<size_t>(v)])
+      out[static_cast<size_t>(v)] = 1, todo.push_back(v);
+  while (!todo.empty()) {
+    const int32_t v = todo.back();
+    todo.pop_back();
+    for (int32_t u : next[static_cast<size_t>(v)]) {
+      const size_t w = static_cast<size_t>(u);
+      if (!out[w] && walkable[w] && !looks_like_skin[w]) out[w] = 1, todo.push_back(u);
+    }
+  }
+  return out;
+}
+
 }  // namespace facebooth

@@ -46,6 +46,13 @@ cv::Vec3d linear_offset(int x, int y) {  // +30 in blue with gradients, −20 in
   return {30 + 0.08 * (x - 320) + 0.05 * (y - 240), -20 + 0.03 * (x - 320), 0};
 }
 
+// The paper's membrane (out = S + r): the linear-offset properties below are its.
+BlendOptions additive() {
+  BlendOptions o;
+  o.membrane = MembraneKind::Additive;
+  return o;
+}
+
 BlendInput face_input(const cv::Mat& source, const cv::Mat& target) {
   const FaceModel& m = fbblend::default_model();
   BlendInput in;
@@ -98,7 +105,7 @@ TEST_CASE("blend: a linear colour offset between source and target is cancelled 
       in.seam_loops = {in.topology->boundary_loop};
       std::fill(in.source_label.begin(), in.source_label.end(), 1);
     }
-    const BlendOutput out = blend_frame(in);
+    const BlendOutput out = blend_frame(in, additive());
     const Diff blended = diff_inside(out.image, target, out.region);
     const Diff raw = diff_inside(source, target, out.region);
     INFO((explicit_seam ? "boundary-loop seam" : "derived seam") << ": " << out.seam_vertices << " seam vertices, "
@@ -115,7 +122,7 @@ TEST_CASE("blend: a linear colour offset between source and target is cancelled 
 
 TEST_CASE("blend: source identical to target gives the target exactly") {
   const cv::Mat target = textured_target();
-  const BlendOutput out = blend_frame(face_input(target.clone(), target));
+  const BlendOutput out = blend_frame(face_input(target.clone(), target), additive());
   CHECK(cv::countNonZero(out.region) > 40000);
   CHECK(cv::norm(out.image, target, cv::NORM_INF) == 0);
   CHECK(psnr_inside(out.image, target, out.region) >= 40);
@@ -127,7 +134,7 @@ TEST_CASE("blend: pixels outside the region are never changed, the region is the
   cv::Mat noise(kSize, CV_8UC3);
   cv::randu(noise, 0, 256);
   BlendInput in = face_input(noise, target);
-  const BlendOutput out = blend_frame(in);
+  const BlendOutput out = blend_frame(in, additive());
   CHECK(changed_outside(out, target) == 0);
   const Diff inside = diff_inside(out.image, target, out.region);
   CHECK(inside.mean > 20);  // noise came through
@@ -184,7 +191,7 @@ TEST_CASE("blend: the membrane equals the brute-force MVC interpolant of 3x3-mea
   BlendInput in = face_input(source, target);
   in.seam_loops = {in.topology->boundary_loop};
   std::fill(in.source_label.begin(), in.source_label.end(), 1);
-  BlendOptions hard;
+  BlendOptions hard = additive();
   hard.feather_px = 0;
   hard.seam_median = 0;  // the paper's formula exactly (no outlier filter)
   const BlendOutput out = blend_frame(in, hard);
@@ -256,10 +263,10 @@ TEST_CASE("blend: invisible vertices leave the region and the linear offset stil
   const cv::Mat target = textured_target();
   const cv::Mat source = offset(target, linear_offset);
   BlendInput in = face_input(source, target);
-  const BlendOutput all = blend_frame(in);
+  const BlendOutput all = blend_frame(in, additive());
   in.visible.assign(in.source_label.size(), 1);
   for (size_t v = 0; v < in.visible.size(); ++v) in.visible[v] = in.xy(0, static_cast<Eigen::Index>(v)) > 280;  // head turned
-  const BlendOutput part = blend_frame(in);
+  const BlendOutput part = blend_frame(in, additive());
   const Diff d = diff_inside(part.image, target, part.region);
   INFO("region " << cv::countNonZero(part.region) << " px of " << cv::countNonZero(all.region) << "; mean |out − T| " << d.mean);
   CHECK(cv::countNonZero(part.region) < 0.8 * cv::countNonZero(all.region));
@@ -297,7 +304,7 @@ TEST_CASE("blend: a hole in the source region (one target vertex) still cancels 
   const cv::Mat source = offset(target, linear_offset);
   BlendInput in = face_input(source, target);
   in.source_label[static_cast<size_t>(in.topology->landmarks[30])] = 0;
-  const BlendOutput out = blend_frame(in);
+  const BlendOutput out = blend_frame(in, additive());
   const Diff d = diff_inside(out.image, target, out.region);
   INFO("mean |out − T| " << d.mean << " max " << d.max);
   CHECK(d.mean < 1.0);
@@ -309,26 +316,26 @@ TEST_CASE("blend: bad input is a one-line Error") {
   BlendInput in = face_input(target.clone(), target);
   BlendInput wrong = in;
   wrong.source_label.pop_back();
-  CHECK_THROWS_AS(blend_frame(wrong), Error);
+  CHECK_THROWS_AS(blend_frame(wrong, additive()), Error);
   wrong = in;
   wrong.aligned_source = cv::Mat(10, 10, CV_8UC3);
-  CHECK_THROWS_AS(blend_frame(wrong), Error);
+  CHECK_THROWS_AS(blend_frame(wrong, additive()), Error);
   wrong = in;
   wrong.topology = nullptr;
-  CHECK_THROWS_AS(blend_frame(wrong), Error);
+  CHECK_THROWS_AS(blend_frame(wrong, additive()), Error);
   wrong = in;
   wrong.seam_loops = {{0, 1, 100000}};
-  CHECK_THROWS_AS(blend_frame(wrong), Error);
+  CHECK_THROWS_AS(blend_frame(wrong, additive()), Error);
   wrong = in;
   std::fill(wrong.source_label.begin(), wrong.source_label.end(), 0);
-  const BlendOutput none = blend_frame(wrong);  // nothing source-labelled: the target
+  const BlendOutput none = blend_frame(wrong, additive());  // nothing source-labelled: the target
   CHECK(cv::countNonZero(none.region) == 0);
   CHECK(cv::norm(none.image, target, cv::NORM_INF) == 0);
 }
 
 TEST_CASE("blend: draw_membrane shows |r| inside the region and the dimmed frame outside") {
   const cv::Mat target = textured_target();
-  const BlendOutput out = blend_frame(face_input(offset(target, linear_offset), target));
+  const BlendOutput out = blend_frame(face_input(offset(target, linear_offset), target), additive());
   const cv::Mat pic = draw_membrane(out);
   REQUIRE(pic.size() == target.size());
   REQUIRE(pic.type() == CV_8UC3);
@@ -358,7 +365,7 @@ TEST_CASE("blend: no pixel the aligned source does not cover is composited, even
   valid(hole).setTo(0);
   BlendInput in = face_input(source, target);
   in.valid = valid;
-  const BlendOutput out = blend_frame(in);
+  const BlendOutput out = blend_frame(in, additive());
   REQUIRE(cv::countNonZero(out.region) > 20000);
   CHECK(cv::countNonZero(out.region(hole)) == 0);
   // The hole shows the target, never black.
@@ -366,7 +373,7 @@ TEST_CASE("blend: no pixel the aligned source does not cover is composited, even
   cv::absdiff(out.image(hole), target(hole), diff);
   CHECK(cv::norm(diff, cv::NORM_INF) == 0);
   // Without the validity mask the black would have been composited.
-  const BlendOutput naive = blend_frame(face_input(source, target));
+  const BlendOutput naive = blend_frame(face_input(source, target), additive());
   cv::Mat grey;
   cv::cvtColor(naive.image(hole), grey, cv::COLOR_BGR2GRAY);
   CHECK(cv::countNonZero(grey < 60) > 500);
@@ -385,7 +392,7 @@ TEST_CASE("blend: an outlier seam difference cannot blow the membrane, and the r
   REQUIRE(!loops.empty());
   in.seam_difference[static_cast<size_t>(loops[0][loops[0].size() / 2])] = cv::Vec3f(200, 200, 200);
   (void)loop;
-  BlendOptions o;
+  BlendOptions o = additive();
   o.feather_px = 0;
   const BlendOutput out = blend_frame(in, o);
   double lo, hi;
@@ -413,4 +420,125 @@ TEST_CASE("blend: an outlier seam difference cannot blow the membrane, and the r
   CHECK(px[2] == 255);
   CHECK(std::abs(px[0] - 106) <= 1);
   CHECK(std::abs(px[1] - 159) <= 1);
+}
+
+// --- the ratio membrane (out = (S + ε)·exp(r/L) − ε) ---------------------------
+
+namespace {
+
+// (T + ε)/c(x, y) − ε per channel: the source under a light c times dimmer.
+template <class F>
+cv::Mat dimmed(const cv::Mat& target, F c) {
+  cv::Mat s = target.clone();
+  for (int y = 0; y < s.rows; ++y)
+    for (int x = 0; x < s.cols; ++x) {
+      const cv::Vec3d f = c(x, y);
+      for (int ch = 0; ch < 3; ++ch)
+        s.at<cv::Vec3b>(y, x)[ch] =
+            cv::saturate_cast<uint8_t>((target.at<cv::Vec3b>(y, x)[ch] + kRatioEpsilon) / f[ch] - kRatioEpsilon);
+    }
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("blend, ratio membrane: source identical to target gives the target exactly") {
+  const cv::Mat target = textured_target();
+  const BlendOutput out = blend_frame(face_input(target.clone(), target));
+  REQUIRE(cv::countNonZero(out.region) > 40000);
+  CHECK(cv::norm(out.image, target, cv::NORM_INF) == 0);
+}
+
+TEST_CASE("blend, ratio membrane: a smooth light factor between source and target is cancelled") {
+  const cv::Mat target = textured_target();
+  // 1.3× dimmer in red, 1.15× in green with a left-right gradient, 0.9× in blue.
+  const cv::Mat source = dimmed(target, [](int x, int y) {
+    return cv::Vec3d(0.9, std::exp(0.14 + 0.0006 * (x - 320)), std::exp(0.26 + 0.0003 * (y - 240)));
+  });
+  const BlendOutput out = blend_frame(face_input(source, target));
+  const Diff raw = diff_inside(source, target, out.region), blended = diff_inside(out.image, target, out.region);
+  INFO("mean |S − T| " << raw.mean << ", mean |out − T| " << blended.mean << " max " << blended.max);
+  REQUIRE(raw.mean > 10);
+  CHECK(blended.mean < 1.0);
+  CHECK(blended.max <= 4);
+  // The additive membrane cannot cancel a factor on a textured face: its
+  // residual follows the texture.
+  const Diff add = diff_inside(blend_frame(face_input(source, target), additive()).image, target, out.region);
+  CHECK(add.mean > 2 * blended.mean);
+}
+
+TEST_CASE("blend, ratio membrane: a dark feature keeps its contrast under a brighter target light") {
+  // Skin 160 with a dark brow 50 in the source; the target's skin is 200 (no
+  // brow: the seam only sees skin). Ratio: the brow becomes (50 + ε)·216/176 − ε
+  // ≈ 65; additive would lift it by the full 40 levels to 90.
+  cv::Mat source(kSize, CV_8UC3, cv::Scalar::all(160)), target(kSize, CV_8UC3, cv::Scalar::all(200));
+  const cv::Rect brow(280, 200, 80, 20);
+  source(brow).setTo(cv::Scalar::all(50));
+  BlendOptions o;
+  o.feather_px = 0;
+  const BlendOutput out = blend_frame(face_input(source, target), o);
+  REQUIRE(out.region.at<uint8_t>(210, 320) == 255);
+  const double expect = (50 + kRatioEpsilon) * (200 + kRatioEpsilon) / (160 + kRatioEpsilon) - kRatioEpsilon;
+  const cv::Vec3b b = out.image.at<cv::Vec3b>(210, 320), skin = out.image.at<cv::Vec3b>(300, 320);
+  INFO("brow " << int(b[0]) << " (expected " << expect << "), skin " << int(skin[0]));
+  CHECK(std::abs(b[0] - expect) <= 1.5);
+  CHECK(std::abs(skin[0] - 200) <= 1);
+  const cv::Vec3b a = blend_frame(face_input(source, target), [] {
+                        BlendOptions x = additive();
+                        x.feather_px = 0;
+                        return x;
+                      }()).image.at<cv::Vec3b>(210, 320);
+  CHECK(std::abs(a[0] - 90) <= 1);
+}
+
+TEST_CASE("blend, ratio membrane: a brightening past 255 is shortened alike in all channels") {
+  const cv::Mat bright(kSize, CV_8UC3, cv::Scalar(100, 150, 240));
+  BlendInput b = face_input(bright, bright.clone());
+  const size_t k = static_cast<size_t>(b.xy.cols());
+  // ×1.25 in all three (r = L ln 1.25): red (240 + ε)·1.25 − ε = 304 would pass 255.
+  const float r = static_cast<float>(kRatioUnits * std::log(1.25));
+  b.seam_difference.assign(k, cv::Vec3f(r, r, r));
+  BlendOptions o;
+  o.feather_px = 0;
+  const BlendOutput out = blend_frame(b, o);
+  const cv::Point c(320, 240);
+  REQUIRE(out.region.at<uint8_t>(c) == 255);
+  const cv::Vec3b px = out.image.at<cv::Vec3b>(c);
+  // The factor that takes red to exactly 255: f = (255 + ε)/(240 + ε); blue and green get the same.
+  const double f = (255 + kRatioEpsilon) / (240 + kRatioEpsilon);
+  CHECK(px[2] >= 254);
+  CHECK(std::abs(px[0] - ((100 + kRatioEpsilon) * f - kRatioEpsilon)) <= 1);
+  CHECK(std::abs(px[1] - ((150 + kRatioEpsilon) * f - kRatioEpsilon)) <= 1);
+}
+
+TEST_CASE("blend: untrusted seam differences are bridged from their trusted neighbours on the loop") {
+  const cv::Mat target = textured_target();
+  BlendInput in = face_input(target.clone(), target);
+  const size_t k = static_cast<size_t>(in.xy.cols());
+  in.seam_difference.assign(k, cv::Vec3f(12, -6, -4));
+  const auto loops = source_region_loops(*in.topology, in.source_label);
+  REQUIRE(!loops.empty());
+  // A third of the seam runs over hair: 90 levels off, a run far longer than
+  // the Hampel window, so without trust flags it moves the membrane.
+  in.seam_trusted.assign(k, 1);
+  const std::vector<int32_t>& loop = loops[0];
+  for (size_t i = 0; i < loop.size() / 3; ++i) {
+    in.seam_difference[static_cast<size_t>(loop[i])] = cv::Vec3f(90, 90, 90);
+    in.seam_trusted[static_cast<size_t>(loop[i])] = 0;
+  }
+  BlendOptions o = additive();
+  o.feather_px = 0;
+  const VertexMembrane trusted = vertex_membrane(in, o);
+  double worst = 0;
+  for (size_t v = 0; v < k; ++v)
+    if (trusted.in_region[v]) worst = std::max(worst, cv::norm(trusted.r[v] - cv::Vec3f(12, -6, -4), cv::NORM_INF));
+  CHECK(worst < 1e-3);
+  in.seam_trusted.clear();
+  const VertexMembrane all = vertex_membrane(in, o);
+  double moved = 0;
+  for (size_t v = 0; v < k; ++v)
+    if (all.in_region[v]) moved = std::max(moved, static_cast<double>(all.r[v][0]) - 12);
+  CHECK(moved > 8);  // the whole-seam clamp holds it to 10 levels, but cannot take it out
+  in.seam_trusted.assign(3, 1);
+  CHECK_THROWS_AS(vertex_membrane(in, o), Error);
 }

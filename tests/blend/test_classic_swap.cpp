@@ -151,11 +151,17 @@ TEST_CASE("blend with the mesh fitted to a real face: a lighting change between 
         relit.at<cv::Vec3b>(y, x)[c] = cv::saturate_cast<uint8_t>(1.08 * target.at<cv::Vec3b>(y, x)[c] + cast);
       }
   in.aligned_source = relit;
-  const BlendOutput out = blend_frame(in);
+  BlendOptions additive;  // the paper's membrane: an added cast is what it cancels
+  additive.membrane = MembraneKind::Additive;
+  const BlendOutput out = blend_frame(in, additive);
   const double p_blend = psnr_inside(out.image, target, out.region), p_raw = psnr_inside(relit, target, out.region);
+  const BlendOutput ratio = blend_frame(in);  // the default: a brightness ratio, so an added cast is only mostly cancelled
+  const double p_ratio = psnr_inside(ratio.image, target, ratio.region);
   INFO("PSNR inside the blended region (" << cv::countNonZero(out.region) << " px): blended " << p_blend
-       << " dB, pasted source " << p_raw << " dB; " << out.seam_vertices << " seam vertices");
+       << " dB (ratio membrane " << p_ratio << " dB), pasted source " << p_raw << " dB; " << out.seam_vertices
+       << " seam vertices");
   CHECK(p_blend >= 30);
+  CHECK(p_ratio >= 27);
   CHECK(p_raw < 25);
   debug_png("fitted_target.png", target);
   debug_png("fitted_source.png", relit);

@@ -2,6 +2,7 @@
 // smoothing, and the hue-keeping application (colour.h).
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -185,4 +186,45 @@ TEST_CASE("colour: applying a gain keeps the hue where a channel would pass 255,
   CHECK(parse_colour_mode("auto") == ColourMode::Auto);
   CHECK(parse_colour_mode("off") == ColourMode::Off);
   CHECK_THROWS_AS(parse_colour_mode("on"), Error);
+}
+
+TEST_CASE("colour: skin_like keeps side-lit skin, rejects hair, background and unsampled vertices") {
+  const FaceModel& m = model();
+  const std::vector<uint8_t> skin = skin_vertices(m);
+  const Eigen::Matrix2Xf xy = frontal(cv::Size(640, 480));
+  const size_t k = skin.size();
+  VertexColours c;
+  c.colour.resize(k);
+  c.valid.assign(k, 1);
+  for (size_t v = 0; v < k; ++v) {  // a light from the right: 0.65 … 1.0 across the face
+    const float light = std::clamp(0.65f + 0.35f * (xy(0, static_cast<Eigen::Index>(v)) - 200.0f) / 240.0f, 0.65f, 1.0f);
+    c.colour[v] = cv::Vec3f(150, 170, 220) * light;
+  }
+  std::vector<size_t> hair, blue, shade;
+  for (size_t v = 0; v < k; ++v) {
+    if (v % 11 == 0) hair.push_back(v);
+    else if (v % 13 == 0) blue.push_back(v);
+    else if (xy(0, static_cast<Eigen::Index>(v)) < 240) shade.push_back(v);
+  }
+  for (size_t v : hair) c.colour[v] = cv::Vec3f(40, 38, 45);     // dark hair
+  for (size_t v : blue) c.colour[v] = cv::Vec3f(200, 140, 90);   // a blue background, as bright as the skin
+  c.valid[5] = 0;
+  const std::vector<uint8_t> s = skin_like(c, skin);
+  int hair_in = 0, blue_in = 0, shade_out = 0;
+  for (size_t v : hair) hair_in += s[v];
+  for (size_t v : blue) blue_in += s[v];
+  for (size_t v : shade) shade_out += !s[v];
+  INFO(hair.size() << " hair, " << blue.size() << " background, " << shade.size() << " shaded skin vertices");
+  REQUIRE(shade.size() > 20);
+  CHECK(hair_in == 0);
+  CHECK(blue_in == 0);
+  CHECK(shade_out == 0);
+  CHECK(s[5] == 0);
+  // Too few valid skin vertices to judge: nothing looks like skin.
+  c.valid.assign(k, 0);
+  for (size_t v = 0, n = 0; v < k && n < 11; ++v)
+    if (skin[v]) c.valid[v] = 1, ++n;
+  const std::vector<uint8_t> none = skin_like(c, skin);
+  CHECK(std::count(none.begin(), none.end(), 1) == 0);
+  CHECK_THROWS_AS(skin_like(c, std::vector<uint8_t>(3, 1)), Error);
 }

@@ -63,7 +63,8 @@ TEST_CASE("config: defaults of every optional key", "[daemon][config]") {
   CHECK(c.audio == AudioChoice::Target);
   CHECK(c.method == BlendMethod::Seam);
   CHECK(c.crf == 18);
-  CHECK(c.core_rings == 2);
+  CHECK(c.core_rings == 1);
+  CHECK(c.membrane == MembraneKind::Ratio);
   CHECK(c.audio_capture.empty());
   CHECK(c.status.kind == StatusEndpoint::Kind::None);
 }
@@ -85,6 +86,7 @@ mask = "mouth"
 retime = "off"
 audio = "source"
 method = "classic"
+membrane = "additive"
 core_rings = 3
 crf = 23
 [audio]
@@ -105,6 +107,7 @@ listen = "localhost:8631"
   CHECK(c.method == BlendMethod::Classic);
   CHECK(c.crf == 23);
   CHECK(c.core_rings == 3);
+  CHECK(c.membrane == MembraneKind::Additive);
   CHECK(c.audio_capture == "test:440");
   CHECK(c.status.kind == StatusEndpoint::Kind::Tcp);
   CHECK(c.status.host == "127.0.0.1");
@@ -131,6 +134,7 @@ TEST_CASE("config: one-line errors name the file, the line and the key", "[daemo
       {kMinimal + "[replay]\nmask = \"nose\"\n", "replay.mask: 'nose' is none of"},
       {kMinimal + "[replay]\ncrf = 99\n", "replay.crf: 99 is out of range [0, 51]"},
       {kMinimal + "[replay]\ncore_rings = -1\n", "replay.core_rings: -1 is out of range [0, 20]"},
+      {kMinimal + "[replay]\nmembrane = \"soft\"\n", "replay.membrane: 'soft' is not valid"},
       {kMinimal + "[audio]\ncapture = \"pulse:x\"\n", "audio.capture: 'pulse:x' is neither"},
       {kMinimal + "[audio]\ncapture = \"test:abc\"\n", "audio.capture: test:<hz>"},
       {kMinimal + "[status]\nlisten = \"0.0.0.0:80\"\n", "status.listen: '0.0.0.0:80': only the loopback"},
@@ -179,6 +183,7 @@ TEST_CASE("job records: round trip, unfinished, unique ids", "[daemon][job]") {
   j.method = "seam";
   j.crf = 20;
   j.core_rings = 4;
+  j.membrane = "additive";
   j.frames = 91;
   j.filled_frames = 2;
   j.tracked_live = 80;
@@ -192,6 +197,7 @@ TEST_CASE("job records: round trip, unfinished, unique ids", "[daemon][job]") {
   CHECK(k.mask == "mouth");
   CHECK(k.crf == 20);
   CHECK(k.core_rings == 4);
+  CHECK(k.membrane == "additive");
   CHECK(k.frames == 91);
   CHECK(k.filled_frames == 2);
   CHECK(k.tracked_live == 80);

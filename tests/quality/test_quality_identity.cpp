@@ -58,6 +58,7 @@ TEST_CASE("quality: identity of a result against two people's photos") {
     CHECK(r.reference_distance == Approx(r.distance_to_source));
     CHECK(r.nearer_source_fraction == 0);
     CHECK(r.min_margin < -0.6);
+    CHECK(r.identity_worst_frame == 0);  // the one result frame
   }
   SECTION("the source's face swapped in moves the result towards the source") {
     // classic_swap keeps the target's face outline, hair and jaw (the descriptor's

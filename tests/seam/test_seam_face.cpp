@@ -3,12 +3,15 @@
 // face's middle (another identity), little in the outer ring, and carries a
 // dark bar across the forehead. Numbers everywhere.
 #include <catch2/catch.hpp>
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <set>
 
 #include <opencv2/imgproc.hpp>
 
+#include "pipeline/colour/colour.h"
+#include "pipeline/common/error.h"
 #include "pipeline/seam/seam.h"
 #include "seam_test_util.h"
 
@@ -177,4 +180,65 @@ TEST_CASE("seam_mask covers the projected source triangles") {
   cv::absdiff(pic, cv::Scalar(90, 90, 90), diff);
   cv::cvtColor(diff, diff, cv::COLOR_BGR2GRAY);
   CHECK(cv::countNonZero(diff) >= 0.9 * pixels);  // the region is tinted, outlines drawn
+}
+
+TEST_CASE("occluded_from_outside: hair reaching in from the edge is taken, a dark patch inside and the brows are not") {
+  const FaceScene& s = face_scene();
+  const FaceModel m = FaceModel::load(FaceModel::default_path());
+  const std::vector<uint8_t> skin = skin_vertices(m);
+  const size_t k = skin.size();
+  const Topology& t = s.topo;
+  auto at = [&](int32_t v) { return Eigen::Vector2f(s.P(0, v), s.P(1, v)); };  // model space, +y up
+  const Eigen::Vector2f nose = at(t.landmarks[30]);
+  const float iod = (at(t.landmarks[36]) - at(t.landmarks[45])).norm();
+  const float side = 0.5f * (at(t.landmarks[0]).x() + at(t.landmarks[36]).x());
+  std::vector<uint8_t> looks(k, 1);
+  std::set<int32_t> hair, patch;
+  for (int32_t v = 0; v < static_cast<int32_t>(k); ++v) {
+    const Eigen::Vector2f p = at(v);
+    // Hair down one side of the face (d10's): the skin outside the middle of
+    // the eye corner and the face's edge, from the nose tip up.
+    if (p.x() < side && p.y() > nose.y()) {
+      looks[static_cast<size_t>(v)] = 0;
+      if (skin[static_cast<size_t>(v)]) hair.insert(v);
+    }
+    // A dark patch on the right cheek (a mole, a shadow), well inside the face.
+    if ((p - Eigen::Vector2f(nose.x() + 0.3f * iod, nose.y())).norm() < 0.08f * iod) patch.insert(v);
+  }
+  for (int32_t v : patch) looks[static_cast<size_t>(v)] = 0;
+  for (int l = 17; l <= 26; ++l) looks[static_cast<size_t>(t.landmarks[static_cast<size_t>(l)])] = 0;  // dark brows
+  const std::vector<uint8_t> over = occluded_from_outside(t, looks, skin);
+  int hair_taken = 0, patch_taken = 0, brows_taken = 0;
+  for (int32_t v : hair) hair_taken += over[static_cast<size_t>(v)];
+  for (int32_t v : patch) patch_taken += over[static_cast<size_t>(v)];
+  for (int l = 17; l <= 26; ++l) brows_taken += over[static_cast<size_t>(t.landmarks[static_cast<size_t>(l)])];
+  int skin_taken = 0;
+  for (size_t v = 0; v < k; ++v) skin_taken += over[v] && looks[v];
+  INFO(hair.size() << " hair vertices (" << hair_taken << " taken), " << patch.size() << " in the patch");
+  REQUIRE(hair.size() >= 5);
+  REQUIRE(patch.size() >= 2);
+  CHECK(hair_taken >= static_cast<int>(hair.size() * 8 / 10));
+  CHECK(patch_taken == 0);
+  CHECK(brows_taken == 0);
+  CHECK(skin_taken == 0);
+  // Hair across the whole forehead, down to dark brows, does not take the
+  // brow zone: default_core (the brows lifted into the forehead) is never walked.
+  std::vector<uint8_t> dark_brows = looks;
+  const std::vector<int32_t> features = default_core(m);
+  for (int32_t v : features) dark_brows[static_cast<size_t>(v)] = 0;
+  const float brow_y = at(t.landmarks[19]).y();
+  for (int32_t v = 0; v < static_cast<int32_t>(k); ++v)
+    if (at(v).y() > brow_y) dark_brows[static_cast<size_t>(v)] = 0;
+  const std::vector<uint8_t> guarded = occluded_from_outside(t, dark_brows, skin, features);
+  int feature_taken = 0;
+  for (int32_t v : features) feature_taken += guarded[static_cast<size_t>(v)];
+  const std::vector<uint8_t> unguarded = occluded_from_outside(t, dark_brows, skin);
+  int feature_taken_unguarded = 0;
+  for (int32_t v : features) feature_taken_unguarded += unguarded[static_cast<size_t>(v)];
+  CHECK(feature_taken == 0);
+  CHECK(feature_taken_unguarded > 0);  // without the guard the flood runs on into the dark features
+  // Nothing dark at the edge: nothing taken.
+  const std::vector<uint8_t> clean = occluded_from_outside(t, std::vector<uint8_t>(k, 1), skin);
+  CHECK(std::count(clean.begin(), clean.end(), 1) == 0);
+  CHECK_THROWS_AS(occluded_from_outside(t, looks, std::vector<uint8_t>(3, 1)), Error);
 }
