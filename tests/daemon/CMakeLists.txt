@@ -1,5 +1,5 @@
 fb_add_test(test_daemon
-  SOURCES test_daemon_config.cpp test_daemon_run.cpp test_systemd_unit.cpp daemon_test_util.cpp
+  SOURCES test_daemon_config.cpp test_daemon_run.cpp test_systemd_unit.cpp daemon_test_util.cpp booth.cpp
           test_daemon_faults.cpp test_daemon_signals.cpp
   SHARED_SOURCES test_daemon_shared.cpp
   LIBS fb_daemon fb_fixtures fb_replay fb_media)

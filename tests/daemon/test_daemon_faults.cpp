@@ -31,6 +31,7 @@
 #include "firmware-app/daemon/recorder.h"
 #include "pipeline/media/media.h"
 #include "pipeline/model/model.h"
+#include "tests/daemon/booth.h"
 #include "tests/daemon/daemon_test_util.h"
 
 using namespace facebooth;
@@ -84,13 +85,8 @@ int files_in(const std::string& dir) {
 // A booth in `dir` over the generated fixture's prepared target; `camera` is
 // a fake camera spec; extra TOML appended.
 daemon::Config booth(const std::string& dir, const std::string& camera, const std::string& extra = "") {
-  const FixtureClips& clips = fixture_clips(320, 320, 90);
-  write_text(dir + "/presses.txt", "");
-  return daemon::parse_config("[camera]\nspec = \"" + camera + "\"\n[trigger]\nspec = \"script:" + dir +
-                                  "/presses.txt\"\n[targets]\nfolders = [\"" + clips.prepared +
-                                  "\"]\n[paths]\noutput = \"" + dir + "/output\"\nstate = \"" + dir +
-                                  "/state\"\n[replay]\naudio = \"none\"\n" + extra,
-                              dir + "/faceboothd.toml");
+  const Booth b = booth_in(dir, camera, fixture_clips(320, 320, 90).prepared, "", "[replay]\naudio = \"none\"\n" + extra);
+  return daemon::load_config(b.config);
 }
 
 json status_of(const std::string& state_dir) { return json::parse(read_text(state_dir + "/status.json")); }

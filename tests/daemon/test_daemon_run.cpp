@@ -10,6 +10,7 @@
 
 #include "firmware-app/daemon/job.h"
 #include "pipeline/media/media.h"
+#include "tests/daemon/booth.h"
 #include "tests/daemon/daemon_test_util.h"
 
 using namespace facebooth;
@@ -29,26 +30,6 @@ int free_port() {
   ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
   ::close(fd);
   return ntohs(a.sin_port);
-}
-
-struct Booth {
-  std::string dir, config, state, output, log, script;
-};
-
-Booth write_booth(const std::string& name, const std::string& camera, const std::string& target,
-                  const std::string& presses, const std::string& extra) {
-  Booth b;
-  b.dir = fresh_dir(name);
-  b.state = b.dir + "/state";
-  b.output = b.dir + "/output";
-  b.log = b.dir + "/faceboothd.log";
-  b.script = b.dir + "/presses.txt";
-  b.config = b.dir + "/faceboothd.toml";
-  write_text(b.script, presses);
-  write_text(b.config, "[camera]\nspec = \"" + camera + "\"\n[trigger]\nspec = \"script:" + b.script +
-                           "\"\n[targets]\nfolders = [\"" + target + "\"]\n[paths]\noutput = \"" + b.output +
-                           "\"\nstate = \"" + b.state + "\"\n" + extra);
-  return b;
 }
 
 std::vector<std::string> history(const json& s) {
@@ -130,8 +111,7 @@ TEST_CASE("faceboothd: a press records a take and composites it (dubbing: the ta
 
 TEST_CASE("faceboothd: SIGKILL during processing, the restart finishes the job", "[daemon][run]") {
   const FixtureClips& clips = fixture_clips(320, 320, 90);
-  const Booth b = write_booth("kill", "file:" + clips.source + "?pace=real", clips.prepared, "0.2 press\n",
-                              "[replay]\naudio = \"none\"\n");
+  const Booth b = fixture_booth("kill", "0.2 press\n");
   std::string job_id;
   {
     DaemonProcess d(b.config, b.log);

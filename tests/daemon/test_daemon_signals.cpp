@@ -16,6 +16,7 @@
 
 #include "firmware-app/daemon/job.h"
 #include "pipeline/media/media.h"
+#include "tests/daemon/booth.h"
 #include "tests/daemon/daemon_test_util.h"
 
 using namespace facebooth;
@@ -25,26 +26,6 @@ using nlohmann::json;
 using daemon::Job;
 
 namespace {
-
-struct Booth {
-  std::string dir, config, state, output, log, script;
-};
-
-Booth make_booth(const std::string& name, const std::string& presses) {
-  const FixtureClips& clips = fixture_clips(320, 320, 90);
-  Booth b;
-  b.dir = fresh_dir(name);
-  b.state = b.dir + "/state";
-  b.output = b.dir + "/output";
-  b.log = b.dir + "/faceboothd.log";
-  b.script = b.dir + "/presses.txt";
-  b.config = b.dir + "/faceboothd.toml";
-  write_text(b.script, presses);
-  write_text(b.config, "[camera]\nspec = \"file:" + clips.source + "?pace=real\"\n[trigger]\nspec = \"script:" +
-                           b.script + "\"\n[targets]\nfolders = [\"" + clips.prepared + "\"]\n[paths]\noutput = \"" +
-                           b.output + "\"\nstate = \"" + b.state + "\"\n[replay]\naudio = \"none\"\n");
-  return b;
-}
 
 // Everything a crash may leave half-made: AtomicFile/VideoWriter temporaries
 // (".<name>.tmp-…") in any folder of the booth, and a take's separate video/sound.
@@ -94,7 +75,7 @@ TEST_CASE("faceboothd: SIGTERM in every state is a clean stop", "[.][daemon][fau
   for (const std::string when : {"starting", "idle", "recording", "processing"}) {
     DYNAMIC_SECTION("SIGTERM while " << when) {
       const bool take = when == "recording" || when == "processing";
-      const Booth b = make_booth("term-" + when, take ? "0.2 press\n" : "");
+      const Booth b = fixture_booth("term-" + when, take ? "0.2 press\n" : "");
       DaemonProcess d(b.config, b.log);
       if (when == "starting") {
         for (int i = 0; i < 1000 && !blocks_sigterm(d.pid()); ++i) usleep(2000);
@@ -139,7 +120,7 @@ TEST_CASE("faceboothd: SIGKILL at random points, the restart resumes and leaves 
     const double spread_s = points[k].second;
     const double delay_s = std::uniform_real_distribution<double>(0.0, spread_s)(rng);
     DYNAMIC_SECTION("kill " << delay_s << " s after " << (after.empty() ? "the start" : "entering " + after)) {
-      const Booth b = make_booth("kill-" + std::to_string(k), "0.2 press\n");
+      const Booth b = fixture_booth("kill-" + std::to_string(k), "0.2 press\n");
       std::string killed_in;
       {
         DaemonProcess d(b.config, b.log);
