@@ -31,7 +31,7 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 // The composite stays this many pixels inside what the aligned source covers.
 constexpr int kValidMargin = 2;
 // σ (frames) of the membrane's smoothing in time on the mesh.
-constexpr double kMembraneSigma = 4.0;
+constexpr double kMembraneSigma = 8.0;
 
 // Distance between the eye centres (68-point landmarks 36–41, 42–47), pixels.
 double inter_ocular(const FaceState& f) {
@@ -203,6 +203,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   std::vector<Eigen::Matrix2Xf> xy(T);
   std::vector<std::vector<uint8_t>> visible(T);
   std::vector<std::vector<uint8_t>> trusted(T);  // seam differences the membrane may use (skin in both)
+  std::vector<std::vector<uint8_t>> occluded(T);  // the source's face covered from outside (its hair): target side
   const std::vector<uint8_t> skin = skin_vertices(model);
   const std::vector<int32_t> features = default_core(model);  // never taken for an occluder, even dark
   double align_s = 0;
@@ -218,18 +219,21 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
       const int radius = sample_radius(inter_ocular(target.track.frames[static_cast<size_t>(pairs[k].target)]));
       std::vector<uint8_t> want(act.size());
       for (size_t v = 0; v < act.size(); ++v) want[v] = (mask[v] || skin[v]) && a.visible[v];
-      const VertexColours sc = robust_vertex_colours(a.image, valid_source(a, kValidMargin), a.target_xy, want, radius);
-      const VertexColours tc = robust_vertex_colours(timg, cv::Mat(), a.target_xy, want, radius);
+      // Both over the same pixels (where the aligned source is valid), so the
+      // seam and the membrane compare like with like: a take into itself gives
+      // differences of exactly 0, not a patch-edge bias along the outline.
+      const cv::Mat valid = valid_source(a, kValidMargin);
+      const VertexColours sc = robust_vertex_colours(a.image, valid, a.target_xy, want, radius);
+      const VertexColours tc = robust_vertex_colours(timg, valid, a.target_xy, want, radius);
       // A vertex takes part only where the aligned source is valid around it
       // and shows the source's face, not something over it: the seam's hard
       // labels then never put an uncovered vertex, or the source's hair across
       // a forehead corner, on the source side.
       const std::vector<uint8_t> source_skin = skin_like(sc, skin);
       const bool judged = std::find(source_skin.begin(), source_skin.end(), 1) != source_skin.end();
-      const std::vector<uint8_t> over =
+      occluded[k] =
           judged ? occluded_from_outside(topo, source_skin, skin, features) : std::vector<uint8_t>(act.size(), 0);
-      for (size_t v = 0; v < act.size(); ++v)
-        act[v] = mask[v] && a.visible[v] && sc.valid[v] && tc.valid[v] && !over[v];
+      for (size_t v = 0; v < act.size(); ++v) act[v] = mask[v] && a.visible[v] && sc.valid[v] && tc.valid[v];
       if (o.colour == ColourMode::Auto) gains[k] = gain_field(topo, sc, tc, skin);
       problem.source[k] = sc.colour;
       problem.target[k] = tc.colour;
@@ -254,6 +258,12 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
     }
     stage("align", static_cast<double>(k + 1) / static_cast<double>(T));
   }
+  // The occluder flags held in time (a majority over ±3 frames), so a vertex
+  // at the edge of the source's hair does not toggle the region frame by frame.
+  majority_in_time(occluded, 3);
+  for (size_t k = 0; k < T; ++k)
+    for (size_t v = 0; v < occluded[k].size(); ++v)
+      if (occluded[k][v]) problem.active[k][v] = 0;
   if (o.colour == ColourMode::Auto) smooth_gains_in_time(gains, ColourOptions{}.time_sigma);
   for (size_t k = 0; k < T; ++k) problem.source[k] = apply_gain(problem.source[k], gains[k]);
   result.stage_seconds["align"] = align_s;

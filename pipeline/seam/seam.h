@@ -145,6 +145,11 @@ std::vector<uint8_t> occluded_from_outside(const Topology& topology, const std::
                                            const std::vector<uint8_t>& skin,
                                            const std::vector<int32_t>& features = {});
 
+// Per-frame vertex flags held in time: flags[t][v] becomes 1 where more than
+// half of the frames t−reach … t+reach that have flags (non-empty) set it.
+// Frames without flags stay empty. O(frames × K × reach).
+void majority_in_time(std::vector<std::vector<uint8_t>>& flags, int reach);
+
 // Debug picture (the paper's Fig. 5) over a copy of `frame` (8-bit BGR): the
 // source region tinted, the mask boundary (boundary of the active vertices'
 // triangles) in blue, the seam loops in green, the core vertices as red dots.

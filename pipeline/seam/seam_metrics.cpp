@@ -178,4 +178,25 @@ std::vector<uint8_t> occluded_from_outside(const Topology& topo, const std::vect
   return out;
 }
 
+void majority_in_time(std::vector<std::vector<uint8_t>>& flags, int reach) {
+  if (reach <= 0) return;
+  const long n = static_cast<long>(flags.size());
+  std::vector<std::vector<uint8_t>> out(flags.size());
+  for (long t = 0; t < n; ++t) {
+    const std::vector<uint8_t>& here = flags[static_cast<size_t>(t)];
+    if (here.empty()) continue;
+    std::vector<int> votes(here.size(), 0);
+    int frames = 0;
+    for (long u = std::max(0L, t - reach); u <= std::min(n - 1, t + reach); ++u) {
+      const std::vector<uint8_t>& f = flags[static_cast<size_t>(u)];
+      if (f.size() != here.size()) continue;
+      ++frames;
+      for (size_t v = 0; v < f.size(); ++v) votes[v] += f[v] != 0;
+    }
+    out[static_cast<size_t>(t)].resize(here.size());
+    for (size_t v = 0; v < here.size(); ++v) out[static_cast<size_t>(t)][v] = 2 * votes[v] > frames;
+  }
+  flags = std::move(out);
+}
+
 }  // namespace facebooth

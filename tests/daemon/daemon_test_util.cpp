@@ -2,6 +2,7 @@
 
 #include <arpa/inet.h>
 #include <fcntl.h>
+#include <poll.h>
 #include <netinet/in.h>
 #include <signal.h>
 #include <spawn.h>
@@ -10,6 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cstring>
 #include <filesystem>
@@ -124,15 +126,80 @@ const FixtureClips& fixture_clips(int width, int height, int frames) {
   return *slot;
 }
 
-DaemonProcess::DaemonProcess(const std::string& config, const std::string& log) {
+NotifySocket::NotifySocket(const std::string& path) : path_(path) {
+  sockaddr_un a{};
+  if (path.size() >= sizeof a.sun_path) throw Error(path, "notify socket path too long");
+  ::unlink(path.c_str());
+  fd_ = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  a.sun_family = AF_UNIX;
+  std::strncpy(a.sun_path, path.c_str(), sizeof a.sun_path - 1);
+  if (fd_ < 0 || ::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+    const std::string why = std::strerror(errno);
+    if (fd_ >= 0) ::close(fd_);
+    throw Error(path, "cannot bind a notify socket: " + why);
+  }
+}
+
+NotifySocket::~NotifySocket() {
+  ::close(fd_);
+  ::unlink(path_.c_str());
+}
+
+bool NotifySocket::read_one(int timeout_ms) {
+  pollfd p{fd_, POLLIN, 0};
+  if (::poll(&p, 1, timeout_ms) <= 0) return false;
+  char buf[4096];
+  const ssize_t n = ::recv(fd_, buf, sizeof buf, MSG_DONTWAIT);
+  if (n <= 0) return false;
+  received_.emplace_back(buf, static_cast<size_t>(n));
+  return true;
+}
+
+void NotifySocket::drain() {
+  while (read_one(0)) {
+  }
+}
+
+bool NotifySocket::has(const std::string& line) const {
+  for (const std::string& m : received_) {
+    std::istringstream ss(m);
+    std::string l;
+    while (std::getline(ss, l))
+      if (l.rfind(line, 0) == 0) return true;
+  }
+  return false;
+}
+
+bool NotifySocket::wait_for(const std::string& line, double timeout_s) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  while (!has(line)) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(end - std::chrono::steady_clock::now());
+    if (left.count() <= 0) return false;
+    read_one(static_cast<int>(left.count()));
+  }
+  return true;
+}
+
+DaemonProcess::DaemonProcess(const std::string& config, const std::string& log, const std::string& notify_socket) {
   const std::string bin = std::string(FACEBOOTH_BIN_DIR) + "/faceboothd";
+  std::vector<std::string> env;
+  for (char** e = environ; *e; ++e) {
+    const std::string v = *e;
+    if (v.rfind("NOTIFY_SOCKET=", 0) == 0 || v.rfind("WATCHDOG_USEC=", 0) == 0 || v.rfind("WATCHDOG_PID=", 0) == 0)
+      continue;
+    env.push_back(v);
+  }
+  if (!notify_socket.empty()) env.push_back("NOTIFY_SOCKET=" + notify_socket);
+  std::vector<char*> envp;
+  for (std::string& v : env) envp.push_back(v.data());
+  envp.push_back(nullptr);
   posix_spawn_file_actions_t fa;
   posix_spawn_file_actions_init(&fa);
   posix_spawn_file_actions_addopen(&fa, 2, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
   posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
   std::string c = config;
   char* argv[] = {const_cast<char*>(bin.c_str()), const_cast<char*>("-c"), c.data(), nullptr};
-  const int rc = posix_spawn(&pid_, bin.c_str(), &fa, nullptr, argv, environ);
+  const int rc = posix_spawn(&pid_, bin.c_str(), &fa, nullptr, argv, envp.data());
   posix_spawn_file_actions_destroy(&fa);
   if (rc != 0) throw Error(bin, std::string("cannot start: ") + std::strerror(rc));
 }

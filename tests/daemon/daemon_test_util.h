@@ -5,6 +5,7 @@
 
 #include <functional>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -26,10 +27,37 @@ struct FixtureClips {
 };
 const FixtureClips& fixture_clips(int width, int height, int frames);
 
-// faceboothd -c <config>, stderr to <log>.
+// A systemd notification socket (what sd_notify(3) writes to through
+// NOTIFY_SOCKET): an AF_UNIX datagram socket bound at `path` (<= 107 bytes),
+// removed with the object. Keeps every message received, in order.
+class NotifySocket {
+ public:
+  explicit NotifySocket(const std::string& path);
+  ~NotifySocket();
+  NotifySocket(const NotifySocket&) = delete;
+  NotifySocket& operator=(const NotifySocket&) = delete;
+  const std::string& path() const { return path_; }
+  // Reads until a message has a line starting with `line` (one received
+  // before counts) or timeout_s passes; true if one has.
+  bool wait_for(const std::string& line, double timeout_s);
+  void drain();                                     // what has arrived, without waiting
+  bool has(const std::string& line) const;          // a line starting so, received so far
+  const std::vector<std::string>& received() const { return received_; }
+
+ private:
+  bool read_one(int timeout_ms);
+  std::string path_;
+  int fd_ = -1;
+  std::vector<std::string> received_;
+};
+
+// faceboothd -c <config>, stderr to <log>. The child gets the test's
+// environment without systemd's NOTIFY_SOCKET/WATCHDOG_* (a test run from a
+// service must not notify that service), plus NOTIFY_SOCKET=<notify_socket>
+// when one is given.
 class DaemonProcess {
  public:
-  DaemonProcess(const std::string& config, const std::string& log);
+  DaemonProcess(const std::string& config, const std::string& log, const std::string& notify_socket = "");
   ~DaemonProcess();  // SIGTERM, then SIGKILL after 10 s
   pid_t pid() const { return pid_; }
   void kill_hard();           // SIGKILL and reap

@@ -45,17 +45,12 @@ std::string state_of(const Booth& b) {
   return text.empty() ? "none" : json::parse(text)["state"].get<std::string>();
 }
 
-// True once faceboothd (`pid`) blocks SIGTERM (it does so first thing, then
-// takes it with sigwait): from then on a SIGTERM is a request to stop, not
-// death. The name matters: between posix_spawn's fork and the exec the child
-// blocks every signal, and a SIGTERM sent then kills faceboothd after the exec.
-bool blocks_sigterm(pid_t pid) {
-  const std::string text = read_text("/proc/" + std::to_string(pid) + "/status");
-  if (text.find("Name:\tfaceboothd\n") == std::string::npos) return false;
-  const size_t at = text.find("SigBlk:\t");
-  if (at == std::string::npos) return false;
-  const unsigned long long mask = std::stoull(text.substr(at + 8, 16), nullptr, 16);
-  return (mask >> (SIGTERM - 1)) & 1;
+// Where the first message with a line starting `line` was received (-1: none).
+int index_of(const NotifySocket& n, const std::string& line) {
+  for (size_t i = 0; i < n.received().size(); ++i)
+    if (n.received()[i].rfind(line, 0) == 0 || n.received()[i].find("\n" + line) != std::string::npos)
+      return static_cast<int>(i);
+  return -1;
 }
 
 bool idle_after_takes(const json& j, int takes) {
@@ -64,23 +59,28 @@ bool idle_after_takes(const json& j, int takes) {
 
 }  // namespace
 
-// A crash seen once in the take's quality report after SIGTERM (~FlickerMeter
-// in evaluate_result) was objects built against two versions of blend.h; on a
-// clean build both tests pass (57 assertions, ~4 min on the 2-core machine).
-// Hidden again ([.]): in a full serial ctest run of a fresh clone it failed at
-// REQUIRE(blocks_sigterm(pid)) — a race with the daemon installing its signal
-// mask, not a failed stop; it passes when run alone. Run it by name.
-TEST_CASE("faceboothd: SIGTERM in every state is a clean stop", "[.][daemon][faults][signals]") {
+// When a SIGTERM is the daemon's to take, faceboothd says itself: "STATUS=
+// starting: …" on its notify socket, sent once SIGTERM is blocked and taken by
+// sigwait (faceboothd_main.cpp). Polling /proc/PID/status for a blocked
+// SIGTERM instead (the hidden test's way) failed two ways: the 2 s poll ran
+// out while a loaded machine was still loading faceboothd's libraries, and the
+// mask was seen too early — lttng-ust's start-up code (libcamera links it;
+// it runs before main) blocks every signal for a moment, and a SIGTERM sent
+// then was delivered when it unblocked them: death, exit 143.
+TEST_CASE("faceboothd: SIGTERM in every state is a clean stop", "[daemon][faults][signals]") {
   const FixtureClips& clips = fixture_clips(320, 320, 90);
   for (const std::string when : {"starting", "idle", "recording", "processing"}) {
     DYNAMIC_SECTION("SIGTERM while " << when) {
       const bool take = when == "recording" || when == "processing";
       const Booth b = fixture_booth("term-" + when, take ? "0.2 press\n" : "");
-      DaemonProcess d(b.config, b.log);
+      NotifySocket notify(b.dir + "/notify.sock");
+      DaemonProcess d(b.config, b.log, notify.path());
+      // Bounded, and generous: seconds pass before main() on a loaded 2-core machine.
+      REQUIRE(notify.wait_for("STATUS=starting", 60));
       if (when == "starting") {
-        for (int i = 0; i < 1000 && !blocks_sigterm(d.pid()); ++i) usleep(2000);
-        REQUIRE(blocks_sigterm(d.pid()));
-        CHECK(state_of(b) == "none");  // still loading: no status yet
+        notify.drain();
+        CHECK_FALSE(notify.has("READY=1"));  // still loading the model and target: no status file yet
+        CHECK(state_of(b) == "none");
       } else {
         const json s = wait_status(b.state, [&](const json& j) { return j["state"] == when; }, 120, &d);
         INFO(read_text(b.log));
@@ -103,6 +103,12 @@ TEST_CASE("faceboothd: SIGTERM in every state is a clean stop", "[.][daemon][fau
         CHECK(jobs.empty());
       }
       CHECK(read_text(b.log).find("SIGTERM: stopping after the current step") != std::string::npos);
+      // Told systemd in order: starting, ready (a SIGTERM while starting still lets the start finish), stopping.
+      notify.drain();
+      INFO("notifications: " << json(notify.received()).dump());
+      CHECK(index_of(notify, "STATUS=starting") == 0);
+      CHECK(index_of(notify, "READY=1") > 0);
+      CHECK(index_of(notify, "STOPPING=1") > index_of(notify, "READY=1"));
     }
   }
 }

@@ -242,3 +242,22 @@ TEST_CASE("occluded_from_outside: hair reaching in from the edge is taken, a dar
   CHECK(std::count(clean.begin(), clean.end(), 1) == 0);
   CHECK_THROWS_AS(occluded_from_outside(t, looks, std::vector<uint8_t>(3, 1)), Error);
 }
+
+TEST_CASE("majority_in_time: a one-frame blip is dropped, a lasting change kept, empty frames skipped") {
+  // Vertex 0: set only in frame 3 (a blip). Vertex 1: set from frame 4 on. Frame 9 has no flags.
+  std::vector<std::vector<uint8_t>> f(10, std::vector<uint8_t>(2, 0));
+  f[3][0] = 1;
+  for (size_t t = 4; t < 10; ++t) f[t][1] = 1;
+  f[9].clear();
+  majority_in_time(f, 2);
+  for (size_t t = 0; t < 10; ++t) {
+    if (t == 9) {
+      CHECK(f[t].empty());
+      continue;
+    }
+    REQUIRE(f[t].size() == 2);
+    CHECK(f[t][0] == 0);
+    // Frame 3 sees 2 set of 5 (frames 4, 5), frame 4 3 of 5; frame 8 counts 3 frames (9 has none), all set.
+    CHECK(f[t][1] == (t >= 4 ? 1 : 0));
+  }
+}
