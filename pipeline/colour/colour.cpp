@@ -238,7 +238,7 @@ GainField gain_field(const Topology& topo, const VertexColours& source, const Ve
     ta.push_back(t_lab[i][1]), tb.push_back(t_lab[i][2]);
   }
   const std::complex<double> cs(median(sa), median(sb)), ct(median(ta), median(tb));
-  constexpr double kMinChroma = 3, kMaxTurn = 0.6, kMaxScale = 2;  // radians (≈ 34°), ×/÷
+  constexpr double kMinChroma = 3, kMaxTurn = 0.35, kMaxScale = 1.5;  // radians (≈ 20°), ×/÷
   if (std::abs(cs) >= kMinChroma && std::abs(ct) >= kMinChroma) {
     const std::complex<double> z = ct / cs;
     const double scale = std::clamp(std::abs(z), 1 / kMaxScale, kMaxScale);
