@@ -16,6 +16,6 @@ target_include_directories(fb_daemon PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fb_daemon PUBLIC fb_replay fb_quality fb_track fb_capture fb_media fb_common
   nlohmann_json::nlohmann_json PRIVATE tomlplusplus::tomlplusplus PkgConfig::SYSTEMD PkgConfig::HTTPLIB PkgConfig::GST Threads::Threads)
 add_executable(faceboothd faceboothd_main.cpp)
-target_link_libraries(faceboothd PRIVATE fb_daemon fb_common CLI11::CLI11 ${FACEBOOTH_LIBS})
+target_link_libraries(faceboothd PRIVATE fb_daemon fb_common CLI11::CLI11 PkgConfig::SYSTEMD ${FACEBOOTH_LIBS})
 
 install(TARGETS facebooth faceboothd RUNTIME DESTINATION bin)

@@ -4,6 +4,7 @@
 // Exit: 0 after SIGTERM/SIGINT, 1 on an Error (one line on stderr), 2 on bad arguments.
 #include <pthread.h>
 #include <signal.h>
+#include <systemd/sd-daemon.h>
 
 #include <atomic>
 #include <cstdio>
@@ -37,6 +38,12 @@ int main(int argc, char** argv) {
   // with EFBIG — a take or result that fails with one clear line, like a full
   // disk — instead of killing the daemon with SIGXFSZ mid-take.
   signal(SIGXFSZ, SIG_IGN);
+  // From here a SIGTERM is a request to stop, never death: say so (systemctl
+  // status shows it while the model and target load; the signal tests wait for
+  // it — the mask alone is no sign, as library start-up code before main()
+  // (lttng-ust, via libcamera) blocks every signal for a moment and a SIGTERM
+  // pending then kills us).
+  sd_notify(0, "STATUS=starting: loading the model and the target");
 
   try {
     facebooth::daemon::Config cfg = facebooth::daemon::load_config(config);

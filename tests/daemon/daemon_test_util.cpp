@@ -138,29 +138,30 @@ NotifySocket::NotifySocket(const std::string& path) : path_(path) {
     if (fd_ >= 0) ::close(fd_);
     throw Error(path, "cannot bind a notify socket: " + why);
   }
+  reader_ = std::thread([this] {
+    while (!quit_.load()) {
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, 50) <= 0) continue;
+      char buf[4096];
+      const ssize_t n = ::recv(fd_, buf, sizeof buf, MSG_DONTWAIT);
+      if (n <= 0) continue;
+      {
+        std::lock_guard lock(mu_);
+        received_.emplace_back(buf, static_cast<size_t>(n));
+      }
+      cv_.notify_all();
+    }
+  });
 }
 
 NotifySocket::~NotifySocket() {
+  quit_.store(true);
+  reader_.join();
   ::close(fd_);
   ::unlink(path_.c_str());
 }
 
-bool NotifySocket::read_one(int timeout_ms) {
-  pollfd p{fd_, POLLIN, 0};
-  if (::poll(&p, 1, timeout_ms) <= 0) return false;
-  char buf[4096];
-  const ssize_t n = ::recv(fd_, buf, sizeof buf, MSG_DONTWAIT);
-  if (n <= 0) return false;
-  received_.emplace_back(buf, static_cast<size_t>(n));
-  return true;
-}
-
-void NotifySocket::drain() {
-  while (read_one(0)) {
-  }
-}
-
-bool NotifySocket::has(const std::string& line) const {
+bool NotifySocket::has_locked(const std::string& line) const {
   for (const std::string& m : received_) {
     std::istringstream ss(m);
     std::string l;
@@ -170,14 +171,19 @@ bool NotifySocket::has(const std::string& line) const {
   return false;
 }
 
+bool NotifySocket::has(const std::string& line) const {
+  std::lock_guard lock(mu_);
+  return has_locked(line);
+}
+
+std::vector<std::string> NotifySocket::received() const {
+  std::lock_guard lock(mu_);
+  return received_;
+}
+
 bool NotifySocket::wait_for(const std::string& line, double timeout_s) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-  while (!has(line)) {
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(end - std::chrono::steady_clock::now());
-    if (left.count() <= 0) return false;
-    read_one(static_cast<int>(left.count()));
-  }
-  return true;
+  std::unique_lock lock(mu_);
+  return cv_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] { return has_locked(line); });
 }
 
 DaemonProcess::DaemonProcess(const std::string& config, const std::string& log, const std::string& notify_socket) {

@@ -3,8 +3,12 @@
 // clips, and the real faceboothd binary as a child process.
 #include <sys/types.h>
 
+#include <atomic>
+#include <condition_variable>
 #include <functional>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -29,7 +33,9 @@ const FixtureClips& fixture_clips(int width, int height, int frames);
 
 // A systemd notification socket (what sd_notify(3) writes to through
 // NOTIFY_SOCKET): an AF_UNIX datagram socket bound at `path` (<= 107 bytes),
-// removed with the object. Keeps every message received, in order.
+// read all the time by a thread of its own — a sender blocks when a datagram
+// socket's queue is full, so a socket nobody reads would stall the daemon —
+// and removed with the object. Keeps every message received, in order.
 class NotifySocket {
  public:
   explicit NotifySocket(const std::string& path);
@@ -37,18 +43,21 @@ class NotifySocket {
   NotifySocket(const NotifySocket&) = delete;
   NotifySocket& operator=(const NotifySocket&) = delete;
   const std::string& path() const { return path_; }
-  // Reads until a message has a line starting with `line` (one received
-  // before counts) or timeout_s passes; true if one has.
+  // Until a message has a line starting with `line` (one received before
+  // counts) or timeout_s passes; true if one has.
   bool wait_for(const std::string& line, double timeout_s);
-  void drain();                                     // what has arrived, without waiting
-  bool has(const std::string& line) const;          // a line starting so, received so far
-  const std::vector<std::string>& received() const { return received_; }
+  bool has(const std::string& line) const;  // a line starting so, received so far
+  std::vector<std::string> received() const;
 
  private:
-  bool read_one(int timeout_ms);
+  bool has_locked(const std::string& line) const;
   std::string path_;
   int fd_ = -1;
+  mutable std::mutex mu_;
+  std::condition_variable cv_;
   std::vector<std::string> received_;
+  std::atomic<bool> quit_{false};
+  std::thread reader_;
 };
 
 // faceboothd -c <config>, stderr to <log>. The child gets the test's

@@ -46,9 +46,9 @@ std::string state_of(const Booth& b) {
 }
 
 // Where the first message with a line starting `line` was received (-1: none).
-int index_of(const NotifySocket& n, const std::string& line) {
-  for (size_t i = 0; i < n.received().size(); ++i)
-    if (n.received()[i].rfind(line, 0) == 0 || n.received()[i].find("\n" + line) != std::string::npos)
+int index_of(const std::vector<std::string>& messages, const std::string& line) {
+  for (size_t i = 0; i < messages.size(); ++i)
+    if (messages[i].rfind(line, 0) == 0 || messages[i].find("\n" + line) != std::string::npos)
       return static_cast<int>(i);
   return -1;
 }
@@ -78,7 +78,6 @@ TEST_CASE("faceboothd: SIGTERM in every state is a clean stop", "[daemon][faults
       // Bounded, and generous: seconds pass before main() on a loaded 2-core machine.
       REQUIRE(notify.wait_for("STATUS=starting", 60));
       if (when == "starting") {
-        notify.drain();
         CHECK_FALSE(notify.has("READY=1"));  // still loading the model and target: no status file yet
         CHECK(state_of(b) == "none");
       } else {
@@ -104,11 +103,12 @@ TEST_CASE("faceboothd: SIGTERM in every state is a clean stop", "[daemon][faults
       }
       CHECK(read_text(b.log).find("SIGTERM: stopping after the current step") != std::string::npos);
       // Told systemd in order: starting, ready (a SIGTERM while starting still lets the start finish), stopping.
-      notify.drain();
-      INFO("notifications: " << json(notify.received()).dump());
-      CHECK(index_of(notify, "STATUS=starting") == 0);
-      CHECK(index_of(notify, "READY=1") > 0);
-      CHECK(index_of(notify, "STOPPING=1") > index_of(notify, "READY=1"));
+      CHECK(notify.wait_for("STOPPING=1", 10));  // sent before it exited; the reader may be a moment behind
+      const std::vector<std::string> told = notify.received();
+      INFO("notifications: " << json(told).dump());
+      CHECK(index_of(told, "STATUS=starting") == 0);
+      CHECK(index_of(told, "READY=1") > 0);
+      CHECK(index_of(told, "STOPPING=1") > index_of(told, "READY=1"));
     }
   }
 }
