@@ -42,7 +42,7 @@ int main(int argc, char** argv) {
     std::fclose(f);
 
     daemon::Config cfg = daemon::parse_config(
-        "[camera]\nspec = \"file:" + (dir / "source.mp4").string() + "?pace=real\"\n[trigger]\nspec = \"script:" +
+        "[camera]\nspec = \"file:" + (dir / "clips" / "source.mp4").string() + "?pace=real\"\n[trigger]\nspec = \"script:" +
             (dir / "presses.txt").string() + "\"\n[targets]\nfolders = [\"" + (dir / "prepared").string() +
             "\"]\n[paths]\noutput = \"" + (dir / "output").string() + "\"\nstate = \"" + (dir / "state").string() +
             "\"\n[replay]\naudio = \"none\"\n",

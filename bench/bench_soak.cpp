@@ -90,7 +90,7 @@ int main(int argc, char** argv) {
     std::ofstream(dir / "presses.txt").flush();
     // The camera loops the source, so any take length works.
     const daemon::Config cfg = daemon::parse_config(
-        "[camera]\nspec = \"file:" + (dir / "source.mp4").string() + "?loop=1&pace=" + pace +
+        "[camera]\nspec = \"file:" + (dir / "clips" / "source.mp4").string() + "?loop=1&pace=" + pace +
             "\"\n[trigger]\nspec = \"script:" + (dir / "presses.txt").string() + "\"\n[targets]\nfolders = [\"" +
             (dir / "prepared").string() + "\"]\n[paths]\noutput = \"" + (dir / "output").string() +
             "\"\nstate = \"" + (dir / "state").string() + "\"\n[replay]\naudio = \"none\"\n",

@@ -48,6 +48,7 @@ int main(int argc, char** argv) {
   try {
     facebooth::daemon::Config cfg = facebooth::daemon::load_config(config);
     if (check) {
+      facebooth::daemon::check_output_dir(cfg);  // the daemon's own first step
       // The device specs too, opening nothing (a camera is built without I/O);
       // their errors are the config file's.
       const auto spec = [&](const char* key, const std::string& value, void (*check_one)(const std::string&)) {

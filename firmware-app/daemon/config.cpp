@@ -11,6 +11,8 @@
 #include <toml++/toml.h>
 
 #include "pipeline/common/error.h"
+#include "pipeline/common/same_file.h"
+#include "pipeline/track/track.h"
 
 namespace facebooth::daemon {
 
@@ -201,6 +203,7 @@ Config parse_config(const std::string& text, const std::string& name) {
   r.integer("take", "track_queue_frames", c.track_queue_frames, 1, 100000);
 
   r.string("paths", "output", c.output_dir);
+  if (const toml::node* n = r.node("paths", "output")) c.output_dir_line = static_cast<int>(n->source().begin.line);
   r.string("paths", "state", c.state_dir);
   r.string("paths", "model", c.model);
   r.string("paths", "predictor", c.predictor);
@@ -247,6 +250,66 @@ Config parse_config(const std::string& text, const std::string& name) {
     r.fail("status.listen", std::string(e.what()).substr(std::string("status.listen: ").size()), r.node("status", "listen"));
   }
   return c;
+}
+
+namespace {
+
+// Absolute and normalised, without a trailing '/' ("/o/" and "/o" are one folder).
+std::string folder_path(const std::string& p) {
+  std::error_code ec;
+  fs::path q = fs::absolute(p, ec).lexically_normal();
+  if (q.has_relative_path() && q.filename().empty()) q = q.parent_path();
+  return q.string();
+}
+
+// `dir` is `folder` or inside it: one of dir's ancestors (itself first),
+// resolved, is the same folder (same_file: names, symlinks, inodes).
+bool is_or_inside(const std::string& dir, const std::string& folder) {
+  if (dir.empty() || folder.empty()) return false;
+  const std::string f = folder_path(folder);
+  std::error_code ec;
+  fs::path p = fs::weakly_canonical(folder_path(dir), ec);
+  if (ec) p = folder_path(dir);
+  for (;;) {
+    if (same_file(folder_path(p.string()), f)) return true;
+    if (!p.has_relative_path()) return false;  // the root
+    p = p.parent_path();
+  }
+}
+
+}  // namespace
+
+void check_output_dir(const Config& c) {
+  const std::string out = folder_path(c.output_dir);
+  const auto refuse = [&](const std::string& problem) {
+    throw Error(c.file + ":" + std::to_string(c.output_dir_line),
+                "paths.output: '" + c.output_dir + "' " + problem + "; choose another folder");
+  };
+  const auto is_or_in = [&](const std::string& folder) {
+    return std::string(same_file(out, folder_path(folder)) ? "is" : "is inside");
+  };
+  for (const std::string& t : c.targets) {
+    if (is_or_inside(out, t))
+      refuse(is_or_in(t) + " the prepared target folder '" + t +
+             "' (targets.folders): a result there could replace the target's files");
+  }
+  const fs::path json = fs::path(c.active_target) / "target.json";
+  std::error_code ec;
+  if (fs::is_regular_file(json, ec)) {
+    std::string clip;
+    try {
+      clip = Track::load(json.string()).video;
+    } catch (const Error&) {
+      // Not readable: load_target says so, with its own message.
+    }
+    const std::string clip_dir = clip.empty() ? "" : fs::path(clip).parent_path().string();
+    if (is_or_inside(out, clip_dir))
+      refuse(is_or_in(clip_dir) + " the folder of the active target's clip '" + clip +
+             "': a result there could replace the clip");
+  }
+  const std::string takes = (fs::path(c.state_dir) / "takes").string();
+  if (same_file(out, folder_path(takes)))
+    refuse("is the takes folder '" + takes + "' (paths.state/takes): a result <id>.mp4 would replace the take <id>.mp4");
 }
 
 Config load_config(const std::string& path) {

@@ -9,6 +9,17 @@
 // `faceboothd --check`, which parses them opening no device), so a config can be
 // validated on a machine without the booth's hardware.
 // Plain value type; no I/O besides reading the file.
+// check_output_dir(config): the one check that needs the file system — the
+// daemon runs it before it loads anything, and `--check` too. paths.output
+// must be neither one of targets.folders nor inside one, nor the folder (or
+// inside the folder) of the active target's original clip (its target.json
+// names it), nor the takes folder (<paths.state>/takes: a result
+// <id>.mp4 would replace the take <id>.mp4): no result may replace an
+// input. Paths are compared resolved (symlinks, "..", hard-linked or
+// bind-mounted folders: same_file.h), so a folder that does not exist yet is
+// compared by name. Throws Error "<file>:<line>: paths.output: '<dir>' is …"
+// (one line). Cost: a few stat(2) a folder level; reads the active target's
+// target.json (an unreadable one is left to load_target to report).
 #pragma once
 
 #include <string>
@@ -41,6 +52,7 @@ struct Config {
   double camera_timeout_s = 2;  // no frame for this long mid-take: the camera failed
 
   std::string output_dir = "/var/lib/facebooth/output";
+  int output_dir_line = 0;  // where paths.output is in the file (0: the default)
   std::string state_dir = "/var/lib/facebooth";
   std::string model;      // empty: the installed default model
   std::string predictor;  // empty: dlib's default 68-point predictor
@@ -65,6 +77,8 @@ struct Config {
 Config load_config(const std::string& path);
 // The same from text (tests); `name` is the file name used in errors.
 Config parse_config(const std::string& text, const std::string& name);
+
+void check_output_dir(const Config& config);
 
 StatusEndpoint parse_status_endpoint(const std::string& text, const std::string& where);
 

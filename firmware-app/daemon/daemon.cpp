@@ -83,6 +83,13 @@ class Watchdog {
   std::thread thread_;
 };
 
+// The config, once its output folder is known to hold no input (config.h):
+// before the model or any device is loaded.
+Config checked(Config c) {
+  check_output_dir(c);
+  return c;
+}
+
 }  // namespace
 
 struct Daemon::Impl {
@@ -101,7 +108,7 @@ struct Daemon::Impl {
   std::map<std::string, std::optional<FaceDescriptor>> target_references;  // per target folder: described once
 
   explicit Impl(Config c)
-      : cfg(std::move(c)),
+      : cfg(checked(std::move(c))),
         model(FaceModel::load(cfg.model.empty() ? FaceModel::default_path() : cfg.model)),
         detector(cfg.predictor.empty() ? LandmarkDetector::kDefaultPredictor : cfg.predictor),
         status(cfg.state_dir) {

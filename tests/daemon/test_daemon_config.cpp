@@ -5,8 +5,11 @@
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <sys/un.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <set>
@@ -18,6 +21,7 @@
 #include "firmware-app/daemon/status.h"
 #include "firmware-app/daemon/status_server.h"
 #include "pipeline/common/error.h"
+#include "pipeline/track/track.h"
 #include "tests/daemon/daemon_test_util.h"
 
 using namespace facebooth;
@@ -158,6 +162,100 @@ TEST_CASE("config: one-line errors name the file, the line and the key", "[daemo
   active.replace(active.find("folders"), 0, "active = \"nope\"\n");
   CHECK(error_of(active).find("targets.active: 'nope' is not one of targets.folders") != std::string::npos);
   CHECK_THROWS_WITH(load_config("/nonexistent/booth.toml"), "/nonexistent/booth.toml: config file does not exist");
+}
+
+// paths.output against the inputs (check_output_dir): a booth whose results
+// folder is a target folder, inside one, the active clip's folder or the takes
+// folder could replace an input with a result. Real folders: the check
+// resolves symlinks and reads the active target's target.json.
+TEST_CASE("config: paths.output that could replace an input is refused, naming the file, line, key and folder",
+          "[daemon][config]") {
+  const std::string dir = test::fresh_dir("output-check");
+  const std::string a = dir + "/targets/a", kiosk = dir + "/targets/kiosk", clips = dir + "/clips";
+  fs::create_directories(a);
+  fs::create_directories(kiosk);
+  fs::create_directories(clips);
+  fs::create_directories(dir + "/state/takes");
+  test::write_text(clips + "/actor.mp4", "");
+  Track t;  // a prepared target's record of its original clip (prepare_target writes the absolute path)
+  t.video = clips + "/actor.mp4";
+  t.width = t.height = 320;
+  t.fps = 30;
+  t.save(a + "/target.json");
+  fs::create_directory_symlink(a, dir + "/link-to-a");
+  const auto config = [&](const std::string& output, const std::string& active) {
+    return "[camera]\nspec = \"file:clip.mp4\"\n[trigger]\nspec = \"script:events.txt\"\n[targets]\nfolders = [\"" + a +
+           "\", \"" + kiosk + "\"]\nactive = \"" + active + "\"\n[paths]\nstate = \"" + dir + "/state\"\noutput = \"" +
+           output + "\"\n";
+  };
+  const auto problem = [&](const std::string& output, const std::string& active = "a") -> std::string {
+    try {
+      check_output_dir(parse_config(config(output, active), "booth.toml"));
+    } catch (const Error& e) {
+      return e.what();
+    }
+    return "";
+  };
+  // Each case: paths.output and what the message must say after "booth.toml:10: paths.output: '<output>' ".
+  const std::vector<std::pair<std::string, std::string>> refused = {
+      {a, "is the prepared target folder '" + a + "' (targets.folders)"},
+      {a + "/results", "is inside the prepared target folder '" + a + "'"},
+      {a + "/x/y/z", "is inside the prepared target folder '" + a + "'"},
+      {kiosk + "/", "is the prepared target folder '" + kiosk + "'"},
+      {a + "/../kiosk/results", "is inside the prepared target folder '" + kiosk + "'"},
+      {dir + "/link-to-a/results", "is inside the prepared target folder '" + a + "'"},  // a symlink to it
+      {clips, "is the folder of the active target's clip '" + clips + "/actor.mp4'"},
+      {clips + "/results", "is inside the folder of the active target's clip"},
+      {dir + "/state/takes", "is the takes folder '" + dir + "/state/takes' (paths.state/takes)"},
+      {dir + "/state/takes/", "is the takes folder"},
+      {dir + "/state/./takes", "is the takes folder"},
+  };
+  for (const auto& [output, expected] : refused) {
+    const std::string m = problem(output);
+    INFO(output << " -> " << m);
+    CHECK(m.find("booth.toml:10: paths.output: '" + output + "' " + expected) == 0);
+    CHECK(m.find("; choose another folder") != std::string::npos);
+    CHECK(m.find('\n') == std::string::npos);  // one line
+  }
+  // Beside the inputs, above them, or the state folder itself: nothing there is an input.
+  for (const std::string& output : {dir + "/output", dir + "/targets", dir, dir + "/state", dir + "/state/takes/results",
+                                   dir + "/targets/a2", dir + "/clips2", dir + "/link-to-a2"}) {
+    INFO(output);
+    CHECK(problem(output) == "");
+  }
+  // The clip's folder is the active target's: with the kiosk active (not prepared yet), clips/ is free.
+  CHECK(problem(clips, "kiosk") == "");
+  CHECK(problem(a, "kiosk").find("is the prepared target folder") != std::string::npos);
+  // The default output with no [paths] output key: line 0, as for a missing key.
+  Config c = parse_config(config(a, "a"), "booth.toml");
+  c.output_dir_line = 0;
+  CHECK_THROWS_WITH(check_output_dir(c), Catch::StartsWith("booth.toml:0: paths.output: '" + a + "' is the prepared"));
+}
+
+TEST_CASE("faceboothd: an output folder that could replace an input stops it before it starts, exit 1, one line",
+          "[daemon][config]") {
+  const std::string dir = test::fresh_dir("output-refused");
+  const std::string target = dir + "/targets/a";
+  fs::create_directories(target);
+  const std::string config = dir + "/faceboothd.toml", log = dir + "/faceboothd.log";
+  test::write_text(config, "[camera]\nspec = \"file:clip.mp4\"\n[trigger]\nspec = \"script:" + dir +
+                               "/events.txt\"\n[targets]\nfolders = [\"" + target + "\"]\n[paths]\noutput = \"" +
+                               target + "/results\"\nstate = \"" + dir + "/state\"\n");
+  const std::string expected = "faceboothd: " + config + ":8: paths.output: '" + target +
+                               "/results' is inside the prepared target folder '" + target + "'";
+  for (const std::string check : {" --check", ""}) {
+    INFO("faceboothd" << check);
+    // Bounded: without the check the daemon would run (and fail later, on the camera).
+    const int rc = std::system(("timeout 60 " + std::string(FACEBOOTH_BIN_DIR) + "/faceboothd -c " + config + check +
+                                " 2>" + log).c_str());
+    REQUIRE(WIFEXITED(rc));
+    CHECK(WEXITSTATUS(rc) == 1);
+    const std::string text = test::read_text(log);
+    CHECK(text.rfind(expected, 0) == 0);
+    CHECK(std::count(text.begin(), text.end(), '\n') == 1);  // one line
+    CHECK_FALSE(fs::exists(target + "/results"));  // refused before any folder is made
+    CHECK_FALSE(fs::exists(dir + "/state"));
+  }
 }
 
 TEST_CASE("config: the shipped default config is valid", "[daemon][config]") {
