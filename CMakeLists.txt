@@ -106,7 +106,8 @@ enable_testing()
 add_subdirectory(tests)
 
 if(FACEBOOTH_SANITIZE STREQUAL "thread")
-  set(FACEBOOTH_TSAN_TARGETS fb_capture fb_daemon faceboothd fb_catch_main test_capture test_daemon)
+  set(FACEBOOTH_TSAN_TARGETS fb_capture fb_daemon faceboothd fb_catch_main test_capture test_daemon
+    test_daemon_security)
   foreach(t ${FACEBOOTH_TSAN_TARGETS})
     if(TARGET ${t})
       target_compile_options(${t} PRIVATE ${FACEBOOTH_TSAN_OPTIONS})
