@@ -4,11 +4,13 @@
 // — the path a button press takes: record (tracked on the fly), replay into
 // the target, quality report, job record. After each take it reads
 // /proc/self/status (VmRSS, VmHWM = peak RSS, Threads) and counts
-// /proc/self/fd. The pass criteria (issue 12): no failed take, peak RSS
-// growth from take 10 to the last under 5 %, no fd or thread growth.
+// /proc/self/fd, and malloc's own figures (mallinfo2: in use, held free).
+// The pass criteria (issue 12): no failed take, peak RSS growth from take 10
+// to the last under 5 %, no fd or thread growth.
 // Prints JSON lines: one every --every takes, then the summary metrics; exit
 // 1 if a criterion fails.
 //   bench_soak [--takes 100] [--frames 20] [--size 320] [--every 10] [--pace fast|real]
+#include <malloc.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -39,6 +41,10 @@ namespace {
 
 struct ProcStatus {
   int64_t rss_kb = 0, hwm_kb = 0, threads = 0, fds = 0;
+  // glibc malloc, every arena (mallinfo2): in use (heap chunks + mmapped
+  // blocks) and held free — free memory malloc keeps rather than returns is
+  // RSS that grows with fragmentation, not with what the daemon holds.
+  int64_t malloc_used_kb = 0, malloc_free_kb = 0;
 };
 
 ProcStatus proc_status() {
@@ -54,6 +60,9 @@ ProcStatus proc_status() {
     if (key == "VmHWM:") p.hwm_kb = v;
     if (key == "Threads:") p.threads = v;
   }
+  const struct mallinfo2 m = mallinfo2();
+  p.malloc_used_kb = static_cast<int64_t>((m.uordblks + m.hblkhd) / 1024);
+  p.malloc_free_kb = static_cast<int64_t>(m.fordblks / 1024);
   std::error_code ec;
   for (auto it = fs::directory_iterator("/proc/self/fd", ec); !ec && it != fs::directory_iterator(); ++it) ++p.fds;
   return p;
@@ -128,6 +137,8 @@ int main(int argc, char** argv) {
                                  {"peak_rss_kb", last.hwm_kb},
                                  {"threads", last.threads},
                                  {"fds", last.fds},
+                                 {"malloc_used_kb", last.malloc_used_kb},
+                                 {"malloc_free_kb", last.malloc_free_kb},
                                  {"load_average", load_average()}}
                                 .dump()
                                 .c_str());

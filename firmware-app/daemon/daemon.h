@@ -19,6 +19,9 @@
 // Status (status.h) and, if configured, the GET /status server
 // (status_server.h) show every step; the LED shows off/on/blink; the systemd
 // watchdog is fed while the state machine makes progress.
+// Memory: the constructor limits the process to two glibc malloc arenas
+// (M_ARENA_MAX; an explicit MALLOC_ARENA_MAX wins) and every take ends with
+// malloc_trim(0), so the peak RSS stays flat over many takes (bench_soak).
 // Threads: run() on one thread; `stop` may be set from any thread, then
 // call wake() so a wait on the button returns.
 #pragma once
