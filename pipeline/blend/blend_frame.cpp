@@ -18,6 +18,9 @@ namespace {
 
 constexpr double kOutlier = 10;  // 8-bit levels: below this a seam difference is never an outlier
 
+// The ratio membrane's seam difference L·ln((T + ε)/(S + ε)) of one channel.
+double log_ratio(double t, double s) { return kRatioUnits * std::log((t + kRatioEpsilon) / (s + kRatioEpsilon)); }
+
 uint64_t edge_key(int32_t u, int32_t v) {
   return (static_cast<uint64_t>(static_cast<uint32_t>(u)) << 32) | static_cast<uint32_t>(v);
 }
@@ -145,8 +148,7 @@ std::vector<cv::Vec3f> seam_differences(const std::vector<cv::Vec3f>& target, co
     for (int c = 0; c < 3; ++c)
       d[v][c] = kind == MembraneKind::Additive
                     ? target[v][c] - source[v][c]
-                    : static_cast<float>(kRatioUnits * std::log((std::max(0.0f, target[v][c]) + kRatioEpsilon) /
-                                                                (std::max(0.0f, source[v][c]) + kRatioEpsilon)));
+                    : static_cast<float>(log_ratio(std::max(0.0f, target[v][c]), std::max(0.0f, source[v][c])));
   return d;
 }
 
@@ -207,7 +209,7 @@ VertexMembrane vertex_membrane(const BlendInput& in, const BlendOptions& options
         loop_d.push_back(t - s);
       } else {
         Eigen::Vector3d q;
-        for (int c = 0; c < 3; ++c) q(c) = kRatioUnits * std::log((t(c) + kRatioEpsilon) / (s(c) + kRatioEpsilon));
+        for (int c = 0; c < 3; ++c) q(c) = log_ratio(t(c), s(c));
         loop_d.push_back(q);
       }
     }
