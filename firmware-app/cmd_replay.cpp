@@ -34,6 +34,7 @@ using nlohmann::json;
 struct ReplayArgs {
   CommonArgs c;
   std::string source, target, output, mask = "face", retime = "source", audio = "target", method = "seam", debug;
+  std::vector<int> debug_frames;
   std::string colour = "auto";
   std::string membrane = "ratio";
   int core_rings = 1;
@@ -71,6 +72,7 @@ void run_replay(const ReplayArgs& a) {
   if (a.core_rings < 0) throw Error("--core-rings " + std::to_string(a.core_rings), "must be 0 or more");
   o.core_rings = a.core_rings;
   o.debug_dir = a.debug;
+  o.debug_frames = a.debug_frames;
   o.quiet = a.c.quiet;
   // Bad options fail now, not after a minute of tracking.
   if (a.mask.size() > 4 && a.mask.substr(a.mask.size() - 4) == ".png") {
@@ -280,6 +282,9 @@ void add_replay_commands(CLI::App& app) {
                     "for two takes of one person)");
     cmd->add_flag("--compare", a->compare, "run all four methods; the others go to OUTPUT.<method>.mp4");
     cmd->add_option("--debug", a->debug, "folder for debug PNGs (seam, aligned source, membrane, retime plot)");
+    cmd->add_option("--debug-frames", a->debug_frames,
+                    "result frames to draw into --debug, e.g. 20,45 (default: six evenly spaced)")
+        ->delimiter(',');
     cmd->add_flag("--json", a->json, "print stage times and metrics as JSON");
     add_common(cmd, a->c);
     cmd->callback([a] { run_replay(*a); });

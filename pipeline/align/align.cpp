@@ -127,6 +127,7 @@ AlignedFrame align_frame(const Topology& topo, const Eigen::VectorXf& source_fac
   }
 
   out.target_xy = tgt.topRows<2>();
+  out.source_xy = src.topRows<2>();
   std::vector<uint8_t> on_front(static_cast<size_t>(k), 0);
   for (const auto& tri : topo.triangles)
     if (raster::front_facing(tgt.col(tri[0]), tgt.col(tri[1]), tgt.col(tri[2])))

@@ -51,7 +51,7 @@
 //     cv::seamlessClone(NORMAL_CLONE) inside their convex hull (kept ≥ 2 px off
 //     the frame edge; the solve domain padded to DFT-friendly sides, see
 //     classic_swap.cpp); outside the hull the target is returned untouched.
-//   - psnr_inside(), temporal_flicker(): see each.
+//   - psnr_inside(), temporal_flicker(), repeats_frame(): see each.
 // Cost: blend_frame of 640×480 with the 469-vertex default mesh and a 60 k px
 //   face ≈ 5 ms on one core of the (loaded) 2-core dev machine (bench/bench_blend);
 //   MVC is O(seam vertices) per region vertex, the rest O(region pixels).
@@ -197,6 +197,15 @@ cv::Mat classic_swap(const cv::Mat& source, const std::array<cv::Point2f, 68>& s
 cv::Mat landmark_hull_mask(cv::Size size, const std::array<cv::Point2f, 68>& landmarks);
 
 // --- metrics -----------------------------------------------------------------
+
+// Whether `frame` repeats `previous` inside `box` (clipped to the frame): the
+// mean absolute difference of their grey levels there is at most `level`
+// (8-bit levels). A clip converted up to a higher rate by repeating frames (a
+// 24 or 25 fps film padded to 30) has such repeats, re-encoded: on the shared
+// talking clips a repeat differs by 0.00–0.17 levels over the face, a real
+// step by 0.5–5; a still face speaking, by 0.07 and up. Both 8-bit BGR or
+// grey, one size; false for an empty box. O(box pixels).
+bool repeats_frame(const cv::Mat& frame, const cv::Mat& previous, cv::Rect box, double level = 0.1);
 
 // PSNR in dB of a against b (same size and type, 8-bit, any channels) over
 // the pixels where mask ≠ 0, all channels pooled: 10 log10(255² / MSE);

@@ -46,6 +46,24 @@ void accumulate(const cv::Mat& prev, const cv::Mat& next, const cv::Mat& flow, c
 
 }  // namespace
 
+bool repeats_frame(const cv::Mat& frame, const cv::Mat& previous, cv::Rect box, double level) {
+  if (frame.size() != previous.size() || frame.type() != previous.type() || frame.depth() != CV_8U ||
+      (frame.channels() != 1 && frame.channels() != 3))
+    throw Error("blend", "repeats_frame: the two frames differ in size or type, or are not 8-bit grey or BGR");
+  box &= cv::Rect(0, 0, frame.cols, frame.rows);
+  if (box.empty()) return false;
+  cv::Mat a = frame(box), b = previous(box), ga, gb, d;
+  if (frame.channels() == 3) {
+    cv::cvtColor(a, ga, cv::COLOR_BGR2GRAY);
+    cv::cvtColor(b, gb, cv::COLOR_BGR2GRAY);
+  } else {
+    ga = a;
+    gb = b;
+  }
+  cv::absdiff(ga, gb, d);
+  return cv::mean(d)[0] <= level;
+}
+
 double psnr_inside(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask) {
   if (a.empty() || a.size() != b.size() || a.type() != b.type() || a.depth() != CV_8U)
     throw Error("psnr", "images differ in size or type, or are not 8-bit");

@@ -231,8 +231,16 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
       // a forehead corner, on the source side.
       const std::vector<uint8_t> source_skin = skin_like(sc, skin);
       const bool judged = std::find(source_skin.begin(), source_skin.end(), 1) != source_skin.end();
+      // The vertices that carry the source's own brows, eyes, nose and mouth
+      // in its frame (its landmarks' hull, brows lifted): a brow raised above
+      // the mesh's brow vertices is dark and may touch the hair at a forehead
+      // corner, but is never taken for hair, and stays the source's.
+      const std::vector<int32_t> source_features = target_feature_core(
+          a.source_xy, a.visible, source.track.frames[static_cast<size_t>(pairs[k].source)].landmarks.pt);
+      std::vector<int32_t> guarded = features;
+      guarded.insert(guarded.end(), source_features.begin(), source_features.end());
       occluded[k] =
-          judged ? occluded_from_outside(topo, source_skin, skin, features) : std::vector<uint8_t>(act.size(), 0);
+          judged ? occluded_from_outside(topo, source_skin, skin, guarded) : std::vector<uint8_t>(act.size(), 0);
       for (size_t v = 0; v < act.size(); ++v) act[v] = mask[v] && a.visible[v] && sc.valid[v] && tc.valid[v];
       if (o.colour == ColourMode::Auto) gains[k] = gain_field(topo, sc, tc, skin);
       problem.source[k] = sc.colour;
@@ -242,13 +250,15 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
       for (size_t v = 0; v < act.size(); ++v) trusted[k][v] = trusted[k][v] && target_skin[v];
       xy[k] = a.target_xy;
       visible[k] = a.visible;
-      if (o.mask == "face") {  // the target's brows, eyes, nose and mouth always under the source
+      if (o.mask == "face") {  // the target's brows, eyes, nose and mouth always under the source's
         std::vector<uint8_t> allowed = inner;
         for (size_t v = 0; v < allowed.size(); ++v) allowed[v] = allowed[v] && act[v];
         const auto extra = target_feature_core(a.target_xy, allowed,
                                                target.track.frames[static_cast<size_t>(pairs[k].target)].landmarks.pt);
         std::vector<int32_t>& c = problem.source_hard[k];
         c.insert(c.end(), extra.begin(), extra.end());
+        for (int32_t v : source_features)  // and the source's own features, as above
+          if (allowed[static_cast<size_t>(v)]) c.push_back(v);
         std::sort(c.begin(), c.end());
         c.erase(std::unique(c.begin(), c.end()), c.end());
       }
@@ -330,6 +340,15 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   int psnr_n = 0;
   int64_t uncovered = 0;  // composited pixels the aligned source did not cover: must stay 0
   double blend_s = 0, encode_s = 0;
+  // The last frame composited, for a target frame that repeats it.
+  cv::Mat held_target, held_out, held_region;
+  int64_t held = 0;
+  auto face_box = [&](size_t t) {
+    const cv::Rect r = cv::boundingRect(std::vector<cv::Point2f>(target.track.frames[t].landmarks.pt.begin(),
+                                                                 target.track.frames[t].landmarks.pt.end()));
+    const int pad = std::max(r.width, r.height) / 5;
+    return cv::Rect(r.x - pad, r.y - pad, r.width + 2 * pad, r.height + 2 * pad);
+  };
   Progress progress("blend " + output, static_cast<int64_t>(T), o.quiet);
   {
     VideoWriter writer(output, size.width, size.height, vo);
@@ -338,7 +357,15 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
       cv::Mat out = timg;
       cv::Mat region = cv::Mat::zeros(size, CV_8U);
       const Clock::time_point tb = Clock::now();
-      if (tracked(pairs[k])) {
+      const size_t tk = static_cast<size_t>(pairs[k].target);
+      const bool hold = o.hold_repeated_frames && o.method != BlendMethod::Classic && tracked(pairs[k]) &&
+                        !held_target.empty() && repeats_frame(timg, held_target, face_box(tk));
+      if (hold) {  // the film stands still here: so does the face (background: this frame's own)
+        out = timg.clone();
+        held_out.copyTo(out, held_region);
+        region = held_region;
+        ++held;
+      } else if (tracked(pairs[k])) {
         if (o.method == BlendMethod::Classic) {
           const auto& sl = source.track.frames[static_cast<size_t>(pairs[k].source)].landmarks.pt;
           const auto& tl = target.track.frames[static_cast<size_t>(pairs[k].target)].landmarks.pt;
@@ -368,7 +395,11 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
           out = b.image;
           region = b.region;
           uncovered += cv::countNonZero(region & (a.coverage == 0));
-          if (!o.debug_dir.empty() && (k % std::max<size_t>(1, T / 6) == 0)) {
+          const bool drawn = o.debug_frames.empty()
+                                 ? k % std::max<size_t>(1, T / 6) == 0
+                                 : std::find(o.debug_frames.begin(), o.debug_frames.end(), static_cast<int>(k)) !=
+                                       o.debug_frames.end();
+          if (!o.debug_dir.empty() && drawn) {
             const std::string n = std::to_string(k);
             write_png(o.debug_dir, "seam_" + n + ".png",
                       draw_seam(timg, topo, a.target_xy, problem.active[k], labels.source[k], problem.source_hard[k]));
@@ -385,10 +416,19 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
             write_png(o.debug_dir, "result_" + n + ".png", out);
           }
         }
+      }
+      if (tracked(pairs[k])) {
         if (self) {
           psnr_sum += psnr_inside(out, timg, region);
           ++psnr_n;
         }
+        if (!hold && o.method != BlendMethod::Classic) {
+          held_target = timg.clone();
+          held_out = out.clone();
+          held_region = region;
+        }
+      } else {
+        held_target.release();
       }
       blend_s += seconds_since(tb);
       cv::Mat so, st, sm;
@@ -422,6 +462,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   if (psnr_n) result.metrics["psnr_face"] = std::min(100.0, psnr_sum / psnr_n);
   result.metrics["cover_scale"] = scale;
   if (o.method != BlendMethod::Classic) result.metrics["uncovered_composited"] = static_cast<double>(uncovered);
+  if (o.method != BlendMethod::Classic) result.metrics["held_frames"] = static_cast<double>(held);
   return result;
 }
 

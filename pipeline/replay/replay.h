@@ -30,7 +30,8 @@
 //     bounded and smoothed in time on the mesh; the face mask's core is the
 //     brows, eyes, nose and mouth (default_core), the target's own features in
 //     each frame (target_feature_core) and everything core_rings rings inside
-//     the outline; MaskSeam, FrameSeam and
+//     the outline; a target frame that repeats the one before it gets the
+//     same composite (hold_repeated_frames; metrics "held_frames"); MaskSeam, FrameSeam and
 //     Classic are the comparators (a) mask boundary as the seam, (b)
 //     per-frame seams without temporal edges, (c) 68-landmark Delaunay warp +
 //     cv::seamlessClone.
@@ -83,7 +84,13 @@ struct ReplayOptions {
   // 0: only the features, the seam free to find where two takes of one
   // person agree — a multi-take montage).
   int core_rings = 1;
+  // A target frame that repeats the one before it (repeats_frame over the
+  // target's face: a lower-rate film padded with repeats) gets the same
+  // composite again, so the new face keeps the film's own cadence instead of
+  // moving where the film stands still. false = composite every frame anew.
+  bool hold_repeated_frames = true;
   std::string debug_dir;      // empty: no debug PNGs
+  std::vector<int> debug_frames;  // output frames drawn into debug_dir; empty: six evenly spaced
   int crf = 18;
   bool quiet = false;         // no progress lines
   std::function<void(const std::string& stage, double fraction)> on_progress;  // e.g. the daemon's status

@@ -128,6 +128,10 @@ std::vector<int32_t> default_core(const FaceModel& model);
 // lifted by half their distance to the eyes, as default_core. So the target's
 // brows, eyes, nose and mouth are always under the source (two sets of brows,
 // or the target's moustache beside the source's mouth, cannot happen).
+// The same test on the SOURCE's frame (its vertices at their texture
+// coordinates, AlignedFrame::source_xy, and its own landmarks) gives the
+// vertices that carry the source's features, wherever the fit put them: a
+// brow raised above the mesh's brow vertices is inside its landmarks' hull.
 std::vector<int32_t> target_feature_core(const Eigen::Matrix2Xf& xy, const std::vector<uint8_t>& allowed,
                                          const std::array<cv::Point2f, 68>& target_landmarks);
 

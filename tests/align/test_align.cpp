@@ -147,6 +147,9 @@ TEST_CASE("Eq. 5: a face aligned from a source pose reproduces the target-pose r
     // target_xy is Eq. 5 for every vertex.
     const Eigen::Matrix2Xd xy = project(c.target, face(), topo.regions.at("face"));
     CHECK((a.target_xy.cast<double>() - xy).cwiseAbs().maxCoeff() < 1e-3);
+    // source_xy: every vertex in the source pose, where its texture is read.
+    const Eigen::Matrix2Xd sxy = project(src, face(), topo.regions.at("face"));
+    CHECK((a.source_xy.cast<double>() - sxy).cwiseAbs().maxCoeff() < 1e-3);
     // Black outside the coverage.
     cv::Mat grey;
     cv::cvtColor(a.image, grey, cv::COLOR_BGR2GRAY);

@@ -5,6 +5,9 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
+
+#include <opencv2/imgproc.hpp>
 
 #include "pipeline/common/error.h"
 #include "pipeline/media/media.h"
@@ -109,6 +112,63 @@ TEST_CASE("a second take: the temporal seam against mask-boundary and per-frame 
   CHECK(seam.at("seam_colour_difference") <= 0.95 * r[BlendMethod::MaskSeam].metrics.at("seam_colour_difference"));
   CHECK(seam.at("label_change_rate") <= 0.01);
   CHECK(seam.at("label_change_rate") <= r[BlendMethod::FrameSeam].metrics.at("label_change_rate"));
+}
+
+TEST_CASE("a target that repeats frames (a lower rate padded) gets the same composite on each repeat") {
+  // A 25 fps film taken up to 30 by repeating frames holds still every few
+  // frames; the new face must hold with it, not move on where the film does not.
+  FixtureSpec ts = spec("messi5.jpg", 31, 32);
+  Sequence target = facebooth::fixtures::generate(ts, fbtest::detector());
+  std::vector<size_t> repeats;
+  for (size_t k = 3; k < target.images.size(); k += 4) {
+    target.images[k] = target.images[k - 1].clone();
+    repeats.push_back(k);
+  }
+  const Sequence source = facebooth::fixtures::generate(spec("astronaut.png", 32, 32), fbtest::detector());
+  const std::string tv = write_video(target, "repeats_target.mp4"), sv = write_video(source, "repeats_source.mp4");
+  TrackedClip src = load_source(sv, model(), fbtest::detector(), nullptr, true);
+  TrackedClip tgt = load_target(tv, model(), fbtest::detector(), true);
+  auto frames_of = [](const std::string& video) {
+    std::vector<cv::Mat> out;
+    VideoReader reader(video);
+    for (Frame f; reader.read(f);) out.push_back(f.image.clone());
+    return out;
+  };
+  // Mean absolute grey difference between result frames k and k - 1 inside the target's face.
+  auto step = [&](const std::vector<cv::Mat>& v, size_t k) {
+    const auto& pt = tgt.track.frames[k].landmarks.pt;
+    const cv::Rect box = cv::boundingRect(std::vector<cv::Point2f>(pt.begin(), pt.end())) &
+                         cv::Rect(0, 0, v[k].cols, v[k].rows);
+    cv::Mat a, b, d;
+    cv::cvtColor(v[k](box), a, cv::COLOR_BGR2GRAY);
+    cv::cvtColor(v[k - 1](box), b, cv::COLOR_BGR2GRAY);
+    cv::absdiff(a, b, d);
+    return cv::mean(d)[0];
+  };
+  std::map<bool, ReplayResult> r;
+  std::map<bool, double> repeat_step;
+  for (bool hold : {true, false}) {
+    ReplayOptions o;
+    o.quiet = true;
+    o.audio = AudioChoice::None;
+    o.hold_repeated_frames = hold;
+    r[hold] = replay(src, tgt, tmp(hold ? "repeats_held.mp4" : "repeats_fresh.mp4"), o, model());
+    const std::vector<cv::Mat> v = frames_of(r[hold].output);
+    REQUIRE(v.size() == target.images.size());
+    double sum = 0;
+    for (size_t k : repeats) sum += step(v, k);
+    repeat_step[hold] = sum / static_cast<double>(repeats.size());
+    std::printf("hold %d: held %g frames, result step on the repeats %.3f levels, flicker %.3f\n", hold ? 1 : 0,
+                r[hold].metrics.at("held_frames"), repeat_step[hold], r[hold].metrics.at("flicker"));
+  }
+  // Every repeat is found (the encoded repeat differs from its original by codec noise only) and nothing else.
+  CHECK(r[true].metrics.at("held_frames") == static_cast<double>(repeats.size()));
+  CHECK(r[false].metrics.at("held_frames") == 0);
+  // On the repeats the result stands as still as the target (the encoder's own noise), and stiller than without.
+  CHECK(repeat_step[true] < 0.5);
+  CHECK(repeat_step[true] < 0.5 * repeat_step[false]);
+  CHECK(r[true].metrics.at("flicker") < r[false].metrics.at("flicker"));
+  CHECK(r[true].metrics.at("uncovered_composited") == 0);
 }
 
 TEST_CASE("bad inputs: one Error naming the file, and no output left behind") {
