@@ -115,4 +115,12 @@ if(FACEBOOTH_SANITIZE STREQUAL "thread")
   endforeach()
 endif()
 
-install(DIRECTORY ${FACEBOOTH_BUILD_SHARE}/ DESTINATION share/facebooth OPTIONAL)
+# share/facebooth: the default model and face descriptor (made by scripts/setup
+# in the build tree) and the kiosk page — named one by one, so that nothing
+# else a build or test leaves in build/share is ever installed or packaged.
+configure_file(firmware-app/kiosk/index.html ${FACEBOOTH_BUILD_SHARE}/kiosk/index.html COPYONLY)
+install(FILES ${FACEBOOTH_BUILD_SHARE}/default.fbm ${FACEBOOTH_BUILD_SHARE}/face_descriptor.dat
+        DESTINATION share/facebooth OPTIONAL)
+install(FILES ${FACEBOOTH_BUILD_SHARE}/kiosk/index.html DESTINATION share/facebooth/kiosk)
+# The Debian package (packaging/package.cmake): `ninja -C build package`.
+include(packaging/package.cmake)

@@ -20,6 +20,7 @@
 #include "capture/status_led.h"
 #include "capture/trigger.h"
 #include "firmware-app/daemon/audio_capture.h"
+#include "firmware-app/daemon/kiosk.h"
 #include "firmware-app/daemon/recorder.h"
 #include "firmware-app/daemon/status.h"
 #include "firmware-app/daemon/status_server.h"
@@ -119,6 +120,7 @@ struct Daemon::Impl {
   std::unique_ptr<Trigger> trigger;
   std::unique_ptr<StatusLed> led;
   StatusBoard status;
+  std::unique_ptr<Kiosk> kiosk;  // with status.listen: the kiosk page's routes (kiosk.h); before the server
   std::unique_ptr<StatusServer> server;
   Watchdog watchdog;
   double take_length_s = 0;
@@ -133,6 +135,12 @@ struct Daemon::Impl {
         status(cfg.state_dir) {
     camera = make_camera(cfg.camera);
     trigger = make_trigger(cfg.trigger);
+    KioskTrigger* page_button = nullptr;  // with a status server, the kiosk page is one more button
+    if (cfg.status.kind != StatusEndpoint::Kind::None) {
+      auto t = std::make_unique<KioskTrigger>(std::move(trigger));
+      page_button = t.get();
+      trigger = std::move(t);
+    }
     if (!cfg.led.empty()) led = make_status_led(cfg.led);
     if (!cfg.audio_capture.empty()) check_audio_capture(cfg.audio_capture);
     // The active target must be a prepared folder (its track is not recomputed per take).
@@ -152,7 +160,10 @@ struct Daemon::Impl {
       std::fprintf(stderr, "faceboothd: no identity figures in the take reports (%s)\n", e.what());
     }
     if (cfg.status.kind != StatusEndpoint::Kind::None) {
-      server = std::make_unique<StatusServer>(cfg.status, [this] { return status.json(); });
+      kiosk = std::make_unique<Kiosk>(
+          cfg, *camera, *page_button, detector, [this] { return status.json(); },
+          [this] { return status.get().last_result; });
+      server = std::make_unique<StatusServer>(cfg.status, [this] { return status.json(); }, kiosk.get());
     }
   }
 
@@ -281,7 +292,8 @@ struct Daemon::Impl {
     job.id = new_job_id(cfg.state_dir, cfg.output_dir);
     job.take = (fs::path(cfg.state_dir) / "takes" / (job.id + ".mp4")).string();
     job.track = (fs::path(cfg.state_dir) / "takes" / (job.id + ".track.json")).string();
-    job.target = cfg.active_target;
+    job.target = kiosk ? kiosk->active_target() : cfg.active_target;
+    const double length_s = kiosk && kiosk->take_length_s() > 0 ? kiosk->take_length_s() : take_length_s;
     job.output = (fs::path(cfg.output_dir) / (job.id + ".mp4")).string();
     job.mask = cfg.mask;
     job.retime = retime_name(cfg.retime);
@@ -302,23 +314,35 @@ struct Daemon::Impl {
       return job;
     }
     char detail[64];
-    std::snprintf(detail, sizeof detail, "%.1f s take", take_length_s);
+    std::snprintf(detail, sizeof detail, "%.1f s take", length_s);
     status.set_state("recording", detail, job.id);
     set_led(StatusLed::Mode::On);
 
     TakeRequest rq;
     rq.take_path = job.take;
-    rq.length_s = take_length_s;
+    rq.length_s = length_s;
     rq.queue_frames = cfg.track_queue_frames;
     rq.camera_timeout_s = cfg.camera_timeout_s;
     rq.audio_capture = cfg.audio_capture;
     rq.started_by_us = press.time_us;
     rq.on_frame = [&](int64_t recorded, int64_t length) {
       watchdog.alive();
-      const double fps = static_cast<double>(length) / take_length_s;
+      const double fps = static_cast<double>(length) / length_s;
       status.set_progress(static_cast<double>(recorded) / static_cast<double>(length), "recording",
                           static_cast<double>(length - recorded) / fps);
     };
+    struct GiveCameraBack {  // to the kiosk preview once the take is processed, however it ends
+      Kiosk* k;
+      ~GiveCameraBack() {
+        if (k) k->resume_camera();
+      }
+    } give_back{kiosk.get()};
+    if (kiosk) {
+      kiosk->pause_camera();
+      kiosk->take_started();
+      rq.on_image = [k = kiosk.get()](const cv::Mat& img) { k->frame(img); };
+      rq.on_tracked = [k = kiosk.get()](const FaceState& s) { k->tracked(s.tracked ? &s.landmarks : nullptr); };
+    }
     const TakeResult r = record_take(*camera, *trigger, model, detector, rq);
     set_led(StatusLed::Mode::Off);
     job.frames = r.frames;

@@ -26,8 +26,13 @@ namespace fs = std::filesystem;
 // (if the queue ever overflowed) the rest from the finished take file.
 class LiveTracker {
  public:
-  LiveTracker(const FaceModel& model, const LandmarkDetector& detector, size_t capacity, double fps)
-      : tracker_(model, detector.clone()), capacity_(capacity), fps_(fps), thread_([this] { run(); }) {}
+  LiveTracker(const FaceModel& model, const LandmarkDetector& detector, size_t capacity, double fps,
+              std::function<void(const FaceState&)> on_tracked)
+      : tracker_(model, detector.clone()),
+        capacity_(capacity),
+        fps_(fps),
+        on_tracked_(std::move(on_tracked)),
+        thread_([this] { run(); }) {}
   ~LiveTracker() {
     abort();
     if (thread_.joinable()) thread_.join();
@@ -72,7 +77,8 @@ class LiveTracker {
   void push(Frame f) {
     f.pts_us = std::llround(static_cast<double>(pushed_) * 1e6 / fps_);  // the take file's clock
     f.index = pushed_++;
-    tracker_.push(f);
+    const FaceState& s = tracker_.push(f);
+    if (on_tracked_) on_tracked_(s);
   }
   void run() {
     try {
@@ -116,6 +122,7 @@ class LiveTracker {
   OnlineTracker tracker_;
   const size_t capacity_;
   const double fps_;
+  const std::function<void(const FaceState&)> on_tracked_;
   std::mutex mu_;
   std::condition_variable cv_;
   std::deque<Frame> queue_;
@@ -155,7 +162,7 @@ TakeResult record_take(Camera& camera, Trigger& trigger, const FaceModel& model,
     vo.fps = r.fps;
     writer.emplace(video_path, r.width, r.height, vo);
     if (with_audio) audio.emplace(rq.audio_capture, wav_path);
-    tracker.emplace(model, detector, static_cast<size_t>(std::max(1, rq.queue_frames)), r.fps);
+    tracker.emplace(model, detector, static_cast<size_t>(std::max(1, rq.queue_frames)), r.fps, rq.on_tracked);
   } catch (const std::exception& e) {
     camera.stop();
     r.error = e.what();
@@ -175,6 +182,7 @@ TakeResult record_take(Camera& camera, Trigger& trigger, const FaceModel& model,
                             ? f.image
                             : f.image(cv::Rect(0, 0, r.width, r.height)).clone();
     writer->write(img);
+    if (rq.on_image) rq.on_image(img);
     Frame t = f;
     t.image = img;
     t.index = r.frames;

@@ -50,6 +50,10 @@ struct TakeRequest {
   // Called after every frame (recorded, length) and once at the end of the take.
   std::function<void(int64_t recorded, int64_t length)> on_frame;
   std::function<void()> on_take_end;  // the take is over (before files are finished)
+  // Every recorded frame, on the recording thread (the kiosk preview; must be cheap).
+  std::function<void(const cv::Mat& image)> on_image;
+  // Every frame's tracked state, on the tracker's thread, in order.
+  std::function<void(const FaceState& state)> on_tracked;
 };
 
 struct TakeResult {

@@ -1,6 +1,7 @@
 // faceboothd status: one Status, published to a file, systemd and stderr (status.h).
 #include "firmware-app/daemon/status.h"
 
+#include <syslog.h>
 #include <systemd/sd-daemon.h>
 #include <unistd.h>
 
@@ -9,6 +10,7 @@
 #include <filesystem>
 
 #include "firmware-app/daemon/job.h"
+#include "firmware-app/daemon/journal.h"
 #include "pipeline/common/atomic_file.h"
 
 namespace facebooth::daemon {
@@ -33,7 +35,7 @@ void StatusBoard::set_state(const std::string& state, const std::string& detail,
   s_.stage.clear();
   s_.progress = 0;
   s_.countdown_s = 0;
-  std::fprintf(stderr, "faceboothd: state %s%s%s\n", state.c_str(), detail.empty() ? "" : ": ", detail.c_str());
+  log_line(state == "error" ? LOG_ERR : LOG_INFO, take, "state " + state + (detail.empty() ? "" : ": " + detail));
   if (changed || history_.empty()) {
     history_.push_back({{"state", state}, {"take", take}, {"time", now_iso8601()}});
     while (history_.size() > 32) history_.pop_front();
@@ -53,7 +55,7 @@ void StatusBoard::result(const std::string& output) {
   std::lock_guard lock(mu_);
   s_.last_result = output;
   ++s_.takes_done;
-  std::fprintf(stderr, "faceboothd: result %s\n", output.c_str());
+  log_line(LOG_INFO, s_.take, "result " + output);
   publish_locked(true);
 }
 
@@ -61,7 +63,7 @@ void StatusBoard::error(const std::string& message) {
   std::lock_guard lock(mu_);
   s_.last_error = message;
   ++s_.takes_failed;
-  std::fprintf(stderr, "faceboothd: error: %s\n", message.c_str());
+  log_line(LOG_ERR, s_.take, "error: " + message);
   publish_locked(true);
 }
 
@@ -98,7 +100,7 @@ void StatusBoard::publish_locked(bool state_changed) {
     write_file_atomically(file_, to_json_locked().dump(2) + "\n");
   } catch (const std::exception& e) {
     // A full disk must not stop the booth; say so once per change.
-    std::fprintf(stderr, "faceboothd: warning: %s\n", e.what());
+    log_line(LOG_WARNING, s_.take, std::string("warning: ") + e.what());
   }
   std::string line = "STATUS=" + s_.state;
   if (!s_.detail.empty()) line += ": " + s_.detail;

@@ -4,8 +4,9 @@
 //   - to <state>/status.json (atomic write; progress-only changes at most
 //     every 200 ms, state changes always),
 //   - to systemd: sd_notify "STATUS=<one line>" (a no-op outside systemd),
-//   - to stderr as one journal-friendly line per state change
-//     ("faceboothd: state recording: take-… (10.0 s)"),
+//   - to stderr as one line per state change, result, error and warning
+//     ("faceboothd: state recording: take-… (10.0 s)") — under systemd a
+//     native journal entry instead, with PRIORITY and TAKE_ID (journal.h),
 //   - to whoever calls json() (the GET /status server).
 // `history` keeps the last 32 state changes (state + time) so a reader that
 // polls slowly still sees every transition.

@@ -13,6 +13,7 @@
 #include <chrono>
 #include <cstring>
 
+#include "firmware-app/daemon/kiosk.h"
 #include "pipeline/common/error.h"
 
 namespace facebooth::daemon {
@@ -75,7 +76,7 @@ namespace {
 constexpr size_t kMaxRequestBytes = 16 * 1024;            // request line + headers (+ any body) read
 constexpr auto kReadTime = std::chrono::seconds(2);       // to send the whole request
 constexpr auto kWriteTime = std::chrono::seconds(2);      // per write of the reply
-constexpr int kWorkers = 2;                               // connections served at once
+constexpr int kWorkers = 4;                               // connections served at once (a kiosk preview stream holds one)
 constexpr int kMaxWaiting = 16;                           // accepted beyond this: closed unanswered
 
 // A client's bytes as httplib::Stream, with the limits above.
@@ -185,7 +186,8 @@ class CountingPool final : public httplib::TaskQueue {
 // the limits above) and a request in memory (handle()).
 class StatusHttp : public httplib::Server {
  public:
-  StatusHttp(std::function<std::string()> body, bool unix_socket) : body_(std::move(body)) {
+  StatusHttp(std::function<std::string()> body, bool unix_socket, Kiosk* kiosk = nullptr)
+      : body_(std::move(body)), kiosk_(kiosk) {
     new_task_queue = [this] { return new CountingPool(waiting_); };
     set_payload_max_length(4096);
     set_default_headers({{"Cache-Control", "no-store"}});
@@ -205,6 +207,14 @@ class StatusHttp : public httplib::Server {
     // Every request the library could parse goes to route_status_request; no
     // body is read, nothing is served from files.
     set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+      try {
+        if (kiosk_ && kiosk_->handle(req, res)) return HandlerResponse::Handled;
+      } catch (const std::exception&) {
+        res = httplib::Response();
+        res.status = 500;
+        res.set_content("internal error\n", "text/plain");
+        return HandlerResponse::Handled;
+      }
       HttpReply r;
       try {
         r = route_status_request(req.method, req.path, body_);
@@ -254,6 +264,7 @@ class StatusHttp : public httplib::Server {
   }
 
   std::function<std::string()> body_;
+  Kiosk* kiosk_;
   std::atomic<int> waiting_{0};
 };
 
@@ -266,13 +277,13 @@ std::string http_response(const std::string& request, const std::function<std::s
   }
 }
 
-StatusServer::StatusServer(const StatusEndpoint& endpoint, std::function<std::string()> body)
+StatusServer::StatusServer(const StatusEndpoint& endpoint, std::function<std::string()> body, Kiosk* kiosk)
     : endpoint_(endpoint), body_(std::move(body)) {
   if (endpoint_.kind == StatusEndpoint::Kind::None) return;
   const std::string subject = "status " + describe(endpoint_);
   const bool unix_socket = endpoint_.kind == StatusEndpoint::Kind::Unix;
   if (unix_socket) clear_socket_path(endpoint_.path, subject);
-  server_ = std::make_unique<StatusHttp>(body_, unix_socket);
+  server_ = std::make_unique<StatusHttp>(body_, unix_socket, kiosk);
   StatusHttp& s = *server_;
 
   errno = 0;

@@ -15,7 +15,9 @@
 //   0660 whatever the umask, then widened to exactly 0660 — group members
 //   may connect; others may not). A stale socket file is replaced; a live
 //   one or anything that is not a socket is refused.
-// - Limits: one request per connection (Connection: close), 2 workers, read
+// - With a Kiosk, requests under /kiosk are its (kiosk.h) — among them an
+//   MJPEG stream that holds a worker while it is watched; hence 4 workers.
+// - Limits: one request per connection (Connection: close), 4 workers, read
 //   and write timeouts 2 s, request line and each header line ≤ 8 KiB
 //   (httplib: longer -> 414/400, connection closed), no request body read.
 //   The number of header lines is not bounded by httplib 0.11, so the socket
@@ -54,10 +56,12 @@ HttpReply route_status_request(const std::string& method, const std::string& pat
 std::string http_response(const std::string& request, const std::function<std::string()>& body);
 
 class StatusHttp;  // httplib::Server configured for the routes above (status_server.cpp)
+class Kiosk;       // kiosk.h: /kiosk routes, tried before the ones above when given
 
 class StatusServer {
  public:
-  StatusServer(const StatusEndpoint& endpoint, std::function<std::string()> body);
+  // kiosk: nullable; must outlive the server.
+  StatusServer(const StatusEndpoint& endpoint, std::function<std::string()> body, Kiosk* kiosk = nullptr);
   ~StatusServer();
   StatusServer(const StatusServer&) = delete;
   StatusServer& operator=(const StatusServer&) = delete;

@@ -212,17 +212,16 @@ TEST_CASE("status server over TCP loopback: served, refused, survives floods and
   CHECK(two.find("HTTP/1.1", 8) == std::string::npos);
   CHECK(calls == 3);
 
-  // Silent clients hold a worker for at most 2 s; with both held, the next
-  // client waits for one and is then served.
+  // Silent clients hold a worker for at most 2 s; with all four held, the
+  // next client waits for one and is then served.
   const auto t0 = std::chrono::steady_clock::now();
-  const int idle1 = connect_tcp(server.port()), idle2 = connect_tcp(server.port());
-  REQUIRE(idle1 >= 0);
-  REQUIRE(idle2 >= 0);
+  std::vector<int> idle;
+  for (int i = 0; i < 4; ++i) idle.push_back(connect_tcp(server.port()));
+  for (int fd : idle) REQUIRE(fd >= 0);
   CHECK(status_code(exchange(connect_tcp(server.port()), "GET /status HTTP/1.1\r\n\r\n")) == 200);
   const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   CHECK(waited < 4.5);
-  ::close(idle1);
-  ::close(idle2);
+  for (int fd : idle) ::close(fd);
 
   // A flood of connections: those beyond the queue are closed unanswered, and
   // afterwards the server answers at once.

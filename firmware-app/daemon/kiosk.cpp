@@ -1,0 +1,561 @@
+// faceboothd's kiosk screen: preview thread, page presses, targets and the /kiosk routes (kiosk.h).
+#include "firmware-app/daemon/kiosk.h"
+
+#include <httplib.h>
+#include <sys/statvfs.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "capture/clock.h"
+#include "firmware-app/daemon/job.h"
+#include "pipeline/common/error.h"
+#include "pipeline/common/paths.h"
+#include "pipeline/media/media.h"
+#include "pipeline/replay/replay.h"
+#include "pipeline/track/track.h"
+
+namespace facebooth::daemon {
+
+namespace fs = std::filesystem;
+
+std::string face_hint(const Landmarks68* face, int width) {
+  if (!face || width <= 0) return "none";
+  float x0 = face->pt[0].x, x1 = face->pt[0].x;
+  for (const auto& p : face->pt) {
+    x0 = std::min(x0, p.x);
+    x1 = std::max(x1, p.x);
+  }
+  if (x1 - x0 < 0.18f * static_cast<float>(width)) return "closer";
+  // Outer eye corners 36 and 45, nose tip 30 (iBUG 68).
+  const cv::Point2f l = face->pt[36], r = face->pt[45], nose = face->pt[30];
+  const float eyes = std::hypot(r.x - l.x, r.y - l.y);
+  if (eyes <= 1) return "none";
+  const cv::Point2f mid = (l + r) * 0.5f;
+  const cv::Point2f axis = (r - l) / eyes;
+  const float off = (nose - mid).dot(axis);  // along the eye line: a turned head
+  if (std::abs(off) > 0.25f * eyes) return "turn";
+  return "ok";
+}
+
+// ---------------------------------------------------------------- trigger
+
+KioskTrigger::KioskTrigger(std::unique_ptr<Trigger> inner) : inner_(std::move(inner)) {}
+
+void KioskTrigger::press() {
+  {
+    std::lock_guard lock(mu_);
+    TriggerEvent e;
+    e.kind = TriggerEvent::Kind::Press;
+    e.time_us = steady_now_us();
+    presses_.push_back(e);
+  }
+  cv_.notify_all();
+}
+
+void KioskTrigger::stop() {
+  {
+    std::lock_guard lock(mu_);
+    stopped_ = true;
+  }
+  cv_.notify_all();
+  inner_->stop();
+}
+
+std::optional<TriggerEvent> KioskTrigger::wait(std::chrono::microseconds timeout) {
+  // The configured trigger is asked in slices of ≤ 50 ms, the page's presses in between.
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (true) {
+    {
+      std::lock_guard lock(mu_);
+      if (stopped_) return std::nullopt;
+      if (!presses_.empty()) {
+        const TriggerEvent e = presses_.front();
+        presses_.erase(presses_.begin());
+        return e;
+      }
+    }
+    const auto left = std::chrono::duration_cast<std::chrono::microseconds>(deadline - std::chrono::steady_clock::now());
+    const auto slice = std::clamp(left, std::chrono::microseconds(0), std::chrono::microseconds(50000));
+    if (auto e = inner_->wait(slice)) return e;
+    if (left <= std::chrono::microseconds(0)) return std::nullopt;
+  }
+}
+
+// ---------------------------------------------------------------- kiosk
+
+namespace {
+
+constexpr int64_t kWatchUs = 5'000'000;      // a /kiosk request this recent: someone watches
+constexpr int64_t kDetectEveryUs = 200'000;  // idle face finding, ≤ 5 a second
+constexpr int64_t kRetryUs = 2'000'000;      // a failed camera is tried again
+constexpr int kMaxStreams = 2;
+constexpr int64_t kRecordingFrameUs = 50'000;  // recording: ≤ 20 preview frames a second
+constexpr uint64_t kLowDiskBytes = 200ull * 1024 * 1024;
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return {};
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::string jpeg(const cv::Mat& img, int quality) {
+  std::vector<uchar> buf;
+  cv::imencode(".jpg", img, buf, {cv::IMWRITE_JPEG_QUALITY, quality});
+  return std::string(buf.begin(), buf.end());
+}
+
+struct TargetInfo {
+  std::string path, name;
+  std::string thumb;     // JPEG; empty: none
+  double length_s = 0;   // the clip's duration
+};
+
+TargetInfo describe_target(const std::string& dir) {
+  TargetInfo t;
+  t.path = dir;
+  t.name = fs::path(dir).filename().string();
+  if (t.name.empty()) t.name = fs::path(dir).parent_path().filename().string();
+  try {
+    const Track track = Track::load((fs::path(dir) / "target.json").string());
+    const double fps = track.fps > 0 ? track.fps : 30;
+    t.length_s = static_cast<double>(track.frames.size()) / fps;
+    const std::string copy = prepared_clip_path(dir, track.video);
+    VideoReader reader(fs::exists(copy) ? copy : track.video);
+    Frame f;
+    if (reader.read(f) && !f.image.empty()) {
+      cv::Mat small;
+      const double s = 160.0 / f.image.cols;
+      cv::resize(f.image, small, cv::Size(), s, s, cv::INTER_AREA);
+      t.thumb = jpeg(small, 85);
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "faceboothd: kiosk: no thumbnail for %s (%s)\n", dir.c_str(), e.what());
+  }
+  return t;
+}
+
+}  // namespace
+
+struct Kiosk::Impl {
+  Camera& camera;
+  KioskTrigger& trigger;
+  LandmarkDetector detector;
+  std::function<std::string()> status_json, last_result;
+  std::string output_dir, state_dir;
+  double configured_length_s = 0;
+  std::string page, page_problem;
+  std::vector<TargetInfo> targets;
+
+  mutable std::mutex mu;
+  std::condition_variable cv;       // new offered frame, new JPEG, pause/resume, quit
+  size_t active = 0;
+  bool quit = false, paused = false, camera_running = false;
+  cv::Mat offered;
+  int64_t offered_seq = 0, processed_seq = 0;
+  std::optional<Landmarks68> tracked_face;  // recording: the tracker's
+  std::optional<Landmarks68> found_face;    // idle: found here
+  std::string hint = "none";
+  std::string camera_error;
+  std::shared_ptr<const std::string> frame_jpeg;
+  int64_t jpeg_seq = 0, frames = 0;
+  int64_t take_frames = 0, take_face_frames = 0;
+  std::string report_for;  // last_result the cached report is of
+  nlohmann::json report;
+  std::atomic<int64_t> last_viewer_us{0};
+  std::atomic<int> streams{0};
+  int64_t last_offer_us = 0;  // the recording thread's own
+  std::thread thread;
+
+  Impl(const Config& cfg, Camera& cam, KioskTrigger& trig, const LandmarkDetector& det,
+       std::function<std::string()> status, std::function<std::string()> result)
+      : camera(cam),
+        trigger(trig),
+        detector(det.clone()),
+        status_json(std::move(status)),
+        last_result(std::move(result)),
+        output_dir(cfg.output_dir),
+        state_dir(cfg.state_dir),
+        configured_length_s(cfg.take_length_s) {
+    try {
+      const std::string p = find_data_file("kiosk/index.html");
+      page = read_file(p);
+      if (page.empty()) page_problem = p + ": empty or unreadable";
+    } catch (const std::exception& e) {
+      page_problem = e.what();
+    }
+    if (!page_problem.empty()) std::fprintf(stderr, "faceboothd: kiosk page: %s\n", page_problem.c_str());
+    for (const auto& t : cfg.targets) {
+      targets.push_back(describe_target(t));
+      if (t == cfg.active_target) active = targets.size() - 1;
+    }
+    thread = std::thread([this] { run(); });
+  }
+
+  ~Impl() {
+    {
+      std::lock_guard lock(mu);
+      quit = true;
+    }
+    cv.notify_all();
+    thread.join();
+  }
+
+  bool watched() const { return steady_now_us() - last_viewer_us.load() < kWatchUs; }
+
+  // The preview frame: the face drawn, JPEG-encoded for the streams.
+  void publish(const cv::Mat& img, bool detect, int64_t& last_detect_us) {
+    std::optional<Landmarks68> face;
+    if (detect && steady_now_us() - last_detect_us >= kDetectEveryUs) {
+      last_detect_us = steady_now_us();
+      cv::Mat half;
+      cv::resize(img, half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+      std::optional<Landmarks68> found;
+      try {
+        const auto boxes = detector.detect_faces(half);
+        if (!boxes.empty()) {
+          const auto big = *std::max_element(boxes.begin(), boxes.end(),
+                                             [](const cv::Rect2f& a, const cv::Rect2f& b) { return a.area() < b.area(); });
+          found = detector.fit(img, cv::Rect2f(big.x * 2, big.y * 2, big.width * 2, big.height * 2));
+        }
+      } catch (const std::exception&) {
+        found.reset();
+      }
+      std::lock_guard lock(mu);
+      found_face = found;
+    }
+    {
+      std::lock_guard lock(mu);
+      face = detect ? found_face : tracked_face;
+    }
+    const std::string h = face_hint(face ? &*face : nullptr, img.cols);
+    cv::Mat shown = img.clone();
+    if (face) {
+      const cv::Scalar colour = h == "ok" ? cv::Scalar(80, 220, 80) : cv::Scalar(0, 170, 255);
+      cv::rectangle(shown, box_from_landmarks(*face), colour, 2);
+      for (const auto& p : face->pt) cv::circle(shown, p, 2, colour, cv::FILLED);
+    }
+    auto encoded = std::make_shared<const std::string>(jpeg(shown, 75));
+    {
+      std::lock_guard lock(mu);
+      hint = h;
+      frame_jpeg = std::move(encoded);
+      ++jpeg_seq;
+      ++frames;
+    }
+    cv.notify_all();
+  }
+
+  void stop_camera_locked() {
+    camera.stop();
+    camera_running = false;
+    cv.notify_all();
+  }
+
+  void run() {
+    int64_t retry_at = 0, last_detect_us = 0;
+    std::unique_lock lock(mu);
+    while (!quit) {
+      const bool own = watched() && !paused;
+      if (!own && camera_running) stop_camera_locked();
+      if (own && !camera_running && steady_now_us() >= retry_at) {
+        try {
+          camera.start();
+          camera_running = true;
+        } catch (const std::exception& e) {
+          camera_error = e.what();
+          retry_at = steady_now_us() + kRetryUs;
+        }
+      }
+      if (camera_running) {
+        lock.unlock();
+        CameraResult r = camera.next(std::chrono::milliseconds(50));
+        if (r.status == CameraResult::Status::Frame) {
+          publish(r.frame.image, true, last_detect_us);
+          lock.lock();
+          camera_error.clear();
+          continue;
+        }
+        lock.lock();
+        if (r.status == CameraResult::Status::Error) {
+          camera_error = r.message;
+          stop_camera_locked();
+          retry_at = steady_now_us() + kRetryUs;
+        } else if (r.status == CameraResult::Status::EndOfStream) {
+          stop_camera_locked();  // a file camera: plays again
+          retry_at = steady_now_us() + 500'000;
+        }
+        continue;
+      }
+      cv.wait_for(lock, std::chrono::milliseconds(100), [&] { return quit || offered_seq != processed_seq; });
+      if (quit) break;
+      if (offered_seq != processed_seq) {  // recording: the recorder's newest frame
+        processed_seq = offered_seq;
+        const cv::Mat img = offered;
+        lock.unlock();
+        publish(img, false, last_detect_us);
+        lock.lock();
+      }
+    }
+    if (camera_running) stop_camera_locked();
+  }
+
+  nlohmann::json state_json() {
+    nlohmann::json j;
+    try {
+      j["status"] = nlohmann::json::parse(status_json());
+    } catch (const std::exception&) {
+      j["status"] = nullptr;
+    }
+    const std::string result = last_result();
+    {
+      std::lock_guard lock(mu);
+      j["preview"] = {{"frames", frames}, {"face", hint != "none"}, {"hint", hint}, {"camera_error", camera_error}};
+      nlohmann::json ts = nlohmann::json::array();
+      for (size_t i = 0; i < targets.size(); ++i)
+        ts.push_back({{"index", i}, {"name", targets[i].name}, {"active", i == active}, {"thumbnail", !targets[i].thumb.empty()}});
+      j["targets"] = ts;
+      if (!result.empty() && result != report_for) {
+        // The job record of the last result: its id is the result's stem (daemon.cpp).
+        report_for = result;
+        report = nullptr;
+        try {
+          const Job job = load_job(job_path(state_dir, fs::path(result).stem().string()));
+          report = {{"take", job.id}, {"result", result}, {"quality", job.quality}, {"frames", job.frames}};
+          if (take_frames > 0)
+            report["face_fraction"] = static_cast<double>(take_face_frames) / static_cast<double>(take_frames);
+        } catch (const std::exception& e) {
+          report = {{"take", fs::path(result).stem().string()}, {"result", result}, {"error", e.what()}};
+        }
+      }
+      // The report is written a moment after the result: read it again until it is there.
+      if (!report.is_null() && report.contains("quality") && report["quality"].is_null()) report_for.clear();
+      j["report"] = report;
+    }
+    struct statvfs fsinfo {};
+    if (::statvfs(output_dir.c_str(), &fsinfo) == 0) {
+      const uint64_t free_bytes = static_cast<uint64_t>(fsinfo.f_bavail) * fsinfo.f_frsize;
+      j["disk"] = {{"free_bytes", free_bytes}, {"low", free_bytes < kLowDiskBytes}};
+    } else {
+      j["disk"] = {{"free_bytes", nullptr}, {"low", false}};
+    }
+    return j;
+  }
+
+  void stream(httplib::Response& res) {
+    if (++streams > kMaxStreams) {
+      --streams;
+      res.status = 503;
+      res.set_content("too many preview streams\n", "text/plain");
+      return;
+    }
+    auto sent = std::make_shared<int64_t>(0);
+    res.set_header("Cache-Control", "no-store");
+    res.set_chunked_content_provider(
+        "multipart/x-mixed-replace; boundary=fbframe",
+        [this, sent](size_t, httplib::DataSink& sink) {
+          last_viewer_us = steady_now_us();  // an open stream is someone watching
+          std::shared_ptr<const std::string> img;
+          {
+            std::unique_lock lock(mu);
+            cv.wait_for(lock, std::chrono::milliseconds(500), [&] { return quit || jpeg_seq != *sent; });
+            if (quit) return false;
+            if (jpeg_seq == *sent || !frame_jpeg) return true;  // nothing new: ask again
+            *sent = jpeg_seq;
+            img = frame_jpeg;
+          }
+          // One part, one write (one HTTP chunk).
+          std::string part = "--fbframe\r\nContent-Type: image/jpeg\r\nContent-Length: " +
+                             std::to_string(img->size()) + "\r\n\r\n";
+          part.reserve(part.size() + img->size() + 2);
+          part += *img;
+          part += "\r\n";
+          return sink.write(part.data(), part.size());
+        },
+        [this](bool) { --streams; });
+  }
+
+  bool post_allowed(const httplib::Request& req, httplib::Response& res) {
+    if (req.method != "POST") {
+      res.status = 405;
+      res.set_header("Allow", "POST");
+      res.set_content("only POST\n", "text/plain");
+      return false;
+    }
+    if (req.get_header_value("X-Facebooth") != "1") {
+      res.status = 403;
+      res.set_content("the kiosk page's requests carry X-Facebooth: 1\n", "text/plain");
+      return false;
+    }
+    return true;
+  }
+
+  bool handle(const httplib::Request& req, httplib::Response& res) {
+    const std::string& p = req.path;
+    if (p != "/kiosk" && p.rfind("/kiosk/", 0) != 0) return false;
+    last_viewer_us = steady_now_us();
+    const bool get = req.method == "GET" || req.method == "HEAD";
+    const auto only_get = [&] {
+      res.status = 405;
+      res.set_header("Allow", "GET, HEAD");
+      res.set_content("only GET and HEAD\n", "text/plain");
+    };
+    if (p == "/kiosk" || p == "/kiosk/") {
+      if (!get) return only_get(), true;
+      if (!page_problem.empty()) {
+        res.status = 404;
+        res.set_content("kiosk page not installed: " + page_problem + "\n", "text/plain");
+      } else {
+        res.status = 200;
+        res.set_content(page, "text/html; charset=utf-8");
+      }
+    } else if (p == "/kiosk/state") {
+      if (!get) return only_get(), true;
+      res.status = 200;
+      res.set_content(state_json().dump() + "\n", "application/json");
+    } else if (p == "/kiosk/preview.mjpg") {
+      if (!get) return only_get(), true;
+      stream(res);
+    } else if (p == "/kiosk/preview.jpg") {
+      if (!get) return only_get(), true;
+      std::shared_ptr<const std::string> img;
+      {
+        std::lock_guard lock(mu);
+        img = frame_jpeg;
+      }
+      if (!img) {
+        res.status = 503;
+        res.set_content("no preview frame yet\n", "text/plain");
+      } else {
+        res.status = 200;
+        res.set_content(*img, "image/jpeg");
+      }
+    } else if (p.rfind("/kiosk/thumb/", 0) == 0 && p.ends_with(".jpg")) {
+      if (!get) return only_get(), true;
+      const std::string n = p.substr(13, p.size() - 13 - 4);
+      const bool digits = !n.empty() && n.size() < 4 && std::all_of(n.begin(), n.end(), [](char c) { return c >= '0' && c <= '9'; });
+      const size_t i = digits ? std::stoul(n) : targets.size();
+      if (i >= targets.size() || targets[i].thumb.empty()) {
+        res.status = 404;
+        res.set_content("no such thumbnail\n", "text/plain");
+      } else {
+        res.status = 200;
+        res.set_content(targets[i].thumb, "image/jpeg");
+      }
+    } else if (p == "/kiosk/result.mp4") {
+      if (!get) return only_get(), true;
+      const std::string result = last_result();
+      std::string bytes = result.empty() ? std::string() : read_file(result);
+      if (bytes.empty()) {
+        res.status = 404;
+        res.set_content("no result yet\n", "text/plain");
+      } else {
+        res.set_content(std::move(bytes), "video/mp4");  // status left to httplib: 200, or 206 for a Range
+      }
+    } else if (p == "/kiosk/press") {
+      if (!post_allowed(req, res)) return true;
+      trigger.press();
+      res.status = 202;
+      res.set_content("{\"pressed\": true}\n", "application/json");
+    } else if (p == "/kiosk/target") {
+      if (!post_allowed(req, res)) return true;
+      const std::string n = req.get_param_value("i");
+      const bool digits = !n.empty() && n.size() < 4 && std::all_of(n.begin(), n.end(), [](char c) { return c >= '0' && c <= '9'; });
+      const size_t i = digits ? std::stoul(n) : targets.size();
+      if (i >= targets.size()) {
+        res.status = 400;
+        res.set_content("no such target\n", "text/plain");
+      } else {
+        {
+          std::lock_guard lock(mu);
+          active = i;
+        }
+        std::fprintf(stderr, "faceboothd: kiosk: active target %s\n", targets[i].path.c_str());
+        res.status = 200;
+        res.set_content("{\"active\": " + std::to_string(i) + "}\n", "application/json");
+      }
+    } else {
+      res.status = 404;
+      res.set_content("not found\n", "text/plain");
+    }
+    return true;
+  }
+};
+
+Kiosk::Kiosk(const Config& cfg, Camera& camera, KioskTrigger& trigger, const LandmarkDetector& detector,
+             std::function<std::string()> status_json, std::function<std::string()> last_result)
+    : impl_(std::make_unique<Impl>(cfg, camera, trigger, detector, std::move(status_json), std::move(last_result))) {}
+
+Kiosk::~Kiosk() = default;
+
+bool Kiosk::handle(const httplib::Request& req, httplib::Response& res) { return impl_->handle(req, res); }
+
+void Kiosk::pause_camera() {
+  std::unique_lock lock(impl_->mu);
+  impl_->paused = true;
+  impl_->cv.notify_all();
+  impl_->cv.wait(lock, [&] { return !impl_->camera_running; });
+}
+
+void Kiosk::resume_camera() {
+  {
+    std::lock_guard lock(impl_->mu);
+    impl_->paused = false;
+    impl_->tracked_face.reset();
+  }
+  impl_->cv.notify_all();
+}
+
+void Kiosk::frame(const cv::Mat& bgr) {
+  if (!impl_->watched()) return;
+  // ≤ 20 previews a second while recording: the recorder and the tracker need the cores more.
+  const int64_t now = steady_now_us();
+  if (now - impl_->last_offer_us < kRecordingFrameUs) return;
+  impl_->last_offer_us = now;
+  {
+    std::lock_guard lock(impl_->mu);
+    impl_->offered = bgr;  // shared, never written: the recorder's frame
+    ++impl_->offered_seq;
+  }
+  impl_->cv.notify_all();
+}
+
+void Kiosk::tracked(const Landmarks68* face) {
+  std::lock_guard lock(impl_->mu);
+  ++impl_->take_frames;
+  if (face) {
+    ++impl_->take_face_frames;
+    impl_->tracked_face = *face;
+  } else {
+    impl_->tracked_face.reset();
+  }
+}
+
+void Kiosk::take_started() {
+  std::lock_guard lock(impl_->mu);
+  impl_->take_frames = impl_->take_face_frames = 0;
+  impl_->tracked_face.reset();
+}
+
+std::string Kiosk::active_target() const {
+  std::lock_guard lock(impl_->mu);
+  return impl_->targets[impl_->active].path;
+}
+
+double Kiosk::take_length_s() const {
+  if (impl_->configured_length_s > 0) return impl_->configured_length_s;
+  std::lock_guard lock(impl_->mu);
+  return impl_->targets[impl_->active].length_s;
+}
+
+}  // namespace facebooth::daemon

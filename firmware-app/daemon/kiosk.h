@@ -1,0 +1,108 @@
+// faceboothd's kiosk screen: the routes behind the kiosk page (firmware-app/kiosk/index.html,
+// installed as <data>/kiosk/index.html) that StatusServer serves beside GET /status.
+//
+// Contract:
+// - Routes (all under /kiosk; nothing in a request ever names a file — the
+//   page, thumbnails and the result are the daemon's own):
+//     GET  /kiosk                 the page (text/html; 404 naming the file when it is not installed)
+//     GET  /kiosk/state           JSON: {status: <the status document>, preview: {frames, face, hint,
+//                                 camera_error}, targets: [{index, name, active}], disk: {free_bytes, low},
+//                                 report: {take, result, quality, face_fraction} of the last done take | null}
+//     GET  /kiosk/preview.mjpg    multipart/x-mixed-replace JPEG stream (boundary "fbframe"), the
+//                                 tracked face drawn on it; ≤ 2 at once (more: 503)
+//     GET  /kiosk/preview.jpg     the latest preview frame (503 before the first)
+//     GET  /kiosk/thumb/<i>.jpg   thumbnail of targets.folders[i] (its first frame, 160 px wide)
+//     GET  /kiosk/result.mp4      the last result video (status last_result; Range requests served)
+//     POST /kiosk/press           the record button: one press, as the GPIO button's (202)
+//     POST /kiosk/target?i=<i>    makes targets.folders[i] the active target for the next take (200)
+//   POSTs must carry the header "X-Facebooth: 1" (else 403): a page on
+//   another origin cannot send it without a CORS preflight, which is never
+//   answered, so a web page elsewhere cannot press the button.
+// - The preview runs only while someone watches (a /kiosk request in the
+//   last 5 s): then, while the daemon is idle, the kiosk's thread owns the
+//   camera (start/next/stop; camera.h) and finds the face (HOG on a half-size
+//   frame, ≤ 5 a second, then the 68 landmarks); while recording, the
+//   recorder hands it every frame (frame(); ≤ 20 a second are shown) and the
+//   live tracker's face (tracked()). pause_camera() (before a take) returns once the kiosk has
+//   stopped the camera; resume_camera() gives it back. A camera error while
+//   idle is shown (preview.camera_error, "camera unplugged: …") and the
+//   camera is tried again every 2 s.
+// - Face hint: "none" (no face), "closer" (face narrower than 18 % of the
+//   frame), "turn" (the nose more than 25 % of the eye distance off the eyes'
+//   midline: not facing the camera), "ok".
+// - disk.low: the output folder's file system has < 200 MB free.
+// Thread safety: every member may be called from any thread; the routes run
+// on the server's workers.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "capture/camera.h"
+#include "capture/trigger.h"
+#include "firmware-app/daemon/config.h"
+#include "pipeline/landmarks/landmarks.h"
+
+namespace httplib {
+struct Request;
+struct Response;
+}  // namespace httplib
+
+namespace facebooth::daemon {
+
+// Face hint for the preview from 68 landmarks in a frame `width` wide (see above).
+std::string face_hint(const Landmarks68* face, int width);
+
+// A Trigger that is the configured one plus the page's presses (press()).
+class KioskTrigger final : public Trigger {
+ public:
+  explicit KioskTrigger(std::unique_ptr<Trigger> inner);
+  std::optional<TriggerEvent> wait(std::chrono::microseconds timeout) override;
+  void stop() override;
+  std::string description() const override { return inner_->description(); }
+  void press();  // any thread
+
+ private:
+  std::unique_ptr<Trigger> inner_;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::vector<TriggerEvent> presses_;
+  bool stopped_ = false;
+};
+
+class Kiosk {
+ public:
+  // `camera` and `trigger` must outlive the kiosk; `status_json` is the status document.
+  Kiosk(const Config& cfg, Camera& camera, KioskTrigger& trigger, const LandmarkDetector& detector,
+        std::function<std::string()> status_json, std::function<std::string()> last_result);
+  ~Kiosk();
+  Kiosk(const Kiosk&) = delete;
+  Kiosk& operator=(const Kiosk&) = delete;
+
+  // true: a kiosk route, `res` is the reply.
+  bool handle(const httplib::Request& req, httplib::Response& res);
+
+  void pause_camera();   // the daemon's thread, before a take: the kiosk lets go of the camera
+  void resume_camera();  // after the take's processing
+  void frame(const cv::Mat& bgr);            // recording: every frame (cheap: the newest is kept)
+  void tracked(const Landmarks68* face);     // recording: the tracker's face (null: none)
+  void take_started();                       // recording: counts of tracked frames start again
+  std::string active_target() const;
+  double take_length_s() const;              // of the active target (take.length_s if set)
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace facebooth::daemon

@@ -1,0 +1,244 @@
+#!/usr/bin/python3
+"""The kiosk page in a real browser (Debian's chromium, headless, through
+chromedriver and python3-selenium) against faceboothd on the fake camera.
+
+Steps, each with a screenshot in --out (01-loaded.png ... 06-camera-error.png):
+  1. the page loads: title, the record button, the target's thumbnail decoded;
+  2. the preview shows frames: the <img> stream decodes, two canvas copies of
+     it 0.6 s apart differ, and the daemon's preview frame count grows;
+  3. clicking Record starts a take: the page's state becomes "recording" and
+     the countdown shows a number <= the take's length;
+  4. the progress bar advances while processing (two rising values > 0);
+  5. the result video plays: currentTime grows by >= 0.5 s in 1.5 s, and the
+     take's report is shown;
+  6. the fake camera disconnects (disconnect=N after every start): the page
+     says so in plain words.
+Exit 77 (ctest: skipped) with a message when chromium, chromedriver or
+selenium is missing.
+"""
+import argparse
+import hashlib
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+
+SKIP = 77
+
+
+def skip(why):
+    print("SKIP: " + why)
+    sys.exit(SKIP)
+
+
+def free_port():
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    p = s.getsockname()[1]
+    s.close()
+    return p
+
+
+def get_json(url):
+    with urllib.request.urlopen(url, timeout=5) as r:
+        return json.loads(r.read())
+
+
+def wait_for(what, fn, timeout, step=0.1):
+    end = time.time() + timeout
+    last = None
+    while time.time() < end:
+        try:
+            last = fn()
+            if last:
+                return last
+        except Exception as e:  # the page or daemon not there yet
+            last = e
+        time.sleep(step)
+    raise AssertionError("timed out after %.0f s waiting for %s (last: %r)" % (timeout, what, last))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bin", required=True)
+    ap.add_argument("--share", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--work", required=True)
+    args = ap.parse_args()
+
+    chromium = shutil.which("chromium")
+    driver_bin = shutil.which("chromedriver")
+    if not chromium or not driver_bin:
+        skip("chromium or chromedriver not installed (apt install chromium chromium-driver)")
+    try:
+        from selenium import webdriver
+        from selenium.webdriver.chrome.service import Service
+        from selenium.webdriver.common.by import By
+    except ImportError:
+        skip("python3-selenium not installed (apt install python3-selenium)")
+
+    shutil.rmtree(args.out, ignore_errors=True)
+    os.makedirs(args.out)
+    shutil.rmtree(args.work, ignore_errors=True)
+    os.makedirs(args.work)
+    env = dict(os.environ, FACEBOOTH_DATA_DIR=args.share)
+
+    # A source and a target of the same face (facebooth-fixture), the target prepared.
+    clips = os.path.join(args.work, "clips")
+    subprocess.run([os.path.join(args.bin, "facebooth-fixture"), "pair", "--out", clips], check=True, env=env)
+    prepared = os.path.join(args.work, "targets", "scene-1")
+    subprocess.run([os.path.join(args.bin, "facebooth"), "prepare", os.path.join(clips, "target.mp4"), "-o", prepared],
+                   check=True, env=env, stdout=subprocess.DEVNULL)
+    frames_before_unplug = 240  # 8 s after every camera start
+    port = free_port()
+    config = os.path.join(args.work, "faceboothd.toml")
+    with open(config, "w") as f:
+        f.write("""[camera]
+spec = "file:{src}?pace=real&loop=1&disconnect={n}"
+[trigger]
+spec = "socket:{work}/trigger.sock"
+[targets]
+folders = ["{target}"]
+[paths]
+output = "{work}/output"
+state = "{work}/state"
+[replay]
+audio = "none"
+[status]
+listen = "127.0.0.1:{port}"
+""".format(src=os.path.join(clips, "source.mp4"), n=frames_before_unplug, work=args.work, target=prepared, port=port))
+    log = open(os.path.join(args.out, "faceboothd.log"), "w")
+    daemon = subprocess.Popen([os.path.join(args.bin, "faceboothd"), "--config", config], stdout=log,
+                              stderr=subprocess.STDOUT, env=env)
+    base = "http://127.0.0.1:%d" % port
+    driver = None
+    shots = []
+
+    def shot(name):
+        path = os.path.join(args.out, name + ".png")
+        driver.save_screenshot(path)
+        shots.append(path)
+        print("screenshot %s" % path)
+
+    try:
+        wait_for("faceboothd idle", lambda: get_json(base + "/status")["state"] == "idle", 60, 0.2)
+        opts = webdriver.ChromeOptions()
+        opts.binary_location = chromium
+        for a in ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                  "--autoplay-policy=no-user-gesture-required", "--window-size=1280,860", "--hide-scrollbars"]:
+            opts.add_argument(a)
+        driver = webdriver.Chrome(service=Service(driver_bin), options=opts)
+        driver.set_page_load_timeout(20)
+        js = driver.execute_script
+
+        # 1. The page loads.
+        driver.get(base + "/kiosk")
+        assert driver.title == "facebooth", driver.title
+        record = driver.find_element(By.ID, "record")
+        wait_for("the target's thumbnail", lambda: js(
+            "const i = document.querySelector('.target img'); return i && i.complete && i.naturalWidth"), 10)
+        assert js("return document.querySelectorAll('.target').length") == 1
+        assert "active" in driver.find_element(By.CSS_SELECTOR, ".target").get_attribute("class")
+        wait_for("state idle on the page", lambda: js("return document.body.dataset.state") == "idle", 10)
+        shot("01-loaded")
+
+        # 2. The preview shows frames (the stream decodes and changes).
+        wait_for("preview frames", lambda: js("return document.getElementById('preview').naturalWidth") > 0, 15)
+        canvas_hash = """
+            const img = document.getElementById('preview');
+            const c = document.createElement('canvas'); c.width = 64; c.height = 64;
+            const g = c.getContext('2d'); g.drawImage(img, 0, 0, 64, 64);
+            return Array.from(g.getImageData(0, 0, 64, 64).data).join(',');"""
+        a = hashlib.sha1(js(canvas_hash).encode()).hexdigest()
+        f0 = get_json(base + "/kiosk/state")["preview"]["frames"]
+        time.sleep(0.6)
+        b = hashlib.sha1(js(canvas_hash).encode()).hexdigest()
+        f1 = get_json(base + "/kiosk/state")["preview"]["frames"]
+        assert a != b, "the preview did not change in 0.6 s"
+        assert f1 >= f0 + 5, "preview frames %d -> %d in 0.6 s" % (f0, f1)
+        print("preview: %d frames in 0.6 s, image changed" % (f1 - f0))
+        wait_for("a face hint", lambda: js("return document.getElementById('hint').textContent") != "", 5)
+        shot("02-preview")
+
+        # 3. Record starts a take.
+        record.click()
+        wait_for("recording", lambda: js("return document.body.dataset.state") == "recording", 10, 0.05)
+        count = wait_for("the countdown", lambda: js(
+            "const c = document.getElementById('countdown'); return c.style.display === 'flex' && c.textContent"), 5, 0.05)
+        assert 0 <= int(count) <= 4, "countdown %r for a 3 s take" % count
+        assert record.text == "Stop", record.text
+        time.sleep(1.0)
+        shot("03-recording")
+
+        # 4. Processing: the bar advances.
+        wait_for("processing", lambda: js("return document.body.dataset.state") == "processing", 15, 0.05)
+        seen = []
+
+        def sample():
+            v = float(js("return document.getElementById('bar').dataset.progress || 0"))
+            if not seen or v != seen[-1]:
+                seen.append(v)
+            return js("return document.body.dataset.state") != "processing"
+
+        shot_taken = False
+        end = time.time() + 240
+        while time.time() < end and not sample():
+            if not shot_taken and seen and seen[-1] > 0.3:
+                shot("04-processing")
+                shot_taken = True
+            time.sleep(0.1)
+        if not shot_taken:
+            shot("04-processing")
+        rising = [v for v in seen if v > 0]
+        assert len(rising) >= 2 and max(rising) > min(rising), "progress values seen: %r" % seen
+        print("progress values seen while processing: %s" % ", ".join("%.2f" % v for v in seen[:12]))
+
+        # 5. The result plays.
+        wait_for("the result video", lambda: js(
+            "const v = document.getElementById('result'); return v.style.display === 'block' && v.readyState >= 2"), 30)
+        # It loops: add up the forward steps of currentTime, sampled every 0.1 s for 1.5 s.
+        times = []
+        for _ in range(16):
+            times.append(js("return document.getElementById('result').currentTime"))
+            time.sleep(0.1)
+        played = sum(b - a for a, b in zip(times, times[1:]) if b > a)
+        duration = js("return document.getElementById('result').duration")
+        assert played >= 0.5, "currentTime samples %r" % times
+        print("result: currentTime advanced %.2f s in 1.5 s (%.2f -> %.2f), duration %.2f s" %
+              (played, times[0], times[-1], duration))
+        wait_for("the take's report", lambda: js(
+            "return document.getElementById('report').style.display === 'block' && "
+            "document.getElementById('report-identity').textContent !== 'Checking the result…'"), 60)
+        time.sleep(0.5)
+        shot("05-result")
+        print("report: " + js("return document.getElementById('report').innerText").replace("\n", " | "))
+
+        # 6. The camera disconnects: the page says so in plain words.
+        wait_for("the camera error", lambda: js(
+            "const e = document.getElementById('error'); return e.style.display === 'block' && e.textContent"), 30)
+        text = driver.find_element(By.ID, "error").text
+        assert "camera" in text.lower(), text
+        assert "disconnected after %d frames" % frames_before_unplug in text, text
+        shot("06-camera-error")
+        print("error shown: " + text.replace("\n", " | "))
+    finally:
+        if driver:
+            driver.quit()
+        daemon.send_signal(signal.SIGTERM)
+        try:
+            rc = daemon.wait(30)
+        except subprocess.TimeoutExpired:
+            daemon.kill()
+            rc = daemon.wait()
+        log.close()
+    assert rc == 0, "faceboothd exited %d (log: %s)" % (rc, log.name)
+    print("ok: %d screenshots in %s" % (len(shots), args.out))
+
+
+if __name__ == "__main__":
+    main()
