@@ -3,6 +3,7 @@
 # (MediaPipe's mesh). Anything else — the ICT model from ../shared or a model,
 # track or clip made from it, a test's output left in build/share — stops the
 # package with one line naming the file.
+cmake_minimum_required(VERSION 3.25)  # run by cpack or `cmake -P`: today's policies
 set(_allowed
   etc/facebooth/faceboothd.toml
   usr/bin/facebooth
@@ -16,11 +17,14 @@ set(_allowed
   usr/share/facebooth/default.fbm
   usr/share/facebooth/face_descriptor.dat
   usr/share/facebooth/kiosk/index.html)
-set(_stage "${CPACK_TEMPORARY_INSTALL_DIRECTORY}")
+get_filename_component(_stage "${CPACK_TEMPORARY_INSTALL_DIRECTORY}" ABSOLUTE)
 if(NOT IS_DIRECTORY "${_stage}")
   message(FATAL_ERROR "check_payload: no staging folder (CPACK_TEMPORARY_INSTALL_DIRECTORY='${_stage}')")
 endif()
 file(GLOB_RECURSE _files RELATIVE "${_stage}" LIST_DIRECTORIES false "${_stage}/*")
+if(NOT _files)
+  message(FATAL_ERROR "check_payload: nothing staged in ${_stage}")
+endif()
 foreach(f ${_files})
   if(NOT f IN_LIST _allowed)
     message(FATAL_ERROR "${_stage}/${f}: not a file the facebooth package may carry (packaging/check_payload.cmake)")
@@ -31,13 +35,33 @@ foreach(f ${_allowed})
     message(FATAL_ERROR "${_stage}/${f}: missing from the package (default model and descriptor: run scripts/setup)")
   endif()
 endforeach()
-# A model file: "FBMODEL\0", version, sizes, then its JSON header with "source".
+# A model file: "FBMODEL\0", version, sizes, then its JSON header with "source"
+# (binary: searched as hex, at byte boundaries).
+string(HEX "\"source\":\"default: MediaPipe" _default_hex)
+string(HEX "\"source\":\"ict" _ict_hex)
+function(_find_bytes hex needle out)
+  set(_from 0)
+  set(${out} -1 PARENT_SCOPE)
+  while(TRUE)
+    string(SUBSTRING "${hex}" ${_from} -1 _rest)
+    string(FIND "${_rest}" "${needle}" _p)
+    if(_p LESS 0)
+      return()
+    endif()
+    math(EXPR _at "${_from} + ${_p}")
+    math(EXPR _odd "${_at} % 2")
+    if(_odd EQUAL 0)
+      set(${out} ${_at} PARENT_SCOPE)
+      return()
+    endif()
+    math(EXPR _from "${_at} + 1")
+  endwhile()
+endfunction()
 file(GLOB_RECURSE _models "${_stage}/*.fbm")
 foreach(m ${_models})
-  file(READ "${m}" _head LIMIT 65536)
-  string(FIND "${_head}" "\"source\":\"default: MediaPipe" _default)
-  string(TOLOWER "${_head}" _lower)
-  string(FIND "${_lower}" "\"source\":\"ict" _ict)
+  file(READ "${m}" _head LIMIT 65536 HEX)
+  _find_bytes("${_head}" "${_default_hex}" _default)
+  _find_bytes("${_head}" "${_ict_hex}" _ict)
   if(_default LESS 0 OR NOT _ict LESS 0)
     message(FATAL_ERROR "${m}: face model not built from the default source (only the MediaPipe-based default model may ship; never the ICT model or anything derived from it)")
   endif()

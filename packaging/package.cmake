@@ -36,14 +36,14 @@ set(CPACK_GENERATOR DEB)
 set(CPACK_PACKAGE_NAME facebooth)
 set(CPACK_PACKAGE_VERSION ${PROJECT_VERSION})
 set(CPACK_DEBIAN_PACKAGE_RELEASE 1)  # 0.1.0-1: packaging revision 1 (debian/changelog)
-set(CPACK_PACKAGE_CONTACT "facebooth maintainers <facebooth@localhost>")
+set(CPACK_PACKAGE_CONTACT "facebooth maintainers <facebooth@example.org>")
 set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "video face replacement booth (Dale et al. 2011)")
-set(CPACK_DEBIAN_PACKAGE_DESCRIPTION "video face replacement booth (Dale et al. 2011)
- faceboothd records a take from a camera at the press of a button, tracks the
- face while recording and composites it into a prepared target video; a kiosk
- page (faceboothd's loopback HTTP server) shows the live preview, countdown,
- progress and the result. facebooth is the command-line tool (prepare, replay,
- eval, track, model).")
+# The extended description (CPack puts the summary above it and indents each line).
+set(CPACK_DEBIAN_PACKAGE_DESCRIPTION "faceboothd records a take from a camera at the press of a button, tracks the
+face while recording and composites it into a prepared target video; a kiosk
+page (faceboothd's loopback HTTP server) shows the live preview, countdown,
+progress and the result. facebooth is the command-line tool (prepare, replay,
+eval, track, model).")
 set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_SECTION video)
@@ -64,5 +64,4 @@ set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION ON)
 # The whole project (bin/, share/facebooth) and the "service" component.
 set(CPACK_INSTALL_CMAKE_PROJECTS "${CMAKE_BINARY_DIR};facebooth;ALL;/;${CMAKE_BINARY_DIR};facebooth;service;/")
 set(CPACK_PRE_BUILD_SCRIPTS ${CMAKE_CURRENT_LIST_DIR}/check_payload.cmake)
-set(CPACK_OUTPUT_FILE_PREFIX ${CMAKE_BINARY_DIR})
 include(CPack)

@@ -10,8 +10,8 @@
 #   6. lintian, when installed: no error-level tag.
 # Usage: check_deb.sh <build dir> <source dir> <work dir>
 set -euo pipefail
-build=$1 src=$2 work=$3
-rm -rf "$work" && mkdir -p "$work"
+build=$(realpath "$1") src=$(realpath "$2") work=$3
+rm -rf "$work" && mkdir -p "$work" && work=$(realpath "$work")
 fail() { echo "FAIL: $*" >&2; exit 1; }
 
 echo "== 1. cpack"
@@ -85,13 +85,13 @@ mkdir -p "$stage"
 cp -a "$work/root/." "$stage/"
 cmake -DCPACK_TEMPORARY_INSTALL_DIRECTORY="$stage" -P "$src/packaging/check_payload.cmake" >/dev/null || fail "guard refuses the real payload"
 printf 'FBMODEL\0xxxxxxxxxxxxxxxxxxxx{"source":"ict:/work/shared/face-data/ict"}' > "$stage/usr/share/facebooth/default.fbm"
-if out=$(cmake -DCPACK_TEMPORARY_INSTALL_DIRECTORY="$stage" -P "$src/packaging/check_payload.cmake" 2>&1); then
+if out=$(cmake -DCPACK_TEMPORARY_INSTALL_DIRECTORY="$stage" -P "$src/packaging/check_payload.cmake" 2>&1 | tr -s "\n " "  "; exit "${PIPESTATUS[0]}"); then
   fail "guard let an ICT model through"
 fi
 grep -q "not built from the default source" <<<"$out" || fail "guard's message: $out"
 cp "$work/root/usr/share/facebooth/default.fbm" "$stage/usr/share/facebooth/default.fbm"
 touch "$stage/usr/share/facebooth/ict.fbm"
-if out=$(cmake -DCPACK_TEMPORARY_INSTALL_DIRECTORY="$stage" -P "$src/packaging/check_payload.cmake" 2>&1); then
+if out=$(cmake -DCPACK_TEMPORARY_INSTALL_DIRECTORY="$stage" -P "$src/packaging/check_payload.cmake" 2>&1 | tr -s "\n " "  "; exit "${PIPESTATUS[0]}"); then
   fail "guard let a stray file through"
 fi
 grep -q "ict.fbm: not a file the facebooth package may carry" <<<"$out" || fail "guard's message: $out"
