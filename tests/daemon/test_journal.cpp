@@ -15,7 +15,7 @@
 
 using namespace facebooth::daemon;
 
-TEST_CASE("journal: fields of an entry, PRIORITY and TAKE_ID", "[daemon][journal]") {
+TEST_CASE("journal: fields of an entry with PRIORITY and TAKE_ID", "[daemon][journal]") {
   CHECK(journal_fields(LOG_ERR, "take-20261219-190000-1", "error: camera failed") ==
         std::vector<std::string>{"MESSAGE=faceboothd: error: camera failed", "PRIORITY=3",
                                  "SYSLOG_IDENTIFIER=faceboothd", "TAKE_ID=take-20261219-190000-1"});

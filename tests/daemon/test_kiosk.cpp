@@ -105,7 +105,7 @@ std::string header_of(const std::string& r, const std::string& name) {
 
 }  // namespace
 
-TEST_CASE("kiosk face hint: none, step closer, face the camera, ok", "[daemon][kiosk]") {
+TEST_CASE("kiosk face hint: none or step closer or face the camera or ok", "[daemon][kiosk]") {
   CHECK(face_hint(nullptr, 640) == "none");
   const Landmarks68 ok = face(320, 240, 200, 0);
   CHECK(face_hint(&ok, 640) == "ok");
@@ -142,7 +142,7 @@ TEST_CASE("kiosk trigger: the page's presses join the configured button's", "[da
   CHECK(std::chrono::steady_clock::now() - t0 < 100ms);
 }
 
-TEST_CASE("kiosk routes: page, state, preview, thumbnails, press, target; nothing else", "[daemon][kiosk]") {
+TEST_CASE("kiosk routes: page and state and preview and thumbnails and press and target and nothing else", "[daemon][kiosk]") {
   const test::FixtureClips& clips = test::fixture_clips(320, 320, 90);
   Config cfg;
   cfg.targets = {clips.prepared};
