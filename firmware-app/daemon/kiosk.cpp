@@ -218,15 +218,20 @@ struct Kiosk::Impl {
     std::optional<Landmarks68> face;
     if (detect && steady_now_us() - last_detect_us >= kDetectEveryUs) {
       last_detect_us = steady_now_us();
-      cv::Mat half;
-      cv::resize(img, half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+      // HOG finds faces from 80 px: on a frame scaled to 320 px on its short
+      // side that is a face a quarter of the frame high (640x480: 120 px),
+      // about where "step closer" begins; smaller frames are searched as they are.
+      const double scale = std::min(1.0, 320.0 / std::min(img.cols, img.rows));
+      cv::Mat small = img;
+      if (scale < 1) cv::resize(img, small, cv::Size(), scale, scale, cv::INTER_AREA);
       std::optional<Landmarks68> found;
       try {
-        const auto boxes = detector.detect_faces(half);
+        const auto boxes = detector.detect_faces(small);
         if (!boxes.empty()) {
           const auto big = *std::max_element(boxes.begin(), boxes.end(),
                                              [](const cv::Rect2f& a, const cv::Rect2f& b) { return a.area() < b.area(); });
-          found = detector.fit(img, cv::Rect2f(big.x * 2, big.y * 2, big.width * 2, big.height * 2));
+          const float k = static_cast<float>(1 / scale);
+          found = detector.fit(img, cv::Rect2f(big.x * k, big.y * k, big.width * k, big.height * k));
         }
       } catch (const std::exception&) {
         found.reset();

@@ -20,8 +20,8 @@
 //   answered, so a web page elsewhere cannot press the button.
 // - The preview runs only while someone watches (a /kiosk request in the
 //   last 5 s): then, while the daemon is idle, the kiosk's thread owns the
-//   camera (start/next/stop; camera.h) and finds the face (HOG on a half-size
-//   frame, ≤ 5 a second, then the 68 landmarks); while recording, the
+//   camera (start/next/stop; camera.h) and finds the face (HOG on the frame
+//   scaled to ≤ 320 px on its short side, ≤ 5 a second, then the 68 landmarks); while recording, the
 //   recorder hands it every frame (frame(); ≤ 20 a second are shown) and the
 //   live tracker's face (tracked()). pause_camera() (before a take) returns once the kiosk has
 //   stopped the camera; resume_camera() gives it back. A camera error while

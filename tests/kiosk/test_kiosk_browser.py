@@ -5,9 +5,10 @@ chromedriver and python3-selenium) against faceboothd on the fake camera.
 Steps, each with a screenshot in --out (01-loaded.png ... 06-camera-error.png):
   1. the page loads: title, the record button, the target's thumbnail decoded;
   2. the preview shows frames: the <img> stream decodes, two canvas copies of
-     it 0.6 s apart differ, and the daemon's preview frame count grows;
-  3. clicking Record starts a take: the page's state becomes "recording" and
-     the countdown shows a number <= the take's length;
+     it 0.6 s apart differ, the daemon's preview frame count grows, and the
+     fixture's face is found ("Ready!");
+  3. clicking Record starts a take: the page's state becomes "recording" and,
+     once frames arrive, the countdown shows 1..3 (a 3 s take);
   4. the progress bar advances while processing (two rising values > 0);
   5. the result video plays: currentTime grows by >= 0.5 s in 1.5 s, and the
      take's report is shown;
@@ -162,17 +163,21 @@ listen = "127.0.0.1:{port}"
         assert a != b, "the preview did not change in 0.6 s"
         assert f1 >= f0 + 5, "preview frames %d -> %d in 0.6 s" % (f0, f1)
         print("preview: %d frames in 0.6 s, image changed" % (f1 - f0))
-        wait_for("a face hint", lambda: js("return document.getElementById('hint').textContent") != "", 5)
+        # The fixture's face, frontal and 35 % of the frame wide: found, and "Ready!".
+        wait_for("the face found", lambda: get_json(base + "/kiosk/state")["preview"]["hint"] == "ok", 10)
+        wait_for("the hint 'Ready!'", lambda: js("return document.getElementById('hint').textContent") == "Ready!", 5)
+        time.sleep(0.3)
         shot("02-preview")
 
         # 3. Record starts a take.
         record.click()
         wait_for("recording", lambda: js("return document.body.dataset.state") == "recording", 10, 0.05)
         count = wait_for("the countdown", lambda: js(
-            "const c = document.getElementById('countdown'); return c.style.display === 'flex' && c.textContent"), 5, 0.05)
-        assert 0 <= int(count) <= 4, "countdown %r for a 3 s take" % count
+            "const c = document.getElementById('countdown'); "
+            "return c.style.display === 'flex' && c.dataset.started === '1' && c.textContent"), 10, 0.05)
+        assert 1 <= int(count) <= 3, "countdown %r for a 3 s take" % count
         assert record.text == "Stop", record.text
-        time.sleep(1.0)
+        time.sleep(0.7)
         shot("03-recording")
 
         # 4. Processing: the bar advances.
