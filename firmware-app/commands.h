@@ -16,6 +16,7 @@ void add_probe_command(CLI::App& app);
 void add_model_command(CLI::App& app);
 void add_track_command(CLI::App& app);
 void add_replay_commands(CLI::App& app);  // prepare, replay, align, eval
+void add_batch_command(CLI::App& app);    // many shots from a manifest (firmware-app/batch)
 
 // Options every pipeline command takes: --model, --landmarks, -q.
 struct CommonArgs {

@@ -12,6 +12,7 @@ int main(int argc, char** argv) {
   facebooth::cli::add_model_command(app);
   facebooth::cli::add_track_command(app);
   facebooth::cli::add_replay_commands(app);
+  facebooth::cli::add_batch_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
