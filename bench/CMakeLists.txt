@@ -13,8 +13,8 @@ foreach(b bench_daemon bench_soak)
     target_link_libraries(${b} PRIVATE fb_daemon fb_fixtures)
   endif()
 endforeach()
-# bench_track, bench_replay and bench_quality read ../shared/media clips by default.
-foreach(b bench_track bench_replay bench_quality)
+# bench_track, bench_replay, bench_quality and bench_batch read ../shared/media clips by default.
+foreach(b bench_track bench_replay bench_quality bench_batch)
   if(TARGET ${b})
     target_compile_definitions(${b} PRIVATE FACEBOOTH_BENCH_SHARED="${FACEBOOTH_SHARED_DIR}")
   endif()

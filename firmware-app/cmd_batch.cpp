@@ -23,8 +23,19 @@ struct BatchArgs {
   bool slurm = false, submit = false, status = false, prepare = false, force = false, check = false, quiet = false;
 };
 
+// Every problem on its own line, then the one-line error main() prints.
+batch::Manifest checked_manifest(const std::string& path) {
+  try {
+    return batch::load_manifest(path);
+  } catch (const batch::ManifestError& e) {
+    for (const auto& p : e.problems()) std::fprintf(stderr, "facebooth: %s\n", p.c_str());
+    throw Error(path, std::to_string(e.problems().size()) + (e.problems().size() == 1 ? " problem" : " problems") +
+                          " in the manifest (above); nothing was run");
+  }
+}
+
 void run_batch(const BatchArgs& a, const CLI::App& cmd) {
-  const batch::Manifest m = batch::load_manifest(a.manifest);  // every problem, before anything runs
+  const batch::Manifest m = checked_manifest(a.manifest);  // every problem, before anything runs
   batch::RunOptions ro;
   ro.predictor = a.predictor;
   ro.quiet = a.quiet;

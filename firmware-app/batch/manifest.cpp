@@ -47,6 +47,17 @@ const Shot& Manifest::shot(const std::string& id) const {
 }
 
 namespace {
+std::string joined(const std::string& manifest, const std::vector<std::string>& problems) {
+  std::string m = manifest + ": " + std::to_string(problems.size()) + (problems.size() == 1 ? " problem" : " problems");
+  for (size_t i = 0; i < problems.size(); ++i) m += (i ? "; " : " (") + problems[i];
+  return m + (problems.empty() ? "" : ")");
+}
+}  // namespace
+
+ManifestError::ManifestError(const std::string& manifest, std::vector<std::string> problems)
+    : Error(joined(manifest, problems)), problems_(std::move(problems)) {}
+
+namespace {
 
 // TOML → the JSON form, so both spellings are checked by one reader.
 json to_json(const toml::node& n) {
@@ -107,11 +118,7 @@ class Checker {
     problems_.push_back(path_ + ": " + (where.empty() ? "" : where + ": ") + what);
   }
   bool ok() const { return problems_.empty(); }
-  std::string message() const {
-    std::string m = std::to_string(problems_.size()) + (problems_.size() == 1 ? " problem" : " problems");
-    for (const auto& p : problems_) m += "\n  " + p;
-    return m;
-  }
+  [[noreturn]] void fail() const { throw ManifestError(path_, problems_); }
   std::string absolute(const std::string& p) const {
     return (fs::path(p).is_absolute() ? fs::path(p) : base_ / p).lexically_normal().string();
   }
@@ -217,7 +224,7 @@ Manifest load_manifest(const std::string& path_in) {
   }
   if (!doc.contains("shot") || !doc.at("shot").is_array() || doc.at("shot").empty()) {
     c.problem("", "no shots (give one or more [[shot]] tables with id, source, target and output)");
-    throw Error(c.message());
+    c.fail();
   }
   std::set<std::string> ids;
   std::set<std::string> shot_keys = kOptionKeys;
@@ -295,7 +302,7 @@ Manifest load_manifest(const std::string& path_in) {
       c.problem(where, e.what());
     }
   }
-  if (!c.ok()) throw Error(c.message());
+  if (!c.ok()) c.fail();
   return m;
 }
 

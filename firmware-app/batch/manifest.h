@@ -22,7 +22,7 @@
 //   Relative paths are relative to the manifest's folder; all paths are kept
 //   absolute and normalised.
 // Guarantees: load_manifest() checks the WHOLE manifest before anything runs
-//   and throws one Error whose message has one line per problem, each naming
+//   and throws one ManifestError whose problems() are one line a problem, each naming
 //   the manifest and the shot ("shots.toml: shot 'sc01': source x.mp4 does not
 //   exist"): a parse error (with its line), an unknown key (a typo is not
 //   silently a default), a missing or duplicate id, a missing source, target,
@@ -43,7 +43,19 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/common/error.h"
+
 namespace facebooth::batch {
+
+// Every problem of a manifest; what() is one line holding them all ("; "-separated).
+class ManifestError : public Error {
+ public:
+  ManifestError(const std::string& manifest, std::vector<std::string> problems);
+  const std::vector<std::string>& problems() const { return problems_; }
+
+ private:
+  std::vector<std::string> problems_;
+};
 
 // The replay options of a shot: config strings (parse_* in replay.h).
 struct ShotOptions {

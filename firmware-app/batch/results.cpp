@@ -178,7 +178,8 @@ void update_results(const Manifest& m, const std::function<void(json& results)>&
   r["manifest"] = m.path;
   change(r);
   r["updated"] = now_iso8601();
-  write_file_atomically(m.results_path(), r.dump(1) + "\n");
+  // A path or message with bytes that are not UTF-8 is written with U+FFFD, not an exception.
+  write_file_atomically(m.results_path(), r.dump(1, ' ', false, json::error_handler_t::replace) + "\n");
 }
 
 void update_record(const Manifest& m, const json& record) {

@@ -465,12 +465,12 @@ int run_local(const Manifest& m, const LocalOptions& o) {
       if (r == 0) continue;
       if (r < 0 && errno == EINTR) continue;
       while (t.pipe_fd >= 0) read_fractions(t, true);  // the rest of its lines (the write end is closed now)
-      const bool ok = r == t.pid && WIFEXITED(status) && WEXITSTATUS(status) == 0;
+      bool ok = r == t.pid && WIFEXITED(status) && WEXITSTATUS(status) == 0;
       t.end = r == t.pid ? ended(status) : "lost (waitpid failed)";
-      t.state = ok ? Task::State::Done : Task::State::Failed;
       t.fraction = 1;
       const double secs = seconds_since(t.started);
       if (t.prepare) {
+        t.state = ok ? Task::State::Done : Task::State::Failed;
         if (!o.run.quiet)
           std::fprintf(stderr, "facebooth batch: prepared %s in %.1f s%s\n", m.shots[t.shot].target.c_str(), secs,
                        ok ? "" : (" FAILED: " + t.end + ", see " + t.log).c_str());
@@ -479,15 +479,21 @@ int run_local(const Manifest& m, const LocalOptions& o) {
       ++shots_done;
       const Shot& s = m.shots[t.shot];
       json rec = record_of(read_results(m), s.id);
-      if (!ok && (rec.is_null() || rec.value("status", "") == "running")) {
+      const std::string recorded = rec.is_object() ? rec.value("status", "") : "";
+      if (ok && recorded != "done") {
+        ok = false;  // a worker that says it succeeded must have recorded so
+        t.end = "exited 0 without recording the shot as done";
+      }
+      if (!ok && recorded != "failed") {
         // It ended without recording how: say so in its record.
-        if (rec.is_null()) rec = {{"id", s.id}, {"index", s.index}, {"source", s.source}, {"target", s.target},
+        if (!rec.is_object()) rec = {{"id", s.id}, {"index", s.index}, {"source", s.source}, {"target", s.target},
                                   {"output", s.output}};
         rec["status"] = "failed";
         rec["error"] = "the worker " + t.end + " (see " + t.log + ")";
         rec["finished"] = now_iso8601();
         update_record(m, rec);
       }
+      t.state = ok ? Task::State::Done : Task::State::Failed;
       if (!ok) ++failed;
       if (!o.run.quiet) {
         if (ok)

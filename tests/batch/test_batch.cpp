@@ -31,8 +31,21 @@ using nlohmann::json;
 
 namespace {
 
+const fs::path& test_root() {
+  static const fs::path root = fs::temp_directory_path() / ("facebooth-test-batch-" + std::to_string(::getpid()));
+  return root;
+}
+// This process's folders go when it ends (ctest runs each case in its own process).
+struct RemoveRoot {
+  RemoveRoot() { (void)test_root(); }  // the path first: destroyed after this
+  ~RemoveRoot() {
+    std::error_code ec;
+    fs::remove_all(test_root(), ec);
+  }
+} remove_root;
+
 fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("facebooth-test-batch-" + std::to_string(::getpid())) / name;
+  const fs::path d = test_root() / name;
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
@@ -51,9 +64,14 @@ std::vector<std::string> lines_of(const std::string& s) {
   return out;
 }
 
+// The problems, one a line (a ManifestError), or the one-line Error.
 std::string load_error(const fs::path& manifest) {
   try {
     (void)load_manifest(manifest.string());
+  } catch (const ManifestError& e) {
+    std::string all;
+    for (const auto& p : e.problems()) all += p + "\n";
+    return all;
   } catch (const Error& e) {
     return e.what();
   }
@@ -99,6 +117,7 @@ TEST_CASE("a manifest is checked whole: one line per problem, each naming its sh
   write(d / "a.mp4", "not decoded by the checks");
   write(d / "b.mp4", "x");
   fs::create_directories(d / "notprepared");
+  write(d / "out" / "one.mp4", "an earlier result");
   fs::create_symlink(d / "out" / "one.mp4", d / "alias.mp4");
   write(d / "m.toml", R"(
 [defaults]
@@ -128,8 +147,7 @@ output = "x.mp4"
   const std::string e = load_error(d / "m.toml");
   const auto ls = lines_of(e);
   INFO(e);
-  REQUIRE(ls.size() == 11);  // the count line and ten problems
-  CHECK(ls[0] == "10 problems");
+  REQUIRE(ls.size() == 10);
   const std::string m = (d / "m.toml").string();
   auto has = [&](const std::string& a, const std::string& b) {
     return std::count_if(ls.begin(), ls.end(), [&](const std::string& l) {
@@ -434,5 +452,45 @@ output = "out/bad.mp4"
   CHECK(invalid.status == 1);
   CHECK_THAT(invalid.out, Catch::Contains("shot 'x': source " + (d / "nope.mp4").string() + " does not exist"));
   CHECK_THAT(invalid.out, Catch::Contains("shot 'x': " + (d / "plate.mp4").string() + ": is the same file as the input"));
+  CHECK(lines_of(invalid.out).size() == 3);  // a line a problem, then the summary
+  CHECK_THAT(invalid.out, Catch::Contains("2 problems in the manifest (above); nothing was run"));
   CHECK_FALSE(fs::exists(d / "m2.batch"));
+}
+
+TEST_CASE("a worker that crashes, or ends without recording, fails its shot alone and says how") {
+  const fs::path d = fresh_dir("crash");
+  write(d / "s.mp4", "s");
+  std::string toml;
+  for (int i = 0; i < 3; ++i)
+    toml += "[[shot]]\nid = \"s" + std::to_string(i) + "\"\nsource = \"s.mp4\"\ntarget = \"plate.mp4\"\noutput = \"o" +
+            std::to_string(i) + ".mp4\"\n";
+  write(d / "plate.mp4", "p");
+  write(d / "m.toml", toml);
+  const Manifest m = load_manifest((d / "m.toml").string());
+  // A stand-in for facebooth (`batch M --task I --progress-fd 3`): its prepares succeed, shot 0
+  // segfaults, shot 1 exits 0 without a record, shot 2 exits 3 without one.
+  const fs::path worker = d / "worker.sh";
+  write(worker, "#!/bin/sh\n"
+                "echo \"worker $*\"\n"
+                "[ \"$3\" = --prepare-target ] && exit 0\n"
+                "echo 0.5 >&3\n"
+                "case $4 in 0) kill -SEGV $$ ;; 1) exit 0 ;; esac\n"
+                "exit 3\n");
+  fs::permissions(worker, fs::perms::owner_all);
+  LocalOptions o;
+  o.jobs = 2;
+  o.run.quiet = true;
+  o.executable = worker.string();
+  CHECK(run_local(m, o) == 3);
+  const json r = read_results(m);
+  INFO(r.dump(1));
+  CHECK_THAT(record_of(r, "s0").value("error", ""),
+             Catch::Contains("the worker killed by signal 11") && Catch::Contains(m.logs_dir() + "/s0.log"));
+  CHECK_THAT(record_of(r, "s1").value("error", ""), Catch::Contains("exited 0 without recording the shot as done"));
+  CHECK_THAT(record_of(r, "s2").value("error", ""), Catch::Contains("the worker exit status 3"));
+  for (const char* id : {"s0", "s1", "s2"}) CHECK(record_of(r, id)["status"] == "failed");
+  std::ifstream log(m.logs_dir() + "/s2.log");
+  std::string first;
+  std::getline(log, first);
+  CHECK(first == "worker batch " + m.path + " --task 2 --progress-fd 3");
 }
