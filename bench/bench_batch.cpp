@@ -99,6 +99,10 @@ int main(int argc, char** argv) try {
     m << "[[shot]]\nid = \"" << s[0] << "\"\nsource = \"" << s[1] << "\"\ntarget = \"" << s[2] << "\"\noutput = \"out/"
       << s[0] << ".mp4\"\n";
   m.close();
+  const std::string batch = q(fb) + " batch " + q((dir / "shots.toml").string()) + " --jobs " + std::to_string(jobs);
+  print("batch_wall", timed(batch + " -q"), jobs,
+        "prepare 3 targets once, 6 shots in child processes, quality figures (identity every 10th frame) per shot");
+  print("batch_rerun_wall", timed(batch), jobs, "every shot current: hashes checked, nothing rendered");
   if (sequential) {
     std::string cmd;
     for (const auto& s : shots)
@@ -107,10 +111,6 @@ int main(int argc, char** argv) try {
     cmd += "true";
     print("sequential_replays_wall", timed(cmd), 1, "six `facebooth replay`s one after another, each tracking its target");
   }
-  const std::string batch = q(fb) + " batch " + q((dir / "shots.toml").string()) + " --jobs " + std::to_string(jobs);
-  print("batch_wall", timed(batch + " -q"), jobs,
-        "prepare 3 targets once, 6 shots in child processes, quality figures (identity every 10th frame) per shot");
-  print("batch_rerun_wall", timed(batch), jobs, "every shot current: hashes checked, nothing rendered");
   return 0;
 } catch (const std::exception& e) {
   std::fprintf(stderr, "bench_batch: %s\n", e.what());

@@ -313,7 +313,7 @@ TEST_CASE("the results file: concurrent writers lose no record, a corrupt file i
   CHECK_THROWS_WITH(read_results(m), Catch::Contains(m.results_path()) && Catch::Contains("corrupt results file"));
 }
 
-TEST_CASE("--slurm scripts: one array task per pending shot by its index, the prepare job first") {
+TEST_CASE("the Slurm scripts: one array task per pending shot by its index, the prepare job first") {
   const fs::path d = fresh_dir("slurm");
   write(d / "s.mp4", "s");
   write(d / "t.mp4", "t");
