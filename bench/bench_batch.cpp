@@ -6,6 +6,7 @@
 // seconds of the child processes, and the 1-minute load average before and
 // after each figure. One JSON object per line.
 //   bench_batch [--jobs N] [--no-sequential] [--media DIR]
+// Also the batch with `quality = false`, the like of `replay` (no quality report).
 #include <sys/resource.h>
 #include <sys/wait.h>
 
@@ -103,6 +104,16 @@ int main(int argc, char** argv) try {
   print("batch_wall", timed(batch + " -q"), jobs,
         "prepare 3 targets once, 6 shots in child processes, quality figures (identity every 10th frame) per shot");
   print("batch_rerun_wall", timed(batch), jobs, "every shot current: hashes checked, nothing rendered");
+  // The same shots without the quality report: what `facebooth replay` does, for the comparison.
+  {
+    std::ifstream in(dir / "shots.toml");
+    std::string text((std::istreambuf_iterator<char>(in)), {});
+    for (size_t p = 0; (p = text.find("output = \"out/", p)) != std::string::npos;) text.replace(p, 14, "output = \"noq/");
+    std::ofstream(dir / "noquality.toml") << "[defaults]\nquality = false\n" << text;
+  }
+  print("batch_no_quality_wall",
+        timed(q(fb) + " batch " + q((dir / "noquality.toml").string()) + " --jobs " + std::to_string(jobs) + " -q"), jobs,
+        "the same 6 shots with quality = false (no quality report, as `facebooth replay`)");
   if (sequential) {
     std::string cmd;
     for (const auto& s : shots)

@@ -31,7 +31,7 @@ std::string ShotOptions::canonical() const {
   std::ostringstream s;
   s << "mask=" << mask << "\nretime=" << retime << "\naudio=" << audio << "\nmethod=" << method << "\ncolour="
     << colour << "\nmembrane=" << membrane << "\ncore_rings=" << core_rings << "\ncrf=" << crf
-    << "\nquality_stride=" << quality_stride << "\n";
+    << "\nquality_stride=" << quality_stride << "\nquality=" << quality << "\n";
   return s.str();
 }
 
@@ -179,6 +179,10 @@ class Checker {
     integer(o, "core_rings", where, 0, 20, opt.core_rings);
     integer(o, "crf", where, 0, 51, opt.crf);
     integer(o, "quality_stride", where, 0, 1000, opt.quality_stride);
+    if (o.contains("quality")) {
+      if (o.at("quality").is_boolean()) opt.quality = o.at("quality").get<bool>();
+      else problem(where, "'quality' must be true or false");
+    }
     if (str(o, "model", where, s)) {
       opt.model = s.empty() ? "" : absolute(s);
       if (!opt.model.empty() && !fs::is_regular_file(opt.model))
@@ -198,7 +202,7 @@ class Checker {
 };
 
 const std::set<std::string> kOptionKeys{"mask",       "retime", "audio", "method",        "colour",
-                                        "membrane",   "core_rings", "crf", "model", "quality_stride"};
+                                        "membrane",   "core_rings", "crf", "model", "quality_stride", "quality"};
 
 }  // namespace
 

@@ -13,6 +13,7 @@
 //     crf = 18                      # 0..51
 //     model = ""                    # face model file; empty: the installed default
 //     quality_stride = 10           # identity descriptor every Nth frame; 0: no identity figures
+//     quality = true                # false: no quality report (saves ~40 ms a frame)
 //     [[shot]]                      # one or more
 //     id = "sc01-t03"               # [A-Za-z0-9._-], ≤ 128 bytes, unique
 //     source = "takes/sc01.mp4"     # the face to put in (a video)
@@ -65,6 +66,7 @@ struct ShotOptions {
   int crf = 18;
   std::string model;  // absolute path; empty: the installed default
   int quality_stride = 10;
+  bool quality = true;  // measure the result (pipeline/quality) into its record
   bool painted_mask() const;  // mask is a PNG file (absolute path)
   std::string canonical() const;  // every option, one fixed order: hashed into the shot's inputs
 };

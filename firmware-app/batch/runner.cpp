@@ -66,7 +66,7 @@ json options_json(const ShotOptions& o) {
   return {{"mask", o.mask},         {"retime", o.retime},         {"audio", o.audio},
           {"method", o.method},     {"colour", o.colour},         {"membrane", o.membrane},
           {"core_rings", o.core_rings}, {"crf", o.crf},           {"model", model_path(o)},
-          {"quality_stride", o.quality_stride}};
+          {"quality_stride", o.quality_stride}, {"quality", o.quality}};
 }
 
 std::string env_or_empty(const char* name) {
@@ -255,8 +255,10 @@ int run_shot(const Manifest& m, size_t index, const RunOptions& o) {
     if (seconds_prepare > 0) seconds["prepare"] = seconds_prepare;
     rec["metrics"] = rr.metrics;
     rec["retime_cost"] = rr.retime.cost;
-    rec["quality"] = shot_quality(s, source, target, rr.retime, model, [&](double f) { part(0.85, 1, f); });
-    if (rec["quality"].contains("seconds")) seconds["quality"] = rec["quality"]["seconds"];
+    if (s.options.quality) {
+      rec["quality"] = shot_quality(s, source, target, rr.retime, model, [&](double f) { part(0.85, 1, f); });
+      if (rec["quality"].contains("seconds")) seconds["quality"] = rec["quality"]["seconds"];
+    }
     seconds["total"] = seconds_since(t0);
     rec["seconds"] = seconds;
     rec["status"] = "done";

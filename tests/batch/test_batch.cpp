@@ -196,11 +196,12 @@ target = "clips/t.mp4"
 output = "out/b.mp4"
 mask = "mask.png"
 retime = "off"
+quality = false
 )");
   write(d / "m.json", R"({"work": "state", "defaults": {"mask": "mouth", "audio": "source", "crf": 20},
     "shot": [{"id": "a", "source": "clips/s.mp4", "target": "clips/t.mp4", "output": "out/a.mp4"},
              {"id": "b", "source": "clips/s.mp4", "target": "clips/t.mp4", "output": "out/b.mp4",
-              "mask": "mask.png", "retime": "off"}]})");
+              "mask": "mask.png", "retime": "off", "quality": false}]})");
   for (const char* name : {"m.toml", "m.json"}) {
     const Manifest m = load_manifest((d / name).string());
     REQUIRE(m.shots.size() == 2);
@@ -219,6 +220,8 @@ retime = "off"
     CHECK(m.shots[1].options.painted_mask());
     CHECK(m.shots[1].options.retime == "off");
     CHECK(m.shots[1].options.audio == "source");
+    CHECK(m.shots[0].options.quality);
+    CHECK_FALSE(m.shots[1].options.quality);
     CHECK(m.shot("b").output == (d / "out" / "b.mp4").string());
   }
   // Both shots share a target clip and a model: one prepared folder.
