@@ -33,3 +33,6 @@ foreach(a ${_areas})
     add_subdirectory(${a})
   endif()
 endforeach()
+
+# No test name may hold a ';' (see the script).
+add_test(NAME test_names_have_no_semicolon COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_test_names.sh ${CMAKE_CURRENT_SOURCE_DIR})

@@ -187,7 +187,7 @@ TEST_CASE("SIGUSR1 is a press when enabled, stamped when the signal came") {
   CHECK(again.wait(1s));
 }
 
-TEST_CASE("The socket file is 0660 under any umask, set before bind(2); at most 16 clients", "[security]") {
+TEST_CASE("The socket file is 0660 under any umask, set before bind(2), and at most 16 clients", "[security]") {
   TempDir tmp;
   const std::string path = sock_path(tmp);
   const auto mode_of = [](const std::string& p) {
