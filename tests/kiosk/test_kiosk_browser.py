@@ -229,6 +229,8 @@ listen = "127.0.0.1:{port}"
         text = driver.find_element(By.ID, "error").text
         assert "camera" in text.lower(), text
         assert "disconnected after %d frames" % frames_before_unplug in text, text
+        pill = driver.find_element(By.ID, "state-pill").text
+        assert pill == "No camera", "the status pill says %r under a camera error" % pill
         shot("06-camera-error")
         print("error shown: " + text.replace("\n", " | "))
     finally:
