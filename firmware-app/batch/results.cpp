@@ -20,6 +20,7 @@
 
 #include "pipeline/common/atomic_file.h"
 #include "pipeline/common/error.h"
+#include "pipeline/common/timestamp.h"
 #include "pipeline/replay/replay.h"
 
 namespace facebooth::batch {
@@ -184,15 +185,6 @@ void update_results(const Manifest& m, const std::function<void(json& results)>&
 
 void update_record(const Manifest& m, const json& record) {
   update_results(m, [&](json& r) { r["shots"][record.at("id").get<std::string>()] = record; });
-}
-
-std::string now_iso8601() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  localtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%S%z", &tm);
-  return buf;
 }
 
 std::string host_name() {

@@ -30,6 +30,8 @@
 //   results file (never silently reset: it would rerun a whole production).
 #pragma once
 
+#include "pipeline/common/timestamp.h"
+
 #include <functional>
 #include <string>
 
@@ -54,7 +56,7 @@ inline bool current(const nlohmann::json& record, const Shot& shot) { return why
 void update_results(const Manifest& m, const std::function<void(nlohmann::json& results)>& change);
 void update_record(const Manifest& m, const nlohmann::json& record);  // shots[record.id] = record
 
-std::string now_iso8601();
+using facebooth::now_iso8601;  // pipeline/common/timestamp.h
 std::string host_name();
 
 }  // namespace facebooth::batch

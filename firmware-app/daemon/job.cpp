@@ -13,6 +13,7 @@
 #include "pipeline/common/atomic_file.h"
 #include "pipeline/common/error.h"
 #include "pipeline/common/same_file.h"
+#include "pipeline/common/timestamp.h"
 #include "pipeline/replay/replay.h"
 
 namespace facebooth::daemon {
@@ -137,15 +138,6 @@ std::vector<Job> unfinished(const std::string& state_dir) {
     if (j.state != Job::State::Done && j.state != Job::State::Failed) out.push_back(std::move(j));
   }
   return out;
-}
-
-std::string now_iso8601() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  localtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%S%z", &tm);
-  return buf;
 }
 
 std::string new_job_id(const std::string& state_dir, const std::string& output_dir) {

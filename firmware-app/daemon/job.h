@@ -22,6 +22,8 @@
 // Errors: Error("<record path>: <problem>") for an unreadable record.
 #pragma once
 
+#include "pipeline/common/timestamp.h"
+
 #include <string>
 #include <vector>
 
@@ -65,6 +67,6 @@ std::string new_job_id(const std::string& state_dir, const std::string& output_d
 // one of the target's files — a hand-edited or stale record cannot make the
 // booth overwrite a target clip. Throws Error naming both paths (same_file.h).
 void check_job_paths(const Job& job);
-std::string now_iso8601();
+using facebooth::now_iso8601;  // pipeline/common/timestamp.h
 
 }  // namespace facebooth::daemon
