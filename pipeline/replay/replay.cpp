@@ -30,6 +30,10 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 
 // The composite stays this many pixels inside what the aligned source covers.
 constexpr int kValidMargin = 2;
+// dlib's 68-point fit under-reads a strongly raised brow (d10's, in the
+// shared clips, by about its own brow-to-eye distance): the source's feature
+// hull lifts its brows by one brow-to-eye distance, the target's by half.
+constexpr float kSourceBrowLift = 1.0f;
 // σ (frames) of the membrane's smoothing in time on the mesh.
 constexpr double kMembraneSigma = 8.0;
 
@@ -236,7 +240,8 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
       // the mesh's brow vertices is dark and may touch the hair at a forehead
       // corner, but is never taken for hair, and stays the source's.
       const std::vector<int32_t> source_features = target_feature_core(
-          a.source_xy, a.visible, source.track.frames[static_cast<size_t>(pairs[k].source)].landmarks.pt);
+          a.source_xy, a.visible, source.track.frames[static_cast<size_t>(pairs[k].source)].landmarks.pt,
+          kSourceBrowLift);
       std::vector<int32_t> guarded = features;
       guarded.insert(guarded.end(), source_features.begin(), source_features.end());
       occluded[k] =
@@ -404,6 +409,15 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
             write_png(o.debug_dir, "seam_" + n + ".png",
                       draw_seam(timg, topo, a.target_xy, problem.active[k], labels.source[k], problem.source_hard[k]));
             write_png(o.debug_dir, "aligned_" + n + ".png", preview_frame(timg, a, topo, mask, true));
+            write_png(o.debug_dir, "pasted_" + n + ".png", preview_frame(timg, a, topo, mask, false));
+            {  // the same seam over the source frame (its vertices where the texture was read), with its landmarks
+              const size_t sk = static_cast<size_t>(pairs[k].source);
+              cv::Mat s = draw_seam(source.frames[sk].image, topo, a.source_xy, problem.active[k], labels.source[k],
+                                    problem.source_hard[k]);
+              for (const cv::Point2f& p : source.track.frames[sk].landmarks.pt)
+                cv::circle(s, p, 2, cv::Scalar(255, 255, 0), cv::FILLED, cv::LINE_AA);
+              write_png(o.debug_dir, "seam_source_" + n + ".png", s);
+            }
             write_png(o.debug_dir, "membrane_" + n + ".png", draw_membrane(b));
             {  // where the aligned source is valid (white), what the composite used (green)
               cv::Mat v;

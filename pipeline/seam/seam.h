@@ -132,8 +132,12 @@ std::vector<int32_t> default_core(const FaceModel& model);
 // coordinates, AlignedFrame::source_xy, and its own landmarks) gives the
 // vertices that carry the source's features, wherever the fit put them: a
 // brow raised above the mesh's brow vertices is inside its landmarks' hull.
+// `brow_lift` is how far the brows are lifted, in brow-to-eye distances
+// (0.5 for the target; dlib's fit under-reads a strongly raised brow, by up
+// to its own brow-to-eye distance, so the source's hull lifts them by 1).
 std::vector<int32_t> target_feature_core(const Eigen::Matrix2Xf& xy, const std::vector<uint8_t>& allowed,
-                                         const std::array<cv::Point2f, 68>& target_landmarks);
+                                         const std::array<cv::Point2f, 68>& target_landmarks,
+                                         float brow_lift = 0.5f);
 
 // Something over the source's face that reaches in from outside it — hair
 // across a forehead corner or a cheek, a hand at the jaw: the vertices that

@@ -123,7 +123,7 @@ std::vector<int32_t> default_core(const FaceModel& model) {
 }
 
 std::vector<int32_t> target_feature_core(const Eigen::Matrix2Xf& xy, const std::vector<uint8_t>& allowed,
-                                         const std::array<cv::Point2f, 68>& lm) {
+                                         const std::array<cv::Point2f, 68>& lm, float brow_lift) {
   if (allowed.size() != static_cast<size_t>(xy.cols())) throw Error("seam problem", "allowed flags do not match the vertices");
   std::vector<cv::Point2f> features, hull;
   for (int l = 17; l <= 67; ++l) features.push_back(lm[static_cast<size_t>(l)]);
@@ -131,7 +131,7 @@ std::vector<int32_t> target_feature_core(const Eigen::Matrix2Xf& xy, const std::
     cv::Point2f brow(0, 0), eye(0, 0);
     for (int l = 17 + 5 * side; l <= 21 + 5 * side; ++l) brow += lm[static_cast<size_t>(l)] * 0.2f;
     for (int l = 36 + 6 * side; l <= 41 + 6 * side; ++l) eye += lm[static_cast<size_t>(l)] * (1.0f / 6.0f);
-    const cv::Point2f up = 0.5f * (brow - eye);
+    const cv::Point2f up = brow_lift * (brow - eye);
     for (int l = 17 + 5 * side; l <= 21 + 5 * side; ++l) features.push_back(lm[static_cast<size_t>(l)] + up);
   }
   cv::convexHull(features, hull);
