@@ -261,3 +261,42 @@ TEST_CASE("majority_in_time: a one-frame blip is dropped, a lasting change kept,
     CHECK(f[t][1] == (t >= 4 ? 1 : 0));
   }
 }
+
+TEST_CASE("target_feature_core: the landmarks' hull, brows lifted by brow_lift brow-to-eye distances, allowed only") {
+  // A face in image coordinates (y down): brows on y = 80, eyes on y = 100
+  // (brow-to-eye 20 px), nose x = 80, mouth around (80, 150).
+  std::array<cv::Point2f, 68> lm{};
+  for (int i = 0; i < 17; ++i) lm[static_cast<size_t>(i)] = {20.f + 7.5f * i, 120.f + 40.f * std::sin(0.196f * i)};
+  for (int i = 0; i < 5; ++i) lm[static_cast<size_t>(17 + i)] = {30.f + 10.f * i, 80.f};
+  for (int i = 0; i < 5; ++i) lm[static_cast<size_t>(22 + i)] = {90.f + 10.f * i, 80.f};
+  for (int i = 0; i < 9; ++i) lm[static_cast<size_t>(27 + i)] = {80.f, 90.f + 5.f * i};
+  for (int e = 0; e < 2; ++e)
+    for (int i = 0; i < 6; ++i)
+      lm[static_cast<size_t>(36 + 6 * e + i)] = {50.f + 60.f * e + 10.f * std::cos(1.047f * i),
+                                                  100.f + 5.f * std::sin(1.047f * i)};
+  for (int i = 0; i < 20; ++i)
+    lm[static_cast<size_t>(48 + i)] = {80.f + 15.f * std::cos(0.314f * i), 150.f + 8.f * std::sin(0.314f * i)};
+  // Vertices above the left brow (x = 50): 5, 15 and 25 px up; the nose tip;
+  // a forbidden one on the mouth; one beside the jaw, outside the hull.
+  Eigen::Matrix2Xf xy(2, 6);
+  xy << 50, 50, 50, 80, 80, 5,  //
+      75, 65, 55, 130, 150, 120;
+  std::vector<uint8_t> allowed{1, 1, 1, 1, 0, 1};
+  auto has = [](const std::vector<int32_t>& c, int32_t v) { return std::find(c.begin(), c.end(), v) != c.end(); };
+  const std::vector<int32_t> half = target_feature_core(xy, allowed, lm);  // lifted 10 px: up to y = 70
+  CHECK(has(half, 0));
+  CHECK_FALSE(has(half, 1));
+  CHECK_FALSE(has(half, 2));
+  CHECK(has(half, 3));
+  CHECK_FALSE(has(half, 4));  // inside, but not allowed
+  CHECK_FALSE(has(half, 5));
+  const std::vector<int32_t> one = target_feature_core(xy, allowed, lm, 1.0f);  // lifted 20 px: up to y = 60
+  CHECK(has(one, 0));
+  CHECK(has(one, 1));
+  CHECK_FALSE(has(one, 2));
+  CHECK(has(one, 3));
+  CHECK_FALSE(has(one, 4));
+  CHECK_FALSE(has(one, 5));
+  CHECK(has(target_feature_core(xy, allowed, lm, 1.5f), 2));  // up to y = 50
+  CHECK_THROWS_AS(target_feature_core(xy, std::vector<uint8_t>(3, 1), lm), Error);
+}
