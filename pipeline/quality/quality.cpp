@@ -104,6 +104,26 @@ cv::Mat QualityMeter::face_zone(const cv::Mat& mask, const std::optional<std::ar
   return zone;
 }
 
+cv::Mat QualityMeter::hole_zone(const cv::Mat& mask, const std::optional<std::array<cv::Point2f, 68>>& landmarks) {
+  cv::Mat zone = mask.clone();
+  if (!landmarks || zone.empty()) return zone;
+  const auto& lm = *landmarks;
+  // Each eye (36–41, 42–47) and the inner lips (60–67), grown by half the
+  // eye's width: the source's pupils and open mouth land about there.
+  const float eye_w = 0.5f * static_cast<float>(cv::norm(lm[39] - lm[36]) + cv::norm(lm[45] - lm[42]));
+  const int grow = std::max(2, cvRound(0.5f * eye_w));
+  cv::Mat out = cv::Mat::zeros(zone.size(), CV_8U);
+  for (const auto& [from, to] : {std::pair{36, 41}, std::pair{42, 47}, std::pair{60, 67}}) {
+    std::vector<cv::Point> pts, hull;
+    for (int i = from; i <= to; ++i) pts.emplace_back(cvRound(lm[static_cast<size_t>(i)].x), cvRound(lm[static_cast<size_t>(i)].y));
+    cv::convexHull(pts, hull);
+    cv::fillConvexPoly(out, hull, 255);
+  }
+  cv::dilate(out, out, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * grow + 1, 2 * grow + 1}));
+  zone.setTo(0, out);
+  return zone;
+}
+
 int64_t QualityMeter::count_uncovered(const cv::Mat& result, const cv::Mat& target, const cv::Mat& mask) {
   const cv::Rect roi = bounding_rect_of(mask, 0);
   if (roi.empty()) return 0;
@@ -241,7 +261,7 @@ void QualityMeter::add_result(const cv::Mat& result, const FaceFrame& target) {
   add_colours(c, result, mask);
   for (size_t i = 0; i < c.count.size(); ++i)
     if (c.count[i] > 0) r.bins.emplace_back(static_cast<uint32_t>(i), static_cast<uint32_t>(c.count[i]));
-  r.uncovered = count_uncovered(result, target.image, mask);
+  r.uncovered = count_uncovered(result, target.image, hole_zone(mask, target.landmarks));
   r.seam = seam_visibility(result, target.image, zone);
   if (net_ && target.landmarks && o_.identity_stride > 0 && t % o_.identity_stride == 0)
     r.descriptor = net_->describe(result, *target.landmarks);
@@ -269,11 +289,13 @@ cv::Mat QualityMeter::draw(const cv::Mat& result, const FaceFrame& target) const
   cv::cvtColor(result, lab, cv::COLOR_BGR2Lab);
   cv::cvtColor(target.image, luma, cv::COLOR_BGR2GRAY);
   const int b = o_.colour_bins;
+  const cv::Mat holes = hole_zone(target.mask, target.landmarks);
   for (int y = 0; y < out.rows; ++y) {
     const auto* r = result.ptr<cv::Vec3b>(y);
     const auto* p = lab.ptr<cv::Vec3b>(y);
     const uint8_t* m = target.mask.ptr<uint8_t>(y);
     const uint8_t* l = luma.ptr<uint8_t>(y);
+    const uint8_t* h = holes.ptr<uint8_t>(y);
     const float* st = step.ptr<float>(y);
     auto* o = out.ptr<cv::Vec3b>(y);
     for (int x = 0; x < out.cols; ++x) {
@@ -282,7 +304,7 @@ cv::Mat QualityMeter::draw(const cv::Mat& result, const FaceFrame& target) const
       if (!m[x]) continue;
       const int i = ((p[x][0] * b >> 8) * b + (p[x][1] * b >> 8)) * b + (p[x][2] * b >> 8);
       if (!known[static_cast<size_t>(i)]) o[x] = cv::Vec3b(255, 0, 255);  // artefact: magenta
-      if (r[x][0] <= 8 && r[x][1] <= 8 && r[x][2] <= 8 && l[x] >= 40) o[x] = cv::Vec3b(255, 255, 0);  // uncovered: cyan
+      if (h[x] && r[x][0] <= 8 && r[x][1] <= 8 && r[x][2] <= 8 && l[x] >= 40) o[x] = cv::Vec3b(255, 255, 0);  // uncovered: cyan
     }
   }
   return out;

@@ -34,7 +34,12 @@
 //     Without source faces, the target's alone. Counted exactly per frame.
 //   - uncovered: result face pixels with every channel ≤ 8 where the target's
 //     luma (BGR2GRAY) is ≥ 40: what a hole composited as black looks like.
-//     Counted exactly per frame (independent of the artefact count).
+//     Counted exactly per frame (independent of the artefact count), outside
+//     the target's eyes and inner lips grown by half an eye's width
+//     (hole_zone()): there the source's own pupils and open mouth are black
+//     (seen on vr_4 -> d18 and vr_4 -> d10) and a hole cannot be told from
+//     them by colour; replay's exact count (the aligned source's coverage,
+//     replay metric "uncovered_composited") covers them.
 //   - seam visibility, in 8-bit levels: D = result − target (BGR); the
 //     changed region C = {max_c |D_c| > changed_level} opened 3×3 (codec specks),
 //     closed with a 5×5 ellipse, restricted to the face zone (below), holes
@@ -178,6 +183,8 @@ class QualityMeter {
 
   // Pieces, exposed for tests and other callers (pure).
   static int64_t count_uncovered(const cv::Mat& result, const cv::Mat& target, const cv::Mat& mask);
+  // The face mask less the eyes and inner lips (see "uncovered"); the mask as it is without landmarks.
+  static cv::Mat hole_zone(const cv::Mat& mask, const std::optional<std::array<cv::Point2f, 68>>& landmarks);
   double seam_visibility(const cv::Mat& result, const cv::Mat& target, const cv::Mat& zone) const;
   static cv::Mat face_zone(const cv::Mat& mask, const std::optional<std::array<cv::Point2f, 68>>& landmarks);
 

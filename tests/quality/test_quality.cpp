@@ -219,3 +219,33 @@ TEST_CASE("quality: reference frames are spread evenly over the tracked frames")
   CHECK(reference_frames(track, 10) == std::vector<size_t>{1});
   CHECK(reference_frames(track, 0).empty());
 }
+
+TEST_CASE("quality: black in the target's eyes and open mouth is the source's pupils, not a hole") {
+  const cv::Mat target = skin({120, 150, 200}, 3);
+  const cv::Mat mask = ellipse_mask({70, 90});
+  // Landmarks of a face centred in the ellipse: eyes 36–41 / 42–47 (30 px wide), inner lips 60–67.
+  std::array<cv::Point2f, 68> lm{};
+  for (auto& p : lm) p = {kCentre.x * 1.0f, kCentre.y * 1.0f};
+  for (int e = 0; e < 2; ++e)
+    for (int i = 0; i < 6; ++i)
+      lm[static_cast<size_t>(36 + 6 * e + i)] = {kCentre.x + (e ? 30.f : -30.f) + 15.f * std::cos(1.047f * i),
+                                                  kCentre.y - 30.f + 6.f * std::sin(1.047f * i)};
+  for (int i = 0; i < 8; ++i)
+    lm[static_cast<size_t>(60 + i)] = {kCentre.x + 12.f * std::cos(0.785f * i), kCentre.y + 40.f + 5.f * std::sin(0.785f * i)};
+  FaceFrame f = face(target, mask);
+  f.landmarks = lm;
+  cv::Mat result = target.clone();
+  cv::circle(result, {kCentre.x - 30, kCentre.y - 30}, 5, cv::Scalar(0, 0, 0), cv::FILLED);  // a pupil
+  cv::circle(result, {kCentre.x + 36, kCentre.y - 28}, 4, cv::Scalar(3, 3, 3), cv::FILLED);  // one off-centre
+  cv::rectangle(result, {kCentre.x - 10, kCentre.y + 38, 20, 5}, cv::Scalar(0, 0, 0), cv::FILLED);  // open mouth
+  cv::rectangle(result, {kCentre.x - 40, kCentre.y + 10, 6, 6}, cv::Scalar(0, 0, 0), cv::FILLED);  // a real hole, on a cheek
+  const cv::Mat zone = QualityMeter::hole_zone(mask, lm);
+  CHECK(QualityMeter::count_uncovered(result, target, zone) == 36);
+  CHECK(QualityMeter::count_uncovered(result, target, mask) > 36 + 100);  // without landmarks all of it counts
+  CHECK(cv::countNonZero(QualityMeter::hole_zone(mask, std::nullopt) != mask) == 0);
+  QualityOptions o;
+  o.flicker = false;
+  QualityMeter m(o);
+  m.add_result(result, f);
+  CHECK(m.finish().uncovered_total == 36);
+}
