@@ -22,7 +22,7 @@ nlohmann::json to_json(const VideoInfo& v) {
       {"path", v.path},           {"container", v.container},     {"codec", v.codec},
       {"width", v.width},         {"height", v.height},           {"fps", v.fps},
       {"frame_count", v.frame_count}, {"duration_s", v.duration_s}, {"audio", nullptr},
-      {"variable_frame_rate", v.variable_frame_rate},
+      {"variable_frame_rate", v.variable_frame_rate}, {"start_s", v.start_s},
   };
   if (v.audio)
     j["audio"] = {{"codec", v.audio->codec},
@@ -39,6 +39,7 @@ void print_human(const VideoInfo& v) {
               v.variable_frame_rate ? " (variable, average)" : "");
   std::printf("frames:    %lld\n", static_cast<long long>(v.frame_count));
   std::printf("duration:  %.3f s\n", v.duration_s);
+  if (v.start_s > 0) std::printf("starts:    %.3f s into its sound's clock\n", v.start_s);
   if (v.audio)
     std::printf("audio:     %s, %d Hz, %d channel%s, %.3f s\n", v.audio->codec.c_str(), v.audio->sample_rate,
                 v.audio->channels, v.audio->channels == 1 ? "" : "s", v.audio->duration_s);

@@ -105,6 +105,7 @@ struct Mp4Track {
   double duration_s = 0;
   bool variable_rate = false;  // its sample durations differ (irregular_intervals), the last aside
   std::vector<int64_t> pts_us;  // video: presentation times (stts + ctts), display order, from the first
+  double start_s = 0;  // video: the first frame's time on the file's clock (edit lists applied), see VideoInfo
 };
 // The frame-rate rule shared by probe() and frame_timing(): frame intervals
 // (seconds) from `shortest` to `longest` are a variable rate when they differ
@@ -125,6 +126,7 @@ struct StreamCount {
   // The packets' presentation times, sorted (= display order), from the
   // first; empty unless every packet is stamped.
   std::vector<int64_t> video_pts_us;
+  double video_start_s = 0;  // the first video packet's stream time (VideoInfo::start_s)
   double audio_duration_s = 0;
 };
 // Demuxes the whole file (parsebin, no decoding). Throws Error(path,

@@ -90,6 +90,12 @@ struct VideoInfo {
   bool variable_frame_rate = false;  // frame intervals differ (a phone's or web clip's; MP4: its stts)
   int64_t frame_count = 0;  // always known: probe() throws rather than return 0
   double duration_s = 0;
+  // The first frame's presentation time on the file's own clock, the one its
+  // audio is stamped on: a clip whose picture starts 0.5 s into its sound (an
+  // MP4 with a leading empty edit, a cut MPEG-PS) says 0.5. The frames' own
+  // times (Frame::pts_us) count from the first frame; their sound is at
+  // start_s + pts on the audio's clock (VideoWriterOptions::audio_offset_s).
+  double start_s = 0;
   std::optional<AudioInfo> audio;
 };
 

@@ -58,6 +58,7 @@ struct TrackBoxes {
   uint64_t duration = 0;
   int64_t samples = -1;
   int64_t media_time = 0;  // first edit's start in the media: AAC priming to skip
+  uint64_t empty_edit = 0;  // leading empty edits (movie timescale): the track starts that late
   uint32_t min_delta = 0, max_delta = 0;  // stts sample durations, the last sample aside
   std::vector<int64_t> dts;     // stts: decode times (timescale units)
   std::vector<int64_t> ctts;    // ctts: composition offsets, per sample (empty: none)
@@ -114,6 +115,7 @@ void read_edts(Span edts, TrackBoxes& t) {
     for (uint32_t i = 0; i < n && 8 + (i + 1) * entry <= b.size; ++i) {
       const unsigned char* e = b.data + 8 + i * entry;
       const int64_t mt = v1 ? static_cast<int64_t>(be64(e + 8)) : static_cast<int32_t>(be32(e + 4));
+      if (mt < 0) t.empty_edit += v1 ? be64(e) : be32(e);
       if (mt >= 0) {
         t.media_time = mt;
         return;
@@ -194,6 +196,10 @@ Mp4Boxes read_mp4_boxes(const std::string& path, int64_t file_size) {
                           (have_mdat ? ": the recording was not finished)" : ")"));
 
   Mp4Boxes out;
+  uint32_t movie_timescale = 0;  // mvhd: the clock of the edit lists' durations
+  for_each_box(Span{moov.data(), moov.size()}, [&](const std::string& type, Span b) {
+    if (type == "mvhd" && b.size >= 24) movie_timescale = be32(b.data + (b.data[0] == 1 ? 20 : 12));
+  });
   for_each_box(Span{moov.data(), moov.size()}, [&](const std::string& type, Span trak) {
     if (type != "trak") return;
     const TrackBoxes t = read_trak(trak, std::min<uint64_t>(kMaxSamples, total));
@@ -209,6 +215,10 @@ Mp4Boxes read_mp4_boxes(const std::string& path, int64_t file_size) {
       std::vector<int64_t> pts = t.dts;
       for (size_t i = 0; i < pts.size() && i < t.ctts.size(); ++i) pts[i] += t.ctts[i];
       std::sort(pts.begin(), pts.end());
+      // On the file's clock (what a demuxer stamps, audio alike): the empty
+      // edit's delay, then the first frame's time past the edit's start.
+      const double delay = movie_timescale ? static_cast<double>(t.empty_edit) / movie_timescale : 0.0;
+      track.start_s = std::max(0.0, delay + static_cast<double>(pts.front() - t.media_time) / t.timescale);
       for (int64_t v : pts)
         track.pts_us.push_back(static_cast<int64_t>(  // in double, clamped: no overflow for absurd times
             std::min(9e18, static_cast<double>(v - pts.front()) * 1e6 / static_cast<double>(t.timescale))));

@@ -102,6 +102,7 @@ struct Counter {
   bool have_video = false, have_audio = false;
   int64_t video_packets = 0;
   GstClockTime v_first = GST_CLOCK_TIME_NONE, v_end = 0;
+  GstClockTime v_first_stream = GST_CLOCK_TIME_NONE;  // v_first as stream time (the pad's segment)
   GstClockTime a_first = GST_CLOCK_TIME_NONE, a_end = 0;
   // Audio packets' durations summed: the demuxer's stamps on MPEG-PS audio
   // start before the first packet really plays; the frames' lengths do not lie.
@@ -115,7 +116,7 @@ struct PadCtx {
   bool video;
 };
 
-GstPadProbeReturn on_buffer(GstPad*, GstPadProbeInfo* info, gpointer user) {
+GstPadProbeReturn on_buffer(GstPad* pad, GstPadProbeInfo* info, gpointer user) {
   auto* ctx = static_cast<PadCtx*>(user);
   GstBuffer* buf = GST_PAD_PROBE_INFO_BUFFER(info);
   if (!buf) return GST_PAD_PROBE_OK;
@@ -134,7 +135,18 @@ GstPadProbeReturn on_buffer(GstPad*, GstPadProbeInfo* info, gpointer user) {
   }
   const GstClockTime pts = GST_BUFFER_PTS(buf);
   if (GST_CLOCK_TIME_IS_VALID(pts)) {
-    if (!GST_CLOCK_TIME_IS_VALID(first) || pts < first) first = pts;
+    if (!GST_CLOCK_TIME_IS_VALID(first) || pts < first) {
+      first = pts;
+      if (ctx->video) {  // on the clock the audio decoder stamps with (audio_track.cpp)
+        c.v_first_stream = pts;
+        if (GstEvent* ev = gst_pad_get_sticky_event(pad, GST_EVENT_SEGMENT, 0)) {
+          const GstSegment* seg = nullptr;
+          gst_event_parse_segment(ev, &seg);
+          if (seg && seg->format == GST_FORMAT_TIME) c.v_first_stream = gst_segment_to_stream_time(seg, GST_FORMAT_TIME, pts);
+          gst_event_unref(ev);
+        }
+      }
+    }
     const GstClockTime dur = GST_BUFFER_DURATION(buf);
     end = std::max(end, pts + (GST_CLOCK_TIME_IS_VALID(dur) ? dur : 0));
   }
@@ -198,6 +210,8 @@ StreamCount count_streams(const std::string& path) {
   StreamCount out;
   out.video_packets = counter.video_packets;
   out.video_duration_s = seconds(counter.v_first, counter.v_end);
+  if (GST_CLOCK_TIME_IS_VALID(counter.v_first_stream))
+    out.video_start_s = static_cast<double>(counter.v_first_stream) / GST_SECOND;
   std::vector<GstClockTime>& pts = counter.v_pts;
   std::sort(pts.begin(), pts.end());
   // Only where every packet is stamped (MPEG-PS leaves some without), and
@@ -248,6 +262,7 @@ VideoInfo probe(const std::string& path) {
     v.frame_count = boxes->video->samples;
     v.duration_s = boxes->video->duration_s;
     v.variable_frame_rate = boxes->video->variable_rate;
+    v.start_s = boxes->video->start_s;
     if (v.audio && boxes->audio && boxes->audio->duration_s > 0) v.audio->duration_s = boxes->audio->duration_s;
   } else {
     // No sample table (MPEG-PS, fragmented MP4, AVI without an index...):
@@ -255,6 +270,7 @@ VideoInfo probe(const std::string& path) {
     const StreamCount c = count_streams(path);
     v.frame_count = c.video_packets;
     v.variable_frame_rate = c.video_variable_rate;
+    v.start_s = c.video_start_s;
     v.duration_s = v.fps > 0 && !v.variable_frame_rate ? static_cast<double>(v.frame_count) / v.fps
                                                        : c.video_duration_s;
     if (v.audio && c.audio_duration_s > 0) v.audio->duration_s = c.audio_duration_s;

@@ -322,14 +322,18 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   vo.fps = out_time.fps;
   vo.variable_frame_rate = out_time.variable;  // a variable rate keeps its timestamps, frame for frame
   vo.crf = o.crf;
-  if (o.audio == AudioChoice::Target && probe(target.video).audio) {
-    vo.audio_from = target.video;
-    vo.audio_offset_s =
-        o.retime == RetimeDirection::TargetToSource ? ttime.times_s[static_cast<size_t>(pairs[0].target)] : 0.0;
-  } else if (o.audio == AudioChoice::Source && probe(source.video).audio) {
-    vo.audio_from = source.video;
-    vo.audio_offset_s =
-        o.retime == RetimeDirection::TargetToSource ? 0.0 : stime.times_s[static_cast<size_t>(pairs[0].source)];
+  // The sound from the output's first frame on, on the audio's own clock: a
+  // clip whose picture starts later than its sound (VideoInfo::start_s) keeps them in step.
+  if (o.audio != AudioChoice::None) {
+    const bool from_target = o.audio == AudioChoice::Target;
+    const VideoInfo info = probe(from_target ? target.video : source.video);
+    if (info.audio) {
+      vo.audio_from = info.path;
+      const bool follows_target = o.retime != RetimeDirection::TargetToSource;  // the output's clock
+      const double first = from_target ? (follows_target ? 0.0 : ttime.times_s[static_cast<size_t>(pairs[0].target)])
+                                       : (follows_target ? stime.times_s[static_cast<size_t>(pairs[0].source)] : 0.0);
+      vo.audio_offset_s = info.start_s + first;
+    }
   }
   if (!o.debug_dir.empty()) {
     std::error_code ec;

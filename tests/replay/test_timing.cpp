@@ -159,3 +159,60 @@ TEST_CASE("25 fps source into a 30 fps target, and a variable-rate source into a
   }
   check_against_target(c.output, t25, "VFR source -> 25 fps target, retime off");
 }
+
+namespace {
+// When the sound first passes 1/10 of full scale, on the file's own clock
+// (mono 48 kHz through ffmpeg, which plays the audio from its start time).
+double beep_onset_s(const media_test::TempDir& d, const std::string& f) {
+  const std::string raw = d.file("beep.s16");
+  REQUIRE(ffmpeg("-i " + quote(f) + " -vn -ac 1 -ar 48000 -f s16le " + quote(raw)));
+  std::FILE* in = std::fopen(raw.c_str(), "rb");
+  REQUIRE(in);
+  std::vector<int16_t> s(1 << 20);
+  s.resize(std::fread(s.data(), sizeof(int16_t), s.size(), in));
+  std::fclose(in);
+  const std::string a = ffprobe_entry(f, "a:0", "stream=start_time");
+  const double start = a.empty() || a == "N/A" ? 0.0 : std::stod(a);
+  for (size_t i = 0; i < s.size(); ++i)
+    if (std::abs(s[i]) > 3277) return start + static_cast<double>(i) / 48000.0;
+  return -1;
+}
+}  // namespace
+
+TEST_CASE("a target whose picture starts 0.5 s into its sound keeps a beep on its flash") {
+  media_test::TempDir d;
+  // 45 frames at 30 fps, frame 24 white; ffmpeg delays the picture by 0.5 s
+  // (an MP4 edit list with a leading empty edit, an MPEG-PS whose video
+  // stamps start later) under a sound that beeps once, 50 ms of 1 kHz, at
+  // 0.5 s + 24/30 s: where a player shows the flash.
+  const std::string plain = clip(d, "plain", 30, 45, 47, 24, false);
+  CHECK(probe(plain).start_s == 0.0);
+  const std::string beep = d.file("beep.wav");
+  REQUIRE(ffmpeg("-f lavfi -i \"aevalsrc='if(between(t,1.3,1.35),0.8*sin(2*PI*1000*t),0)':s=48000:d=2.5\" " +
+                 quote(beep)));
+  const std::string source = clip(d, "source", 30, 40, 48, -1, false);
+  for (const char* ext : {".mp4", ".mpg"}) {
+    const std::string target = d.file(std::string("delayed") + ext);
+    const bool mp4 = ext == std::string(".mp4");
+    // (MPEG-PS: frames kept as stamped, not padded from 0 with copies of the first)
+    const std::string codecs = mp4 ? "-c:v copy -c:a aac" : "-c:v mpeg1video -q:v 2 -fps_mode passthrough -c:a mp2";
+    REQUIRE(ffmpeg("-itsoffset 0.5 -i " + quote(plain) + " -i " + quote(beep) + " -map 0:v -map 1:a " + codecs + " " +
+                   quote(target)));
+    const VideoInfo ti = probe(target);
+    // MP4: the empty edit; MPEG-PS: the muxer's 0.5 s preload on both streams, the delay, its clock's rounding
+    if (mp4) CHECK(ti.start_s == Approx(0.5).margin(0.002));
+    else CHECK(ti.start_s == Approx(1.0).margin(0.04));
+    const ReplayResult r = run(source, target, d.file(std::string("result") + ext + ".mp4"), RetimeDirection::SourceToTarget);
+    const Timing t = measure(target), o = measure(r.output);
+    const size_t ft = brightest(t), fo = brightest(o);
+    const double flash_target = ti.start_s + t.pts_us[ft] * 1e-6, flash_out = o.pts_us[fo] * 1e-6;
+    const double beep_target = beep_onset_s(d, target), beep_out = beep_onset_s(d, r.output);
+    std::printf("%s target: flash at %.4f s, beep at %.4f s; result: flash at %.4f s, beep at %.4f s (%+.1f ms)\n",
+                ext, flash_target, beep_target, flash_out, beep_out, (beep_out - flash_out) * 1e3);
+    REQUIRE(beep_target > 0);
+    REQUIRE(beep_out > 0);
+    if (mp4) CHECK(std::abs(beep_target - flash_target) < 0.5 / 30);  // the input itself in step
+    CHECK(fo == ft);
+    CHECK(std::abs(beep_out - flash_out) < 0.5 / 30);  // within half a frame (it was 500 ms off)
+  }
+}
