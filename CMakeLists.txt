@@ -40,8 +40,9 @@ if(FACEBOOTH_SANITIZE STREQUAL "thread")
   # Every program links the TSan runtime; only the code that makes threads is
   # instrumented (FACEBOOTH_TSAN_TARGETS, at the end): capture/ (LED, triggers),
   # the daemon (recorder and its tracker queue, status, watchdog, server),
-  # faceboothd and the tests. The pipeline libraries make no threads and are
-  # compiled as in a normal build (ccache hits), like the system libraries.
+  # faceboothd, replay (its decoding thread and two workers) and the tests.
+  # The other pipeline libraries make no threads and are compiled as in a
+  # normal build (ccache hits), like the system libraries.
   add_link_options(-fsanitize=thread)
   set(FACEBOOTH_TSAN_OPTIONS -fsanitize=thread -fno-omit-frame-pointer -Wno-maybe-uninitialized)
 elseif(FACEBOOTH_SANITIZE)
@@ -107,7 +108,7 @@ add_subdirectory(tests)
 
 if(FACEBOOTH_SANITIZE STREQUAL "thread")
   set(FACEBOOTH_TSAN_TARGETS fb_capture fb_daemon faceboothd fb_catch_main test_capture test_daemon
-    test_daemon_security)
+    test_daemon_security fb_replay test_replay)
   foreach(t ${FACEBOOTH_TSAN_TARGETS})
     if(TARGET ${t})
       target_compile_options(${t} PRIVATE ${FACEBOOTH_TSAN_OPTIONS})

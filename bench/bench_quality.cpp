@@ -137,6 +137,7 @@ int main(int argc, char** argv) try {
       o.quiet = true;
       o.method = parse_blend_method(m);
       o.core_rings = core_rings;
+      o.flicker = true;  // replay's own figure beside eval's
       const std::string out = (dir / (clips[p.first].name + "_" + clips[p.second].name + "_" + m + ".mp4")).string();
       const ReplayResult rr = replay(source, target, out, o, model);
       const double replay_s = seconds(t0);

@@ -1,15 +1,29 @@
-// Benchmark of `replay` (§4–6 end to end): a 10 s 640×480 source into a
-// prepared 10 s 640×480 target, split by stage, and peak RSS. Inputs are made
-// from ../shared/media clips (d10 as source, vr_4 looped as target),
-// centre-cropped to 4:3 and scaled. One JSON object per line.
-//   bench_replay [SOURCE_CLIP TARGET_CLIP]
+// Benchmark of `replay` (§4–6 end to end): a source into a prepared target of
+// the same size and length, split by stage, with peak RSS. Inputs are made
+// from ../shared/media clips (d10 as source, vr_4 looped back and forth as
+// target), centre-cropped to the variant's aspect and scaled. Variants
+// (issue 13): 640×480 and 1280×720, 5 / 10 / 20 s at 30 fps; each runs in a
+// child process of its own, so its peak RSS is that replay's, not the
+// earlier variants'. One JSON object per variant, with the load average
+// (1 min) before and after.
+//   value:     wall seconds from loading the prepared target to the result
+//              (source tracking included, as the CLI's replay does it)
+//   replay_s:  replay() alone (source already tracked: the daemon's case)
+//   bench_replay [--variants 640x480:10,1280x720:10,...] [SOURCE_CLIP TARGET_CLIP]
+//   (default: 640x480:5, 640x480:10, 640x480:20, 1280x720:5, 1280x720:10, 1280x720:20)
 #include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 
 #include "pipeline/common/error.h"
 #include "pipeline/media/media.h"
@@ -20,47 +34,78 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
 namespace {
-// 300 frames at 640×480: the clip centre-cropped to 4:3, looped back and forth if short.
-std::string make_input(const std::string& clip, const std::string& out) {
+
+struct Variant {
+  int width = 640, height = 480;
+  double seconds = 10;
+  std::string name() const {
+    std::ostringstream s;
+    s << width << "x" << height << ":" << seconds;
+    return s.str();
+  }
+};
+
+Variant parse_variant(const std::string& s) {
+  Variant v;
+  char x = 0, colon = 0;
+  std::istringstream in(s);
+  if (!(in >> v.width >> x >> v.height >> colon >> v.seconds) || x != 'x' || colon != ':' || v.width <= 0 ||
+      v.height <= 0 || (v.width & 1) || (v.height & 1) || v.seconds <= 0)
+    throw Error("--variants " + s, "expected WxH:SECONDS with even W and H, e.g. 640x480:10");
+  return v;
+}
+
+// `frames` frames of w×h: the clip centre-cropped to w:h, looped back and forth if short.
+std::string make_input(const std::string& clip, const std::string& out, int w, int h, int frames) {
   VideoReader r(clip);
-  std::vector<cv::Mat> frames;
+  std::vector<cv::Mat> decoded;
   Frame f;
   while (r.read(f)) {
     const cv::Mat& im = f.image;
-    const int h = std::min(im.rows, im.cols * 3 / 4), w = h * 4 / 3;
+    const int ch = std::min(im.rows, im.cols * h / w), cw = ch * w / h;
     cv::Mat o;
-    cv::resize(im(cv::Rect((im.cols - w) / 2, (im.rows - h) / 2, w, h)), o, {640, 480}, 0, 0, cv::INTER_AREA);
-    frames.push_back(o);
+    cv::resize(im(cv::Rect((im.cols - cw) / 2, (im.rows - ch) / 2, cw, ch)), o, {w, h}, 0, 0, cv::INTER_AREA);
+    decoded.push_back(o);
   }
+  if (decoded.size() < 2) throw Error(clip, "needs at least 2 frames");
   VideoWriterOptions vo;
   vo.fps = 30;
-  VideoWriter wr(out, 640, 480, vo);
-  for (int k = 0; k < 300; ++k) {
-    const int n = static_cast<int>(frames.size()), p = k % (2 * n - 2);
-    wr.write(frames[static_cast<size_t>(p < n ? p : 2 * n - 2 - p)]);
+  VideoWriter wr(out, w, h, vo);
+  for (int k = 0; k < frames; ++k) {
+    const int n = static_cast<int>(decoded.size()), p = k % (2 * n - 2);
+    wr.write(decoded[static_cast<size_t>(p < n ? p : 2 * n - 2 - p)]);
   }
   wr.finish();
   return out;
 }
+
 double peak_rss_mb() {
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
   return static_cast<double>(u.ru_maxrss) / 1024.0;
 }
-}  // namespace
 
-int main(int argc, char** argv) try {
-  const std::string shared = FACEBOOTH_BENCH_SHARED;
-  const std::string src_clip = argc > 2 ? argv[1] : shared + "/media/clip_lp_d10_woman_selfie_talking.mp4";
-  const std::string tgt_clip = argc > 2 ? argv[2] : shared + "/media/clip_vr_4_woman_bluebg_talking.mp4";
-  const fs::path dir = fs::temp_directory_path() / "facebooth-bench-replay";
+double load_1min() {
+  std::ifstream in("/proc/loadavg");
+  double l = -1;
+  in >> l;
+  return l;
+}
+
+// One variant, in this (child) process: prints its JSON line.
+int run_variant(const Variant& v, const std::string& src_clip, const std::string& tgt_clip) {
+  const fs::path dir = fs::temp_directory_path() /
+                       ("facebooth-bench-replay-" + std::to_string(v.width) + "x" + std::to_string(v.height) + "-" +
+                        std::to_string(static_cast<int>(v.seconds * 1000)) + "-" + std::to_string(getpid()));
   fs::create_directories(dir);
-  const std::string src = make_input(src_clip, (dir / "source.mp4").string());
-  const std::string tgt = make_input(tgt_clip, (dir / "target.mp4").string());
+  const int frames = static_cast<int>(std::lround(v.seconds * 30));
+  const std::string src = make_input(src_clip, (dir / "source.mp4").string(), v.width, v.height, frames);
+  const std::string tgt = make_input(tgt_clip, (dir / "target.mp4").string(), v.width, v.height, frames);
   const FaceModel model = FaceModel::load(FaceModel::default_path());
   const LandmarkDetector detector;
   prepare_target(tgt, (dir / "prepared").string(), model, detector);
   const double rss_before = peak_rss_mb();
+  const double load_before = load_1min();
   const auto t0 = Clock::now();
   TrackedClip target = load_target((dir / "prepared").string(), model, detector, true);
   const auto t1 = Clock::now();
@@ -68,17 +113,73 @@ int main(int argc, char** argv) try {
   const double track_s = std::chrono::duration<double>(Clock::now() - t1).count();
   ReplayOptions o;
   o.quiet = true;
+  const auto t2 = Clock::now();
   const ReplayResult r = replay(source, target, (dir / "out.mp4").string(), o, model);
-  const double total = std::chrono::duration<double>(Clock::now() - t0).count();
+  const auto t3 = Clock::now();
+  const double total = std::chrono::duration<double>(t3 - t0).count();
   nlohmann::json stages = r.stage_seconds;
   stages["track"] = track_s;
-  const nlohmann::json j = {{"bench", "replay"},         {"metric", "wall_seconds"},
-                            {"value", total},            {"unit", "s"},
-                            {"frames", r.frames},        {"stage_seconds", stages},
-                            {"peak_rss_mb", peak_rss_mb()}, {"rss_after_prepare_mb", rss_before},
-                            {"width", 640},              {"height", 480}};
+  const nlohmann::json j = {{"bench", "replay"},
+                            {"variant", v.name()},
+                            {"metric", "wall_seconds"},
+                            {"value", total},
+                            {"unit", "s"},
+                            {"replay_s", std::chrono::duration<double>(t3 - t2).count()},
+                            {"frames", r.frames},
+                            {"stage_seconds", stages},
+                            {"peak_rss_mb", peak_rss_mb()},
+                            {"rss_after_prepare_mb", rss_before},
+                            {"width", v.width},
+                            {"height", v.height},
+                            {"seconds", v.seconds},
+                            {"load_1min_before", load_before},
+                            {"load_1min_after", load_1min()}};
   std::printf("%s\n", j.dump().c_str());
+  std::fflush(stdout);
+  fs::remove_all(dir);
   return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) try {
+  const std::string shared = FACEBOOTH_BENCH_SHARED;
+  std::vector<Variant> variants;
+  std::vector<std::string> clips;
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--variants") && i + 1 < argc) {
+      std::stringstream list(argv[++i]);
+      for (std::string item; std::getline(list, item, ',');) variants.push_back(parse_variant(item));
+    } else {
+      clips.emplace_back(argv[i]);
+    }
+  }
+  if (variants.empty())
+    for (const char* d : {"640x480:5", "640x480:10", "640x480:20", "1280x720:5", "1280x720:10", "1280x720:20"})
+      variants.push_back(parse_variant(d));
+  if (!clips.empty() && clips.size() != 2) throw Error("bench_replay", "give both SOURCE_CLIP and TARGET_CLIP, or neither");
+  const std::string src_clip = clips.empty() ? shared + "/media/clip_lp_d10_woman_selfie_talking.mp4" : clips[0];
+  const std::string tgt_clip = clips.empty() ? shared + "/media/clip_vr_4_woman_bluebg_talking.mp4" : clips[1];
+  int failed = 0;
+  for (const Variant& v : variants) {
+    std::fflush(stdout);
+    const pid_t pid = fork();
+    if (pid < 0) throw Error("bench_replay", "fork failed");
+    if (pid == 0) {
+      int rc = 1;
+      try {
+        rc = run_variant(v, src_clip, tgt_clip);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "bench_replay: %s: %s\n", v.name().c_str(), e.what());
+      }
+      std::fflush(stdout);
+      _exit(rc);
+    }
+    int status = 0;
+    waitpid(pid, &status, 0);
+    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) ++failed;
+  }
+  return failed ? 1 : 0;
 } catch (const std::exception& e) {
   std::fprintf(stderr, "bench_replay: %s\n", e.what());
   return 1;

@@ -72,6 +72,7 @@ void run_replay(const ReplayArgs& a) {
   o.core_rings = a.core_rings;
   o.debug_dir = a.debug;
   o.quiet = a.c.quiet;
+  o.flicker = a.json || a.compare;  // the figure is reported only there
   // Bad options fail now, not after a minute of tracking.
   if (a.mask.size() > 4 && a.mask.substr(a.mask.size() - 4) == ".png") {
     if (!fs::is_regular_file(a.mask)) throw Error(a.mask, "painted mask file does not exist");

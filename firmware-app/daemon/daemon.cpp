@@ -125,6 +125,11 @@ struct Daemon::Impl {
   std::optional<FaceDescriptorNet> descriptor_net;  // for the take's quality report; none: no identity figures
   std::string no_descriptor_net;                    // why not
   std::map<std::string, std::optional<FaceDescriptor>> target_references;  // per target folder: described once
+  // The active prepared target kept ready between takes (issue 13): its track
+  // is read again only when its target.json changes (a re-prepare).
+  std::optional<TrackedClip> ready_target;
+  std::string ready_target_dir;
+  fs::file_time_type ready_target_time;
 
   explicit Impl(Config c)
       : cfg(checked(std::move(c))),
@@ -139,7 +144,7 @@ struct Daemon::Impl {
     if (!fs::exists(fs::path(cfg.active_target) / "target.json")) {
       throw Error(cfg.active_target, "not a prepared target (no target.json; run `facebooth prepare`)");
     }
-    const TrackedClip target = load_target(cfg.active_target, model, detector, true);
+    const TrackedClip target = target_for(cfg.active_target);
     // Folders are made once the config's inputs are known good: a bad start leaves nothing behind.
     fs::create_directories(cfg.output_dir);
     fs::create_directories(fs::path(cfg.state_dir) / "takes");
@@ -154,6 +159,19 @@ struct Daemon::Impl {
     if (cfg.status.kind != StatusEndpoint::Kind::None) {
       server = std::make_unique<StatusServer>(cfg.status, [this] { return status.json(); });
     }
+  }
+
+  TrackedClip target_for(const std::string& dir) {
+    std::error_code ec;
+    const fs::file_time_type when = fs::last_write_time(fs::path(dir) / "target.json", ec);
+    if (ready_target && !ec && dir == ready_target_dir && when == ready_target_time) return *ready_target;
+    TrackedClip t = load_target(dir, model, detector, true);
+    if (!ec) {
+      ready_target = t;
+      ready_target_dir = dir;
+      ready_target_time = when;
+    }
+    return t;
   }
 
   void set_led(StatusLed::Mode m) {
@@ -193,7 +211,7 @@ struct Daemon::Impl {
       if (track && track->tracked_count() == 0) throw Error(job.take, "no face found in any frame");
       TrackedClip source = load_source(job.take, model, detector, track ? &*track : nullptr, true);
       if (source.track.tracked_count() == 0) throw Error(job.take, "no face found in any frame");
-      TrackedClip target = load_target(job.target, model, detector, true);
+      TrackedClip target = target_for(job.target);
       ReplayOptions o;
       o.mask = job.mask;
       o.retime = parse_retime_direction(job.retime);
@@ -238,7 +256,7 @@ struct Daemon::Impl {
   // cannot be made is {"error": why}, and the take stays done. Cheap: the
   // descriptor every kQualityStride frames (~0.17 s a call on the loaded 2-core
   // dev machine) plus 5 of the take's for its reference (the target's is
-  // described once per target), the clips' frames as replay() left them in memory.
+  // described once per target), the clips streamed from their files again.
   nlohmann::json take_quality(const Job& job, const TrackedClip& source, const TrackedClip& target,
                               const RetimeMap& retime) {
     constexpr int kQualityStride = 10;
@@ -253,15 +271,23 @@ struct Daemon::Impl {
         watchdog.alive();
         status.set_progress(fraction, "quality");
       };
+      const bool by_map = retime.direction == RetimeDirection::TargetToSource;
+      // Streamed from the files (replay() keeps no frames), except the target
+      // when result frames map to its frames out of order: then decoded whole.
+      TrackedClip mapped_target;
+      if (by_map) {
+        mapped_target = target;
+        mapped_target.load_frames();
+      }
+      const TrackedClip& tc = by_map ? mapped_target : target;
       const QualityClip s{source.video, &source.track, &source.frames, std::nullopt};
-      QualityClip t{target.video, &target.track, &target.frames, std::nullopt};
+      QualityClip t{tc.video, &tc.track, &tc.frames, std::nullopt};
       if (descriptor_net) {  // the target is the same take after take: its reference is described once
         auto it = target_references.find(job.target);
         if (it == target_references.end())
           it = target_references.emplace(job.target, reference_descriptor(t, *descriptor_net, qo.reference_frames)).first;
         t.reference = it->second;
       }
-      const bool by_map = retime.direction == RetimeDirection::TargetToSource;
       QualityReport r = evaluate_result(job.output, t, &s, model, descriptor_net ? &*descriptor_net : nullptr, qo,
                                         by_map ? &retime.map : nullptr);
       if (!descriptor_net) r.identity_note = "identity unavailable: " + no_descriptor_net;

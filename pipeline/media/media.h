@@ -30,7 +30,8 @@
 //   one-line Errors as probe(); read() returns false at the end of the
 //   stream, and throws Error(path, "truncated or corrupt (decoding stopped at
 //   frame i of n)") if it ends more than max(2, 1 %) frames short of
-//   frame_count.
+//   frame_count. skip() steps over a frame, giving only its pts_us (cheaper
+//   than read(): no conversion to BGR).
 // - VideoWriter encodes BGR frames to H.264 (High profile, yuv420p, BT.601
 //   limited range, tagged) in MP4, at a fixed rational fps (29.97 is written
 //   30000/1001), frame i at exactly i/fps; or, with variable_frame_rate, each
@@ -106,8 +107,12 @@ class VideoReader {
   const VideoInfo& info() const;
   // Next frame; false at the end of the stream.
   bool read(Frame& out);
+  // The next frame's pts_us (the same read() gives) without its pixels:
+  // decoded, not converted to BGR. Same end and truncation rules.
+  bool skip(int64_t& pts_us);
 
  private:
+  bool next(cv::Mat* image, int64_t& pts_us);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

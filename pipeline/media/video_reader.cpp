@@ -63,10 +63,23 @@ VideoReader::~VideoReader() = default;
 const VideoInfo& VideoReader::info() const { return impl_->info; }
 
 bool VideoReader::read(Frame& out) {
+  cv::Mat image;  // fresh each time: a caller's earlier Frame keeps its pixels
+  int64_t pts = 0;
+  if (!next(&image, pts)) return false;
+  out.image = std::move(image);
+  out.pts_us = pts;
+  out.index = impl_->next_index - 1;
+  return true;
+}
+
+bool VideoReader::skip(int64_t& pts_us) { return next(nullptr, pts_us); }
+
+bool VideoReader::next(cv::Mat* image, int64_t& pts_us) {
   Impl& m = *impl_;
   if (m.ended) return false;
-  cv::Mat image;  // fresh each time: a caller's earlier Frame keeps its pixels
-  if (!m.cap.read(image) || image.empty()) {
+  // grab() decodes; retrieve() converts to BGR. The timestamp is the grab's.
+  const bool got = m.cap.grab() && (!image || (m.cap.retrieve(*image) && !image->empty()));
+  if (!got) {
     m.ended = true;
     m.cap.release();
     const int64_t expected = m.info.frame_count;
@@ -75,7 +88,7 @@ bool VideoReader::read(Frame& out) {
                                    std::to_string(m.next_index) + " of " + std::to_string(expected) + ")");
     return false;
   }
-  if (image.type() != CV_8UC3) throw Error(m.info.path, "decoder returned a non-BGR frame");
+  if (image && image->type() != CV_8UC3) throw Error(m.info.path, "decoder returned a non-BGR frame");
 
   const double fps = m.info.fps > 0 ? m.info.fps : 30.0;
   const int64_t step_us = std::llround(1e6 / fps);
@@ -88,10 +101,8 @@ bool VideoReader::read(Frame& out) {
   if (i < m.container_pts_us.size()) pts = m.container_pts_us[i];
   if (pts < 0 || pts <= m.last_pts_us) pts = m.last_pts_us < 0 ? 0 : m.last_pts_us + step_us;
   m.last_pts_us = pts;
-
-  out.image = std::move(image);
-  out.pts_us = pts;
-  out.index = m.next_index++;
+  pts_us = pts;
+  ++m.next_index;
   return true;
 }
 

@@ -57,13 +57,25 @@ void TrackedClip::load_frames() {
 }
 
 ClipTiming clip_timing(const TrackedClip& clip) {
-  if (clip.frames.empty()) throw Error(clip.video, "no frames decoded (load_frames first)");
   const VideoInfo info = probe(clip.video);
   ClipTiming c;
-  for (const Frame& f : clip.frames) {
-    c.pts_us.push_back(f.pts_us);
-    c.times_s.push_back(static_cast<double>(f.pts_us - clip.frames.front().pts_us) * 1e-6);
+  const std::vector<int64_t>& tp = clip.track.pts_us;
+  bool track_times = !info.variable_frame_rate && !tp.empty() && tp.size() == clip.track.frames.size();
+  for (size_t k = 1; track_times && k < tp.size(); ++k) track_times = tp[k] > tp[k - 1];
+  if (!clip.frames.empty()) {
+    for (const Frame& f : clip.frames) c.pts_us.push_back(f.pts_us);
+  } else if (track_times) {
+    c.pts_us = tp;  // the times it was tracked at: the same decoder's, no decoding
+  } else {          // a variable rate's (or an older track's): one pass over the stream, no pixels
+    VideoReader reader(clip.video);
+    int64_t pts = 0;
+    while (reader.skip(pts)) c.pts_us.push_back(pts);
+    if (c.pts_us.empty()) throw Error(clip.video, "no frames");
+    if (!clip.track.frames.empty() && clip.track.frames.size() != c.pts_us.size())
+      throw Error(clip.video, "has " + std::to_string(c.pts_us.size()) + " frames but its track has " +
+                                  std::to_string(clip.track.frames.size()));
   }
+  for (const int64_t p : c.pts_us) c.times_s.push_back(static_cast<double>(p - c.pts_us.front()) * 1e-6);
   // Constant or variable as the container says (probe); a constant rate's
   // frame k is at exactly k / fps.
   c.variable = info.variable_frame_rate;
@@ -82,7 +94,7 @@ TrackedClip track_now(const std::string& video, const FaceModel& model, const La
   clip.video = video;
   const VideoInfo info = probe(video);
   Progress progress("track " + video, info.frame_count, quiet);
-  clip.track = track_video(video, model, detector, {}, {}, &progress, &clip.frames);
+  clip.track = track_video(video, model, detector, {}, {}, &progress);  // frames not kept: replay streams them
   progress.finish();
   if (clip.track.tracked_count() == 0) throw Error(video, "no face found in any frame");
   return clip;

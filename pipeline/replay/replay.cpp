@@ -1,10 +1,16 @@
 // The whole pipeline (replay.h): retime, align, seam, blend, encode.
 #include <algorithm>
+#include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <thread>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -16,6 +22,7 @@
 #include "pipeline/common/error.h"
 #include "pipeline/common/progress.h"
 #include "pipeline/media/media.h"
+#include "pipeline/replay/frame_stream.h"
 #include "pipeline/replay/replay.h"
 #include "pipeline/seam/seam.h"
 
@@ -44,6 +51,43 @@ double inter_ocular(const FaceState& f) {
 struct Pairing {
   int source = 0, target = 0;
 };
+
+// The first alignment's pixels, kept for the blend pass (issue 13, item 2):
+// the bounding box of what align_frame() drew, image and coverage. Kept while
+// their total stays under kKeptAlignedBytes (bounded whatever the clip's
+// length); the frames past it are aligned again.
+constexpr size_t kKeptAlignedBytes = size_t{96} << 20;
+struct KeptAligned {
+  cv::Rect box;
+  cv::Mat image, coverage;  // the box's pixels; outside it both are 0
+};
+KeptAligned keep_aligned(const AlignedFrame& a) {
+  cv::Mat drawn = a.coverage.clone();
+  std::vector<cv::Mat> ch;
+  cv::split(a.image, ch);
+  for (const cv::Mat& c : ch) drawn |= c;
+  KeptAligned k;
+  k.box = cv::boundingRect(drawn);
+  if (k.box.area() > 0) {
+    k.image = a.image(k.box).clone();
+    k.coverage = a.coverage(k.box).clone();
+  }
+  return k;
+}
+size_t kept_bytes(const KeptAligned& k) { return k.image.total() * k.image.elemSize() + k.coverage.total(); }
+AlignedFrame restore_aligned(const KeptAligned& k, cv::Size size, const Eigen::Matrix2Xf& xy,
+                             const std::vector<uint8_t>& visible) {
+  AlignedFrame a;
+  a.image = cv::Mat::zeros(size, CV_8UC3);
+  a.coverage = cv::Mat::zeros(size, CV_8U);
+  if (k.box.area() > 0) {
+    k.image.copyTo(a.image(k.box));
+    k.coverage.copyTo(a.coverage(k.box));
+  }
+  a.target_xy = xy;
+  a.visible = visible;
+  return a;
+}
 
 void write_png(const std::string& dir, const std::string& name, const cv::Mat& img) {
   std::vector<uchar> buf;
@@ -80,12 +124,15 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
     if (o.on_progress) o.on_progress(name, fraction);
   };
   Clock::time_point t0 = Clock::now();
-  source.load_frames();
-  target.load_frames();
-  result.stage_seconds["decode"] = seconds_since(t0);
   if (source.track.tracked_count() == 0) throw Error(source.video, "no face found in any frame");
   if (target.track.tracked_count() == 0) throw Error(target.video, "no face found in any frame");
-  const cv::Size size = target.frames[0].image.size();
+  // Both clips streamed (frame_stream.h): one frame of each held, decoded on
+  // a second thread ahead of the pass that uses it. "decode" is the time the
+  // passes waited for frames.
+  FrameCursor source_frames(source.video, source.track.frames.size());
+  FrameCursor target_frames(target.video, target.track.frames.size());
+  const cv::Size size = target_frames.at(0).size();
+  double decode_s = seconds_since(t0);
   if ((size.width & 1) || (size.height & 1))
     throw Error(target.video, "odd frame size " + std::to_string(size.width) + "x" + std::to_string(size.height) +
                                   " (H.264 4:2:0 needs even sizes)");
@@ -143,7 +190,8 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
     while (first < target.track.frames.size() && !target.track.frames[first].tracked) ++first;
     const Track& tt = target.track;
     const AlignedFrame self = align_frame(topo, tt.face(model, first), tt.frames[first].pose,
-                                          target.frames[first].image, tt.frames[first].pose, size);
+                                          FrameCursor(target.video, tt.frames.size()).at(first),
+                                          tt.frames[first].pose, size);
     mask = painted_mask(topo, png, self.target_xy, self.visible);
     if (std::none_of(mask.begin(), mask.end(), [](uint8_t v) { return v != 0; }))
       throw Error(o.mask, "the painted mask covers none of the target's face (paint the part to replace, non-black)");
@@ -169,11 +217,13 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   const double scale = cover_scale(topo, source.track.neutral_face(model), target.track.neutral_face(model));
   AlignOptions ao;
   ao.cover_scale = scale;
-  auto align_pair = [&](const Pairing& p) {
+  auto align_pair = [&](const Pairing& p, const cv::Mat& source_image) {
     const size_t s = static_cast<size_t>(p.source), t = static_cast<size_t>(p.target);
-    return align_frame(topo, source.track.face(model, s), source.track.frames[s].pose, source.frames[s].image,
+    return align_frame(topo, source.track.face(model, s), source.track.frames[s].pose, source_image,
                        target.track.frames[t].pose, size, ao);
   };
+  std::vector<std::pair<int, int>> frame_pairs;
+  for (const Pairing& p : pairs) frame_pairs.emplace_back(p.source, p.target);
 
   // --- align + seam problem (Eq. 5, 7, 8) --------------------------------------
   // One pass over the pairs: align, and keep per vertex the robust colours of
@@ -207,15 +257,31 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   const std::vector<uint8_t> skin = skin_vertices(model);
   const std::vector<int32_t> features = default_core(model);  // never taken for an occluder, even dark
   double align_s = 0;
-  for (size_t k = 0; k < T; ++k) {
-    const cv::Mat& timg = target.frames[static_cast<size_t>(pairs[k].target)].image;
+  const bool seam_method = o.method != BlendMethod::Classic;  // the classic swap needs no seam
+  std::vector<uint8_t> want_source(T);
+  for (size_t k = 0; k < T; ++k) want_source[k] = tracked(pairs[k]) && seam_method;
+  std::vector<KeptAligned> kept(T);
+  size_t kept_total = 0;
+  std::mutex kept_mutex;
+  // One frame pair of the pass; frames are independent here, each writes only its own slot k.
+  auto align_one = [&](const FramePair& fp, double& align_seconds) {
+    const size_t k = fp.k;
+    const cv::Mat& timg = fp.target;
     std::vector<uint8_t>& act = problem.active[k];
     act.assign(static_cast<size_t>(problem.vertex_count), 0);
     gains[k].gain.assign(act.size(), cv::Vec3f(1, 1, 1));
-    if (tracked(pairs[k]) && o.method != BlendMethod::Classic) {  // the classic swap needs no seam
+    if (tracked(pairs[k]) && seam_method) {
       const Clock::time_point ta = Clock::now();
-      const AlignedFrame a = align_pair(pairs[k]);
-      align_s += seconds_since(ta);
+      const AlignedFrame a = align_pair(pairs[k], fp.source);
+      KeptAligned keep = keep_aligned(a);
+      {
+        std::lock_guard<std::mutex> lock(kept_mutex);
+        if (kept_total + kept_bytes(keep) <= kKeptAlignedBytes) {
+          kept_total += kept_bytes(keep);
+          kept[k] = std::move(keep);
+        }
+      }
+      align_seconds += seconds_since(ta);
       const int radius = sample_radius(inter_ocular(target.track.frames[static_cast<size_t>(pairs[k].target)]));
       std::vector<uint8_t> want(act.size());
       for (size_t v = 0; v < act.size(); ++v) want[v] = (mask[v] || skin[v]) && a.visible[v];
@@ -256,7 +322,44 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
       problem.source[k].assign(static_cast<size_t>(problem.vertex_count), cv::Vec3f(0, 0, 0));
       problem.target[k] = problem.source[k];
     }
-    stage("align", static_cast<double>(k + 1) / static_cast<double>(T));
+  };
+  {
+    // Both cores: this thread and a helper take the pairs from the decoding
+    // thread's queue as they come; progress is said from this thread only.
+    PairPrefetcher frames(source_frames, target_frames, frame_pairs, want_source);
+    std::atomic<size_t> done{0};
+    std::atomic<bool> stop{false};
+    std::exception_ptr helper_error;
+    double helper_s = 0;
+    std::thread helper([&] {
+      try {
+        FramePair fp;
+        while (!stop && frames.next(fp)) {
+          align_one(fp, helper_s);
+          ++done;
+        }
+      } catch (...) {
+        helper_error = std::current_exception();
+      }
+    });
+    try {
+      FramePair fp;
+      for (;;) {
+        const Clock::time_point tw = Clock::now();
+        if (!frames.next(fp)) break;
+        decode_s += seconds_since(tw);
+        align_one(fp, align_s);
+        stage("align", static_cast<double>(++done) / static_cast<double>(T));
+      }
+    } catch (...) {
+      stop = true;
+      helper.join();
+      throw;
+    }
+    helper.join();
+    if (helper_error) std::rethrow_exception(helper_error);
+    align_s += helper_s;  // summed over both threads
+    stage("align", 1);
   }
   // The occluder flags held in time (a majority over ±3 frames), so a vertex
   // at the edge of the source's hair does not toggle the region frame by frame.
@@ -325,16 +428,32 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   }
   const bool self = fs::weakly_canonical(source.video) == fs::weakly_canonical(target.video);
   const int flicker_step = 2;  // flicker on half-size frames: a quarter of the optical-flow cost
-  FlickerMeter flicker;         // streamed: no output frame is kept
+  FlickerMeter flicker;         // streamed: no output frame is kept; only when asked for (an optical flow a frame)
+  std::vector<uint8_t> blend_source(T);
+  for (size_t k = 0; k < T; ++k) blend_source[k] = tracked(pairs[k]) && (!seam_method || kept[k].image.empty());
+  // Only frames past the kept alignments' budget (and the classic swap) need their source frame again.
   double psnr_sum = 0;
   int psnr_n = 0;
   int64_t uncovered = 0;  // composited pixels the aligned source did not cover: must stay 0
-  double blend_s = 0, encode_s = 0;
+  double blend_s = 0, encode_s = 0, flicker_s = 0;
   Progress progress("blend " + output, static_cast<int64_t>(T), o.quiet);
   {
     VideoWriter writer(output, size.width, size.height, vo);
-    for (size_t k = 0; k < T; ++k) {
-      const cv::Mat& timg = target.frames[static_cast<size_t>(pairs[k].target)].image;
+    // Decoding on its own thread, the encoder on GStreamer's; this thread and a
+    // helper align (what was not kept) and blend, frames taken as they come;
+    // this thread measures and writes them in order (at most kBlendWindow
+    // frames apart), so the figures and the file are as one thread makes them.
+    PairPrefetcher blend_frames(source_frames, target_frames, frame_pairs, blend_source);
+    struct Blended {
+      cv::Mat out, target, region;
+      std::optional<double> psnr;
+      int64_t uncovered = 0;
+      double align_s = 0, blend_s = 0;
+    };
+    auto blend_one = [&](const FramePair& fp) {
+      const size_t k = fp.k;
+      Blended r;
+      const cv::Mat& timg = fp.target;
       cv::Mat out = timg;
       cv::Mat region = cv::Mat::zeros(size, CV_8U);
       const Clock::time_point tb = Clock::now();
@@ -342,14 +461,16 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
         if (o.method == BlendMethod::Classic) {
           const auto& sl = source.track.frames[static_cast<size_t>(pairs[k].source)].landmarks.pt;
           const auto& tl = target.track.frames[static_cast<size_t>(pairs[k].target)].landmarks.pt;
-          out = classic_swap(source.frames[static_cast<size_t>(pairs[k].source)].image, sl, timg, tl);
+          out = classic_swap(fp.source, sl, timg, tl);
           region = landmark_hull_mask(size, tl);
         } else {
           const Clock::time_point ta = Clock::now();
-          AlignedFrame a = align_pair(pairs[k]);
+          AlignedFrame a = kept[k].image.empty() ? align_pair(pairs[k], fp.source)
+                                                 : restore_aligned(kept[k], size, xy[k], visible[k]);
+          kept[k] = KeptAligned{};  // used once
           const double da = seconds_since(ta);
-          align_s += da;
-          blend_s -= da;
+          r.align_s += da;
+          r.blend_s -= da;
           if (o.colour == ColourMode::Auto) a.image = apply_gain(a.image, a.coverage, topo, a.target_xy, gains[k]);
           BlendInput in;
           in.topology = &topo;
@@ -367,7 +488,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
           BlendOutput b = blend_frame(in, bo);
           out = b.image;
           region = b.region;
-          uncovered += cv::countNonZero(region & (a.coverage == 0));
+          r.uncovered = cv::countNonZero(region & (a.coverage == 0));
           if (!o.debug_dir.empty() && (k % std::max<size_t>(1, T / 6) == 0)) {
             const std::string n = std::to_string(k);
             write_png(o.debug_dir, "seam_" + n + ".png",
@@ -385,24 +506,115 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
             write_png(o.debug_dir, "result_" + n + ".png", out);
           }
         }
-        if (self) {
-          psnr_sum += psnr_inside(out, timg, region);
-          ++psnr_n;
-        }
+        if (self) r.psnr = psnr_inside(out, timg, region);
       }
-      blend_s += seconds_since(tb);
-      cv::Mat so, st, sm;
-      cv::resize(out, so, size / flicker_step, 0, 0, cv::INTER_AREA);
-      cv::resize(timg, st, size / flicker_step, 0, 0, cv::INTER_AREA);
-      cv::resize(region, sm, size / flicker_step, 0, 0, cv::INTER_NEAREST);
-      flicker.add(st, {so}, sm);
+      r.blend_s += seconds_since(tb);
+      r.out = out;
+      r.target = timg;
+      r.region = region;
+      return r;
+    };
+    constexpr size_t kBlendWindow = 6;
+    std::mutex done_mutex;
+    std::condition_variable done_changed;
+    std::map<size_t, Blended> done;  // blended, not yet written
+    size_t next_write = 0;
+    bool stop = false;
+    std::exception_ptr helper_error;
+    auto write_one = [&](size_t k, Blended& b) {
+      align_s += b.align_s;
+      blend_s += b.blend_s;
+      uncovered += b.uncovered;
+      if (b.psnr) {
+        psnr_sum += *b.psnr;
+        ++psnr_n;
+      }
+      if (o.flicker) {
+        const Clock::time_point tf = Clock::now();
+        cv::Mat so, st, sm;
+        cv::resize(b.out, so, size / flicker_step, 0, 0, cv::INTER_AREA);
+        cv::resize(b.target, st, size / flicker_step, 0, 0, cv::INTER_AREA);
+        cv::resize(b.region, sm, size / flicker_step, 0, 0, cv::INTER_NEAREST);
+        flicker.add(st, {so}, sm);
+        flicker_s += seconds_since(tf);
+      }
       const Clock::time_point te = Clock::now();
-      if (out_time.variable) writer.write(out, out_time.pts_us[k]);
-      else writer.write(out);
+      if (out_time.variable) writer.write(b.out, out_time.pts_us[k]);
+      else writer.write(b.out);
       encode_s += seconds_since(te);
       progress.advance();
       stage("blend", static_cast<double>(k + 1) / static_cast<double>(T));
+    };
+    // Writes every frame ready in order; with `wait`, until frame `until` is written.
+    auto write_ready = [&](size_t until, bool wait) {
+      for (;;) {
+        Blended b;
+        {
+          std::unique_lock<std::mutex> lock(done_mutex);
+          if (next_write >= until) return;
+          if (wait)
+            done_changed.wait(lock, [&] { return done.count(next_write) || helper_error || stop; });
+          if (helper_error) std::rethrow_exception(helper_error);
+          const auto it = done.find(next_write);
+          if (it == done.end()) return;
+          b = std::move(it->second);
+          done.erase(it);
+        }
+        write_one(next_write, b);
+        {
+          std::lock_guard<std::mutex> lock(done_mutex);
+          ++next_write;
+        }
+        done_changed.notify_all();
+      }
+    };
+    std::thread helper([&] {
+      try {
+        FramePair fp;
+        for (;;) {
+          {
+            std::lock_guard<std::mutex> lock(done_mutex);
+            if (stop) return;
+          }
+          if (!blend_frames.next(fp)) return;
+          Blended b = blend_one(fp);
+          std::unique_lock<std::mutex> lock(done_mutex);
+          done_changed.wait(lock, [&] { return stop || fp.k < next_write + kBlendWindow; });
+          if (stop) return;
+          done.emplace(fp.k, std::move(b));
+          lock.unlock();
+          done_changed.notify_all();
+        }
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(done_mutex);
+        helper_error = std::current_exception();
+      }
+      done_changed.notify_all();
+    });
+    try {
+      FramePair fp;
+      for (;;) {
+        const Clock::time_point tw = Clock::now();
+        if (!blend_frames.next(fp)) break;
+        decode_s += seconds_since(tw);
+        Blended b = blend_one(fp);
+        {
+          std::lock_guard<std::mutex> lock(done_mutex);
+          done.emplace(fp.k, std::move(b));
+        }
+        write_ready(T, false);
+      }
+      write_ready(T, true);
+    } catch (...) {
+      {
+        std::lock_guard<std::mutex> lock(done_mutex);
+        stop = true;
+      }
+      done_changed.notify_all();
+      helper.join();
+      throw;
     }
+    helper.join();
     const Clock::time_point te = Clock::now();
     result.frames = writer.finish(out_time.end_us);
     encode_s += seconds_since(te);
@@ -411,7 +623,9 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   result.stage_seconds["align"] = align_s;
   result.stage_seconds["blend"] = blend_s;
   result.stage_seconds["encode"] = encode_s;
-  if (flicker.frames() >= 2) {
+  result.stage_seconds["decode"] = decode_s;
+  if (o.flicker) result.stage_seconds["flicker"] = flicker_s;
+  if (o.flicker && flicker.frames() >= 2) {
     try {
       result.metrics["flicker"] = flicker.flicker();
     } catch (const Error&) {

@@ -35,14 +35,21 @@
 //     per-frame seams without temporal edges, (c) 68-landmark Delaunay warp +
 //     cv::seamlessClone.
 //   - ReplayResult: per-stage wall times and the eval metrics (seam colour
-//     difference, label change rate, temporal flicker, PSNR inside the face
-//     when source == target).
+//     difference, label change rate, temporal flicker when
+//     ReplayOptions::flicker, PSNR inside the face when source == target).
+//   - Memory does not grow with the clips' length beyond per-vertex samples
+//     (issue 13): each clip is streamed (frame_stream.h: one frame held, a
+//     few decoded ahead on a second thread), the seam works on per-vertex
+//     colours; the first alignment's pixels (their bounding box) are kept for
+//     the blend pass up to 96 MB in all, the frames past that aligned again.
 //   - debug_dir: PNGs of mask boundary / seam / source region (Fig. 5), the
 //     aligned source, the membrane, and the retime plot (Fig. 4).
 // Errors: facebooth::Error naming the input ("<source.mp4>: no face found in
 //   any frame", "<dir>: not a prepared target (no target.json)", …).
 // Cost: dominated by tracking (~10 ms a frame) unless the tracks are given;
 //   then align + seam + blend + encode ≈ 10–15 ms a frame at 640×480.
+// Threads: replay() runs a decoding thread of its own (joined before it
+//   returns, also on an Error) besides the encoder's.
 #pragma once
 
 #include <cstdint>
@@ -83,6 +90,10 @@ struct ReplayOptions {
   // 0: only the features, the seam free to find where two takes of one
   // person agree — a multi-take montage).
   int core_rings = 1;
+  // The temporal flicker metric (an optical flow a frame pair, at half size):
+  // a report figure, not needed to make the result, so only when asked for
+  // (`replay --json` / `--compare`, tests, benches of quality).
+  bool flicker = false;
   std::string debug_dir;      // empty: no debug PNGs
   int crf = 18;
   bool quiet = false;         // no progress lines
@@ -90,6 +101,9 @@ struct ReplayOptions {
 };
 
 // A tracked clip: its file, its track, and (once loaded) its frames.
+// replay() never needs frames: it streams the file (frame_stream.h), one frame
+// held at a time; load_frames() is for callers that want a whole clip in
+// memory (`align --preview`, the daemon's quality report by a frame map).
 struct TrackedClip {
   std::string video;
   Track track;
@@ -100,7 +114,10 @@ struct TrackedClip {
 // A clip's own timing (issue 12): its decoded frames' presentation times and
 // the file's duration. Variable-frame-rate clips (probe: variable_frame_rate) keep
 // their timestamps in every output that follows their frames; constant ones
-// are written at their container's rate. Needs load_frames().
+// are written at their container's rate. Decodes nothing where it can: the
+// frames if loaded, else a constant-rate clip's track times (as decoded when
+// it was tracked), else one pass over the stream without pixels
+// (VideoReader::skip: a variable rate's container times).
 struct ClipTiming {
   std::vector<int64_t> pts_us;  // one a frame, as decoded
   std::vector<double> times_s;  // from the first frame
@@ -142,7 +159,9 @@ std::vector<float> lower_lip_signal(const std::vector<Eigen::Matrix3Xf>& lips, c
 struct ReplayResult {
   std::string output;
   int64_t frames = 0;
-  std::map<std::string, double> stage_seconds;  // track, retime, align, seam, blend, encode
+  // retime, align, seam, blend, encode, decode (the time the passes waited for
+  // frames decoded on the second thread), flicker (when asked for); track is the caller's
+  std::map<std::string, double> stage_seconds;
   std::map<std::string, double> metrics;        // seam_colour_difference, label_change_rate, flicker, psnr_face
   RetimeMap retime;
 };

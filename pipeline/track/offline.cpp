@@ -2,6 +2,7 @@
 // sequence, key frames and a forward–backward refinement (track.h).
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <map>
 
 #include "pipeline/common/error.h"
@@ -32,24 +33,30 @@ void smooth_run(std::vector<FitResult>& fits, size_t begin, size_t end, const Tr
 
 }  // namespace
 
-Track track_frames(const std::vector<Frame>& frames, double fps, const FaceModel& model,
+namespace {
+
+// The offline tracker over frames that `next` hands over one at a time, in
+// order: only the on-the-fly pass sees pixels (its markers are kept), so no
+// frame is held after it is tracked.
+Track track_stream(const std::function<bool(Frame&)>& next, double fps, const FaceModel& model,
                    const LandmarkDetector& detector, const TrackOptions& options,
                    const std::vector<Keyframe>& keyframes, Progress* progress) {
-  const size_t T = frames.size();
   std::map<int, const Keyframe*> keys;
+  for (const Keyframe& k : keyframes) keys[k.frame] = &k;
+  // 1. On the fly, keeping every frame's markers.
+  OnlineTracker online(model, detector.clone(), options);
+  online.keep_markers(true);
+  size_t T = 0;
+  Frame f;
+  for (; next(f); ++T) {
+    const auto it = keys.find(static_cast<int>(T));
+    online.push(f, it != keys.end() ? &it->second->landmarks : nullptr);
+    if (progress) progress->advance();
+  }
   for (const Keyframe& k : keyframes) {
     if (k.frame < 0 || static_cast<size_t>(k.frame) >= T)
       throw Error("keyframes", "frame " + std::to_string(k.frame) + " is outside the video (0.." +
                                    std::to_string(static_cast<int64_t>(T) - 1) + ")");
-    keys[k.frame] = &k;
-  }
-  // 1. On the fly, keeping every frame's markers.
-  OnlineTracker online(model, detector.clone(), options);
-  online.keep_markers(true);
-  for (size_t t = 0; t < T; ++t) {
-    const auto it = keys.find(static_cast<int>(t));
-    online.push(frames[t], it != keys.end() ? &it->second->landmarks : nullptr);
-    if (progress) progress->advance();
   }
   Track track = online.track();
   if (fps > 0) track.fps = fps;
@@ -128,7 +135,7 @@ Track track_frames(const std::vector<Frame>& frames, double fps, const FaceModel
   const double dt = track.fps > 0 ? 1.0 / track.fps : 1.0 / 30.0;
   std::vector<double> gap_s(T, dt);
   for (size_t t = 1; t < T; ++t)
-    if (frames[t].pts_us > frames[t - 1].pts_us) gap_s[t] = static_cast<double>(frames[t].pts_us - frames[t - 1].pts_us) * 1e-6;
+    if (track.pts_us[t] > track.pts_us[t - 1]) gap_s[t] = static_cast<double>(track.pts_us[t] - track.pts_us[t - 1]) * 1e-6;
   std::vector<double> face_px(T);
   for (size_t t = 0; t < T; ++t) face_px[t] = 2.5 * iod[t];
   if (options.filter) {
@@ -157,20 +164,48 @@ Track track_frames(const std::vector<Frame>& frames, double fps, const FaceModel
   return track;
 }
 
+}  // namespace
+
+Track track_frames(const std::vector<Frame>& frames, double fps, const FaceModel& model,
+                   const LandmarkDetector& detector, const TrackOptions& options,
+                   const std::vector<Keyframe>& keyframes, Progress* progress) {
+  for (const Keyframe& k : keyframes)  // before any tracking: the count is known
+    if (k.frame < 0 || static_cast<size_t>(k.frame) >= frames.size())
+      throw Error("keyframes", "frame " + std::to_string(k.frame) + " is outside the video (0.." +
+                                   std::to_string(static_cast<int64_t>(frames.size()) - 1) + ")");
+  size_t i = 0;
+  const auto next = [&](Frame& f) {
+    if (i >= frames.size()) return false;
+    f = frames[i++];
+    return true;
+  };
+  return track_stream(next, fps, model, detector, options, keyframes, progress);
+}
+
 Track track_video(const std::string& video, const FaceModel& model, const LandmarkDetector& detector,
                   const TrackOptions& options, const std::vector<Keyframe>& keyframes, Progress* progress,
                   std::vector<Frame>* frames_out) {
   VideoReader reader(video);
   const VideoInfo info = reader.info();
-  std::vector<Frame> frames;
-  frames.reserve(static_cast<size_t>(std::max<int64_t>(0, info.frame_count)));
-  Frame f;
-  while (reader.read(f)) frames.push_back(f);
-  if (frames.empty()) throw Error(video, "no frames");
-  if (progress) progress->set_total(static_cast<int64_t>(frames.size()));
-  Track track = track_frames(frames, info.fps, model, detector, options, keyframes, progress);
+  if (progress) progress->set_total(info.frame_count);
+  // Decoded and tracked one frame at a time; kept only when asked for.
+  Frame first;
+  if (!reader.read(first)) throw Error(video, "no frames");
+  bool first_given = false;
+  const auto next = [&](Frame& f) {
+    if (!first_given) {
+      f = first;
+      first = Frame{};
+      first_given = true;
+    } else if (!reader.read(f)) {
+      return false;
+    }
+    if (frames_out) frames_out->push_back(f);
+    return true;
+  };
+  if (frames_out) frames_out->clear();
+  Track track = track_stream(next, info.fps, model, detector, options, keyframes, progress);
   track.video = video;
-  if (frames_out) *frames_out = std::move(frames);
   return track;
 }
 

@@ -169,7 +169,8 @@ Track track_frames(const std::vector<Frame>& frames, double fps, const FaceModel
                    const LandmarkDetector& detector, const TrackOptions& options = {},
                    const std::vector<Keyframe>& keyframes = {}, Progress* progress = nullptr);
 
-// Decodes `video` and runs track_frames(). frames_out (if given) receives the decoded frames.
+// Decodes `video` one frame at a time and tracks it as track_frames() does (no
+// frame is held once the on-the-fly pass has seen it). frames_out (if given) receives the decoded frames.
 Track track_video(const std::string& video, const FaceModel& model, const LandmarkDetector& detector,
                   const TrackOptions& options = {}, const std::vector<Keyframe>& keyframes = {},
                   Progress* progress = nullptr, std::vector<Frame>* frames_out = nullptr);

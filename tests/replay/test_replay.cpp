@@ -60,6 +60,7 @@ TEST_CASE("self-replacement reproduces the target inside the face (PSNR >= 40 dB
   ReplayOptions o;
   o.quiet = true;
   o.audio = AudioChoice::None;
+  o.flicker = true;
   const ReplayResult r = replay(src, tgt, tmp("self_out.mp4"), o, model());
   std::printf("self-replacement: PSNR in face %.2f dB, flicker %.3f\n", r.metrics.at("psnr_face"), r.metrics.at("flicker"));
   CHECK(r.frames == static_cast<int64_t>(q.images.size()));
@@ -86,6 +87,7 @@ TEST_CASE("a second take: the temporal seam against mask-boundary and per-frame 
     o.audio = AudioChoice::None;
     o.retime = RetimeDirection::SourceToTarget;
     o.core_rings = 0;  // two takes of one person: the seam free up to the features
+    o.flicker = true;
     r[m] = replay(src, tgt, tmp(std::string("cmp_") + to_string(m) + ".mp4"), o, model());
     const VideoInfo info = probe(r[m].output);
     CHECK(info.frame_count == static_cast<int64_t>(b.images.size()));

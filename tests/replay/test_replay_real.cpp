@@ -34,13 +34,14 @@ TEST_CASE("real pair d10 -> vr_4: nothing uncovered composited; the colour trans
   ReplayOptions o;
   o.quiet = true;
   o.audio = AudioChoice::None;
+  o.flicker = true;
   const ReplayResult on = replay(src, tgt, tmp("d10_vr4.mp4"), o, model());
   o.colour = ColourMode::Off;
   const ReplayResult off = replay(src, tgt, tmp("d10_vr4_off.mp4"), o, model());
   INFO("seam colour difference: colour auto " << on.metrics.at("seam_colour_difference") << ", off "
                                               << off.metrics.at("seam_colour_difference") << "; flicker "
                                               << on.metrics.at("flicker") << " / " << off.metrics.at("flicker"));
-  CHECK(on.frames == static_cast<int64_t>(tgt.frames.size()));
+  CHECK(on.frames == static_cast<int64_t>(tgt.track.frames.size()));
   CHECK(on.metrics.at("uncovered_composited") == 0);
   CHECK(off.metrics.at("uncovered_composited") == 0);
   CHECK(on.metrics.at("seam_colour_difference") < 0.9 * off.metrics.at("seam_colour_difference"));
