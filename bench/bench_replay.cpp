@@ -9,6 +9,9 @@
 //   value:     wall seconds from loading the prepared target to the result
 //              (source tracking included, as the CLI's replay does it)
 //   replay_s:  replay() alone (source already tracked: the daemon's case)
+//   cpu_s:     the measured process's CPU seconds over the same span (all threads)
+//   peak_rss_mb: the measured process's (the inputs and the prepared target
+//              are made in another child before it)
 //   bench_replay [--variants 640x480:10,1280x720:10,...] [SOURCE_CLIP TARGET_CLIP]
 //   (default: 640x480:5, 640x480:10, 640x480:20, 1280x720:5, 1280x720:10, 1280x720:20)
 #include <sys/resource.h>
@@ -92,20 +95,33 @@ double load_1min() {
   return l;
 }
 
-// One variant, in this (child) process: prints its JSON line.
-int run_variant(const Variant& v, const std::string& src_clip, const std::string& tgt_clip) {
-  const fs::path dir = fs::temp_directory_path() /
-                       ("facebooth-bench-replay-" + std::to_string(v.width) + "x" + std::to_string(v.height) + "-" +
-                        std::to_string(static_cast<int>(v.seconds * 1000)) + "-" + std::to_string(getpid()));
-  fs::create_directories(dir);
+double cpu_seconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
+// The variant's inputs and prepared target, in a child process of their own
+// (the looped input holds the clip decoded): not in the measured one.
+int make_variant(const Variant& v, const fs::path& dir, const std::string& src_clip, const std::string& tgt_clip) {
   const int frames = static_cast<int>(std::lround(v.seconds * 30));
-  const std::string src = make_input(src_clip, (dir / "source.mp4").string(), v.width, v.height, frames);
+  make_input(src_clip, (dir / "source.mp4").string(), v.width, v.height, frames);
   const std::string tgt = make_input(tgt_clip, (dir / "target.mp4").string(), v.width, v.height, frames);
   const FaceModel model = FaceModel::load(FaceModel::default_path());
   const LandmarkDetector detector;
   prepare_target(tgt, (dir / "prepared").string(), model, detector);
+  return 0;
+}
+
+// One variant's replay, in this (child) process: prints its JSON line.
+int run_variant(const Variant& v, const fs::path& dir) {
+  const std::string src = (dir / "source.mp4").string();
+  const FaceModel model = FaceModel::load(FaceModel::default_path());
+  const LandmarkDetector detector;
   const double rss_before = peak_rss_mb();
   const double load_before = load_1min();
+  const double cpu0 = cpu_seconds();
   const auto t0 = Clock::now();
   TrackedClip target = load_target((dir / "prepared").string(), model, detector, true);
   const auto t1 = Clock::now();
@@ -127,8 +143,9 @@ int run_variant(const Variant& v, const std::string& src_clip, const std::string
                             {"replay_s", std::chrono::duration<double>(t3 - t2).count()},
                             {"frames", r.frames},
                             {"stage_seconds", stages},
+                            {"cpu_s", cpu_seconds() - cpu0},
                             {"peak_rss_mb", peak_rss_mb()},
-                            {"rss_after_prepare_mb", rss_before},
+                            {"rss_before_mb", rss_before},
                             {"width", v.width},
                             {"height", v.height},
                             {"seconds", v.seconds},
@@ -136,8 +153,28 @@ int run_variant(const Variant& v, const std::string& src_clip, const std::string
                             {"load_1min_after", load_1min()}};
   std::printf("%s\n", j.dump().c_str());
   std::fflush(stdout);
-  fs::remove_all(dir);
   return 0;
+}
+
+// Runs f in a child process; true if it exited 0.
+template <class F>
+bool in_child(const std::string& what, F f) {
+  std::fflush(stdout);
+  const pid_t pid = fork();
+  if (pid < 0) throw Error("bench_replay", "fork failed");
+  if (pid == 0) {
+    int rc = 1;
+    try {
+      rc = f();
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "bench_replay: %s: %s\n", what.c_str(), e.what());
+    }
+    std::fflush(stdout);
+    _exit(rc);
+  }
+  int status = 0;
+  waitpid(pid, &status, 0);
+  return WIFEXITED(status) && WEXITSTATUS(status) == 0;
 }
 
 }  // namespace
@@ -162,22 +199,16 @@ int main(int argc, char** argv) try {
   const std::string tgt_clip = clips.empty() ? shared + "/media/clip_vr_4_woman_bluebg_talking.mp4" : clips[1];
   int failed = 0;
   for (const Variant& v : variants) {
-    std::fflush(stdout);
-    const pid_t pid = fork();
-    if (pid < 0) throw Error("bench_replay", "fork failed");
-    if (pid == 0) {
-      int rc = 1;
-      try {
-        rc = run_variant(v, src_clip, tgt_clip);
-      } catch (const std::exception& e) {
-        std::fprintf(stderr, "bench_replay: %s: %s\n", v.name().c_str(), e.what());
-      }
-      std::fflush(stdout);
-      _exit(rc);
-    }
-    int status = 0;
-    waitpid(pid, &status, 0);
-    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) ++failed;
+    const fs::path dir = fs::temp_directory_path() / ("facebooth-bench-replay-" + std::to_string(v.width) + "x" +
+                                                      std::to_string(v.height) + "-" +
+                                                      std::to_string(std::lround(v.seconds * 1000)) + "-" +
+                                                      std::to_string(getpid()));
+    fs::create_directories(dir);
+    std::fprintf(stderr, "bench_replay: %s: making the inputs and the prepared target\n", v.name().c_str());
+    const bool ok = in_child(v.name(), [&] { return make_variant(v, dir, src_clip, tgt_clip); }) &&
+                    in_child(v.name(), [&] { return run_variant(v, dir); });
+    if (!ok) ++failed;
+    fs::remove_all(dir);
   }
   return failed ? 1 : 0;
 } catch (const std::exception& e) {

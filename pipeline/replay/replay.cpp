@@ -56,7 +56,7 @@ struct Pairing {
 // the bounding box of what align_frame() drew, image and coverage. Kept while
 // their total stays under kKeptAlignedBytes (bounded whatever the clip's
 // length); the frames past it are aligned again.
-constexpr size_t kKeptAlignedBytes = size_t{96} << 20;
+constexpr size_t kKeptAlignedBytes = size_t{32} << 20;
 struct KeptAligned {
   cv::Rect box;
   cv::Mat image, coverage;  // the box's pixels; outside it both are 0

@@ -41,7 +41,7 @@
 //     (issue 13): each clip is streamed (frame_stream.h: one frame held, a
 //     few decoded ahead on a second thread), the seam works on per-vertex
 //     colours; the first alignment's pixels (their bounding box) are kept for
-//     the blend pass up to 96 MB in all, the frames past that aligned again.
+//     the blend pass up to 32 MB in all, the frames past that aligned again.
 //   - debug_dir: PNGs of mask boundary / seam / source region (Fig. 5), the
 //     aligned source, the membrane, and the retime plot (Fig. 4).
 // Errors: facebooth::Error naming the input ("<source.mp4>: no face found in
