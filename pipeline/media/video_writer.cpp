@@ -112,7 +112,14 @@ VideoWriter::VideoWriter(const std::string& path, int width, int height, VideoWr
   m.pipeline = launch(
       "appsrc name=src format=time is-live=false block=false ! "
       "x264enc speed-preset=veryfast pass=qual quantizer=" +
-          std::to_string(m.opt.crf) + " key-int-max=" + std::to_string(keyint) +
+          std::to_string(m.opt.crf) +
+          // Quality alone, no VBV: in quality mode x264enc also caps the rate
+          // at its `bitrate` (2048 kbit/s by default; a 720p result hits it),
+          // and x264's VBV with frame threads plans from the other threads'
+          // progress, so a capped encode depended on timing (issue 13: two
+          // runs gave different files). A zero buffer turns the cap off.
+          " vbv-buf-capacity=0" +
+          " key-int-max=" + std::to_string(keyint) +
           // Timestamped frames without B-frames: decode order is display order,
           // so the muxer's sample durations are exactly the frames' intervals
           // (with reordering, x264 re-derives decode times and the track comes
