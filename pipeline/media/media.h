@@ -38,7 +38,9 @@
 //   frame at the timestamp it is given (a variable-frame-rate clip's own
 //   timing, to the 90 kHz track clock; no B-frames; the last frame lasts one
 //   average frame, 1/fps, as the muxer stores it, and finish()'s end time
-//   sets the audio's length); a key frame every 2 s. Width and
+//   sets the audio's length); a key frame every 2 s; quality (crf) alone
+//   sets the rate, no bitrate cap, so the same frames give the same file
+//   whatever the timing of the writes (tests/media). Width and
 //   height must be even (4:2:0): an odd size is refused by the constructor
 //   with an Error naming the output, rather than silently padded or cropped
 //   (the caller decides which). Frames go to a temporary file beside the

@@ -3,7 +3,10 @@
 #include <catch2/catch.hpp>
 
 #include <chrono>
+#include <filesystem>
 #include <fstream>
+#include <random>
+#include <thread>
 #include <opencv2/imgcodecs.hpp>
 
 #include "pipeline/common/error.h"
@@ -360,4 +363,45 @@ TEST_CASE("a frame handed out stays intact after the next read") {
   REQUIRE(rd.read(b));
   CHECK(cv::norm(a.image, copy, cv::NORM_INF) == 0);
   CHECK(a.image.data != b.image.data);
+}
+
+TEST_CASE("quality mode has no rate cap, and the same frames encode the same whatever the timing") {
+  // Noise does not compress: at crf 18 it needs far more than x264enc's
+  // default cap in quality mode (2048 kbit/s with a 600 ms buffer), which
+  // made capped 720p encodes depend on the encoder threads' timing.
+  constexpr int n = 12, w = 1280, h = 720;
+  std::vector<cv::Mat> frames;
+  cv::RNG rng(13);
+  for (int i = 0; i < n; ++i) {
+    cv::Mat f(h, w, CV_8UC3);
+    rng.fill(f, cv::RNG::UNIFORM, 0, 256);
+    frames.push_back(f);
+  }
+  TempDir dir;
+  auto encode = [&](const std::string& path, bool jitter) {
+    VideoWriter wr(path, w, h, {});
+    std::mt19937 pause(7);
+    for (const cv::Mat& f : frames) {
+      wr.write(f);
+      if (jitter) std::this_thread::sleep_for(std::chrono::milliseconds(pause() % 40));
+    }
+    return wr.finish();
+  };
+  const std::string steady = dir.file("steady.mp4"), jittered = dir.file("jittered.mp4");
+  REQUIRE(encode(steady, false) == n);
+  REQUIRE(encode(jittered, true) == n);
+  const double seconds = n / 30.0;
+  const double capped_bytes = (2048e3 / 8) * (seconds + 0.6);  // what the cap and its buffer let through
+  const double bytes = static_cast<double>(std::filesystem::file_size(steady));
+  INFO("steady encode " << bytes << " bytes; a 2048 kbit/s cap allows about " << capped_bytes);
+  CHECK(bytes > 4 * capped_bytes);
+  VideoReader a(steady), b(jittered);
+  Frame fa, fb;
+  int same = 0;
+  for (int i = 0; i < n; ++i) {
+    REQUIRE(a.read(fa));
+    REQUIRE(b.read(fb));
+    if (cv::norm(fa.image, fb.image, cv::NORM_INF) == 0) ++same;
+  }
+  CHECK(same == n);
 }
