@@ -30,14 +30,17 @@
 //   one-line Errors as probe(); read() returns false at the end of the
 //   stream, and throws Error(path, "truncated or corrupt (decoding stopped at
 //   frame i of n)") if it ends more than max(2, 1 %) frames short of
-//   frame_count.
+//   frame_count. skip() steps over a frame, giving only its pts_us (cheaper
+//   than read(): no conversion to BGR).
 // - VideoWriter encodes BGR frames to H.264 (High profile, yuv420p, BT.601
 //   limited range, tagged) in MP4, at a fixed rational fps (29.97 is written
 //   30000/1001), frame i at exactly i/fps; or, with variable_frame_rate, each
 //   frame at the timestamp it is given (a variable-frame-rate clip's own
 //   timing, to the 90 kHz track clock; no B-frames; the last frame lasts one
 //   average frame, 1/fps, as the muxer stores it, and finish()'s end time
-//   sets the audio's length); a key frame every 2 s. Width and
+//   sets the audio's length); a key frame every 2 s; quality (crf) alone
+//   sets the rate, no bitrate cap, so the same frames give the same file
+//   whatever the timing of the writes (tests/media). Width and
 //   height must be even (4:2:0): an odd size is refused by the constructor
 //   with an Error naming the output, rather than silently padded or cropped
 //   (the caller decides which). Frames go to a temporary file beside the
@@ -112,8 +115,12 @@ class VideoReader {
   const VideoInfo& info() const;
   // Next frame; false at the end of the stream.
   bool read(Frame& out);
+  // The next frame's pts_us (the same read() gives) without its pixels:
+  // decoded, not converted to BGR. Same end and truncation rules.
+  bool skip(int64_t& pts_us);
 
  private:
+  bool next(cv::Mat* image, int64_t& pts_us);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -63,6 +63,7 @@ TEST_CASE("self-replacement reproduces the target inside the face (PSNR >= 40 dB
   ReplayOptions o;
   o.quiet = true;
   o.audio = AudioChoice::None;
+  o.flicker = true;
   const ReplayResult r = replay(src, tgt, tmp("self_out.mp4"), o, model());
   std::printf("self-replacement: PSNR in face %.2f dB, flicker %.3f\n", r.metrics.at("psnr_face"), r.metrics.at("flicker"));
   CHECK(r.frames == static_cast<int64_t>(q.images.size()));
@@ -89,6 +90,7 @@ TEST_CASE("a second take: the temporal seam against mask-boundary and per-frame 
     o.audio = AudioChoice::None;
     o.retime = RetimeDirection::SourceToTarget;
     o.core_rings = 0;  // two takes of one person: the seam free up to the features
+    o.flicker = true;
     r[m] = replay(src, tgt, tmp(std::string("cmp_") + to_string(m) + ".mp4"), o, model());
     const VideoInfo info = probe(r[m].output);
     CHECK(info.frame_count == static_cast<int64_t>(b.images.size()));
@@ -152,6 +154,7 @@ TEST_CASE("a target that repeats frames (a lower rate padded) gets the same comp
     o.quiet = true;
     o.audio = AudioChoice::None;
     o.hold_repeated_frames = hold;
+    o.flicker = true;
     r[hold] = replay(src, tgt, tmp(hold ? "repeats_held.mp4" : "repeats_fresh.mp4"), o, model());
     const std::vector<cv::Mat> v = frames_of(r[hold].output);
     REQUIRE(v.size() == target.images.size());
