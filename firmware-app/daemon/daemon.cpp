@@ -162,7 +162,7 @@ struct Daemon::Impl {
     if (cfg.status.kind != StatusEndpoint::Kind::None) {
       kiosk = std::make_unique<Kiosk>(
           cfg, *camera, *page_button, detector, [this] { return status.json(); },
-          [this] { return status.get().last_result; });
+          [this] { return status.get().last_result; }, &model);
       server = std::make_unique<StatusServer>(cfg.status, [this] { return status.json(); }, kiosk.get());
     }
   }
@@ -342,6 +342,9 @@ struct Daemon::Impl {
       kiosk->take_started();
       rq.on_image = [k = kiosk.get()](const cv::Mat& img) { k->frame(img); };
       rq.on_tracked = [k = kiosk.get()](const FaceState& s) { k->tracked(s.tracked ? &s.landmarks : nullptr); };
+      rq.on_tracked_frame = [k = kiosk.get()](const Frame& f, const FaceState& s, const Eigen::VectorXf& id) {
+        k->tracked_frame(f, s, id);
+      };
     }
     const TakeResult r = record_take(*camera, *trigger, model, detector, rq);
     set_led(StatusLed::Mode::Off);

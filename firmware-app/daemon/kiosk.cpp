@@ -2,7 +2,9 @@
 #include "firmware-app/daemon/kiosk.h"
 
 #include <httplib.h>
+#include <sys/resource.h>
 #include <sys/statvfs.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -16,6 +18,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "capture/clock.h"
+#include "firmware-app/daemon/composite_preview.h"
 #include "firmware-app/daemon/job.h"
 #include "pipeline/common/error.h"
 #include "pipeline/common/paths.h"
@@ -100,6 +103,17 @@ constexpr int64_t kRetryUs = 2'000'000;      // a failed camera is tried again
 constexpr int kMaxStreams = 2;
 constexpr int64_t kRecordingFrameUs = 50'000;  // recording: ≤ 20 preview frames a second
 constexpr uint64_t kLowDiskBytes = 200ull * 1024 * 1024;
+constexpr int64_t kIdleLostResetFrames = 60;      // idle: 2 s without a face, the tracker starts afresh
+constexpr int64_t kCompositeForgetUs = 60'000'000;  // the composite's target let go after this long unwatched
+constexpr int kCompositeNice = 5;                  // the composite thread yields to the recorder and tracker
+
+// The newest tracked frame waiting for the composite thread.
+struct CompositeOffer {
+  cv::Mat image;
+  FaceState state;
+  Eigen::VectorXf identity;
+  int64_t index = 0;
+};
 
 std::string read_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -152,6 +166,8 @@ struct Kiosk::Impl {
   KioskTrigger& trigger;
   LandmarkDetector detector;
   std::function<std::string()> status_json, last_result;
+  const FaceModel* model = nullptr;  // null: no composite preview
+  std::string mask;
   std::string output_dir, state_dir;
   double configured_length_s = 0;
   std::string page, page_problem;
@@ -175,15 +191,30 @@ struct Kiosk::Impl {
   std::atomic<int64_t> last_viewer_us{0};
   std::atomic<int> streams{0};
   int64_t last_offer_us = 0;  // the recording thread's own
-  std::thread thread;
+  int64_t recorded_frames = 0;
+  // The composite preview (kiosk.h).
+  std::atomic<int64_t> last_composite_viewer_us{-kWatchUs};
+  std::atomic<int> composite_streams{0};
+  std::optional<CompositeOffer> composite_offer;  // under mu
+  std::shared_ptr<const std::string> composite_jpeg;
+  int64_t composite_seq = 0;
+  std::string composite_target, composite_error;
+  CompositeTiming composite_timing;
+  double composite_jpeg_ms = 0;
+  // The idle tracker (the kiosk thread's own).
+  std::optional<OnlineTracker> idle_tracker;
+  int64_t idle_index = 0, idle_lost = 0;
+  std::thread thread, composite_thread;
 
   Impl(const Config& cfg, Camera& cam, KioskTrigger& trig, const LandmarkDetector& det,
-       std::function<std::string()> status, std::function<std::string()> result)
+       std::function<std::string()> status, std::function<std::string()> result, const FaceModel* face_model)
       : camera(cam),
         trigger(trig),
         detector(det.clone()),
         status_json(std::move(status)),
         last_result(std::move(result)),
+        model(face_model),
+        mask(cfg.mask),
         output_dir(cfg.output_dir),
         state_dir(cfg.state_dir),
         configured_length_s(cfg.take_length_s) {
@@ -200,6 +231,7 @@ struct Kiosk::Impl {
       if (t == cfg.active_target) active = targets.size() - 1;
     }
     thread = std::thread([this] { run(); });
+    if (model) composite_thread = std::thread([this] { composite_run(); });
   }
 
   ~Impl() {
@@ -209,14 +241,123 @@ struct Kiosk::Impl {
     }
     cv.notify_all();
     thread.join();
+    if (composite_thread.joinable()) composite_thread.join();
   }
 
   bool watched() const { return steady_now_us() - last_viewer_us.load() < kWatchUs; }
+  bool composite_watched() const {
+    return model && steady_now_us() - last_composite_viewer_us.load() < kWatchUs;
+  }
+
+  // Any thread: the newest tracked frame for the composite (an older one still waiting is dropped).
+  void offer_composite(const cv::Mat& image, const FaceState& state, const Eigen::VectorXf& identity, int64_t index) {
+    if (!composite_watched()) return;
+    {
+      std::lock_guard lock(mu);
+      composite_offer = CompositeOffer{image, state, identity, index};
+    }
+    cv.notify_all();
+  }
+
+  // The composite thread: newest offer → composite → JPEG (kiosk.h).
+  void composite_run() {
+    // Linux: a thread's nice value is its own (setpriority on its tid).
+    if (::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), kCompositeNice) != 0)
+      std::fprintf(stderr, "faceboothd: kiosk: composite thread keeps the default priority\n");
+    std::unique_ptr<CompositePreview> preview;
+    int64_t unwatched_since = steady_now_us();
+    std::unique_lock lock(mu);
+    while (!quit) {
+      cv.wait_for(lock, std::chrono::milliseconds(200), [&] { return quit || composite_offer.has_value(); });
+      if (quit) break;
+      if (!composite_offer) {
+        if (composite_watched()) unwatched_since = steady_now_us();
+        if (preview && steady_now_us() - unwatched_since > kCompositeForgetUs) {
+          lock.unlock();
+          preview.reset();  // ~140 MB of target frames
+          lock.lock();
+          composite_target.clear();
+        }
+        continue;
+      }
+      unwatched_since = steady_now_us();
+      CompositeOffer o = std::move(*composite_offer);
+      composite_offer.reset();
+      const std::string want = targets.empty() ? std::string() : targets[active].path;
+      lock.unlock();
+      std::string error;
+      std::shared_ptr<const std::string> encoded;
+      CompositeTiming timing;
+      double jpeg_ms = 0;
+      try {
+        if (!preview) preview = std::make_unique<CompositePreview>(*model, mask);
+        if (preview->target() != want) preview->set_target(want);
+        const cv::Mat out = preview->compose(o.image, o.state, o.identity, o.index, &timing);
+        const auto t0 = std::chrono::steady_clock::now();
+        encoded = std::make_shared<const std::string>(jpeg(out, 75));
+        jpeg_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      } catch (const std::exception& e) {
+        error = e.what();
+        preview.reset();
+      }
+      lock.lock();
+      if (!error.empty()) {
+        if (composite_error != error) std::fprintf(stderr, "faceboothd: kiosk: composite preview: %s\n", error.c_str());
+        composite_error = error;
+        // An offer made while the target would not load is not retried at once.
+        lock.unlock();
+        std::this_thread::sleep_for(std::chrono::milliseconds(500));
+        lock.lock();
+        continue;
+      }
+      composite_error.clear();
+      composite_target = want;
+      composite_jpeg = std::move(encoded);
+      ++composite_seq;
+      composite_timing.align_ms += timing.align_ms;
+      composite_timing.colour_ms += timing.colour_ms;
+      composite_timing.blend_ms += timing.blend_ms;
+      composite_timing.composited += timing.composited;
+      composite_timing.passed_through += timing.passed_through;
+      composite_jpeg_ms += jpeg_ms;
+      cv.notify_all();
+    }
+  }
+
+  // Idle, the kiosk's thread, while the composite is watched: the camera frame
+  // tracked (the composite's source and the hint's face; kiosk.h).
+  std::optional<Landmarks68> track_idle(const cv::Mat& img) {
+    if (!idle_tracker) {
+      idle_tracker.emplace(*model, detector.clone());
+      idle_index = idle_lost = 0;
+    }
+    Frame f;
+    f.image = img;
+    f.index = idle_index;
+    f.pts_us = idle_index * 33'333;
+    std::optional<Landmarks68> face;
+    try {
+      const FaceState& s = idle_tracker->push(f);
+      offer_composite(img, s, idle_tracker->identity(), idle_index);
+      if (s.tracked) face = s.landmarks;
+      idle_lost = s.tracked ? 0 : idle_lost + 1;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "faceboothd: kiosk: idle tracking: %s\n", e.what());
+      idle_lost = kIdleLostResetFrames;
+    }
+    ++idle_index;
+    if (idle_lost >= kIdleLostResetFrames) idle_tracker.reset();
+    return face;
+  }
 
   // The preview frame: the face drawn, JPEG-encoded for the streams.
   void publish(const cv::Mat& img, bool detect, int64_t& last_detect_us) {
     std::optional<Landmarks68> face;
-    if (detect && steady_now_us() - last_detect_us >= kDetectEveryUs) {
+    if (detect && composite_watched()) {
+      const std::optional<Landmarks68> found = track_idle(img);
+      std::lock_guard lock(mu);
+      found_face = found;
+    } else if (detect && steady_now_us() - last_detect_us >= kDetectEveryUs) {
       last_detect_us = steady_now_us();
       // HOG finds faces from 80 px: on a frame scaled to 320 px on its short
       // side that is a face a quarter of the frame high (640x480: 120 px),
@@ -277,6 +418,7 @@ struct Kiosk::Impl {
         try {
           camera.start();
           camera_running = true;
+          idle_tracker.reset();  // frames from before are not this run's
         } catch (const std::exception& e) {
           camera_error = e.what();
           retry_at = steady_now_us() + kRetryUs;
@@ -325,7 +467,21 @@ struct Kiosk::Impl {
     const std::string result = last_result();
     {
       std::lock_guard lock(mu);
-      j["preview"] = {{"frames", frames}, {"face", hint != "none"}, {"hint", hint}, {"camera_error", camera_error}};
+      j["preview"] = {{"frames", frames}, {"face", hint != "none"}, {"hint", hint}, {"camera_error", camera_error},
+                      {"tracked_frames", take_frames}, {"recorded_frames", recorded_frames}};
+      const double n = static_cast<double>(std::max<int64_t>(1, composite_timing.composited));
+      j["preview"]["composite"] = {
+          {"available", model != nullptr},
+          {"frames", composite_seq},
+          {"composited", composite_timing.composited},
+          {"passed_through", composite_timing.passed_through},
+          {"target", composite_target},
+          {"error", composite_error},
+          {"ms",
+           {{"align", composite_timing.align_ms / n},
+            {"colour", composite_timing.colour_ms / n},
+            {"blend", composite_timing.blend_ms / n},
+            {"jpeg", composite_jpeg_ms / static_cast<double>(std::max<int64_t>(1, composite_seq))}}}};
       nlohmann::json ts = nlohmann::json::array();
       for (size_t i = 0; i < targets.size(); ++i)
         ts.push_back({{"index", i}, {"name", targets[i].name}, {"active", i == active}, {"thumbnail", !targets[i].thumb.empty()}});
@@ -357,9 +513,16 @@ struct Kiosk::Impl {
     return j;
   }
 
-  void stream(httplib::Response& res) {
-    if (++streams > kMaxStreams) {
-      --streams;
+  // The camera preview's stream, or with `composite` the composite's.
+  void stream(httplib::Response& res, bool composite) {
+    std::atomic<int>& open = composite ? composite_streams : streams;
+    if (composite && !model) {
+      res.status = 503;
+      res.set_content("no composite preview (no face model)\n", "text/plain");
+      return;
+    }
+    if (++open > kMaxStreams) {
+      --open;
       res.status = 503;
       res.set_content("too many preview streams\n", "text/plain");
       return;
@@ -368,16 +531,19 @@ struct Kiosk::Impl {
     res.set_header("Cache-Control", "no-store");
     res.set_chunked_content_provider(
         "multipart/x-mixed-replace; boundary=fbframe",
-        [this, sent](size_t, httplib::DataSink& sink) {
+        [this, sent, composite](size_t, httplib::DataSink& sink) {
           last_viewer_us = steady_now_us();  // an open stream is someone watching
+          if (composite) last_composite_viewer_us = steady_now_us();
+          const int64_t& seq = composite ? composite_seq : jpeg_seq;
+          const std::shared_ptr<const std::string>& latest = composite ? composite_jpeg : frame_jpeg;
           std::shared_ptr<const std::string> img;
           {
             std::unique_lock lock(mu);
-            cv.wait_for(lock, std::chrono::milliseconds(500), [&] { return quit || jpeg_seq != *sent; });
+            cv.wait_for(lock, std::chrono::milliseconds(500), [&] { return quit || seq != *sent; });
             if (quit) return false;
-            if (jpeg_seq == *sent || !frame_jpeg) return true;  // nothing new: ask again
-            *sent = jpeg_seq;
-            img = frame_jpeg;
+            if (seq == *sent || !latest) return true;  // nothing new: ask again
+            *sent = seq;
+            img = latest;
           }
           // One part, one write (one HTTP chunk).
           std::string part = "--fbframe\r\nContent-Type: image/jpeg\r\nContent-Length: " +
@@ -387,7 +553,7 @@ struct Kiosk::Impl {
           part += "\r\n";
           return sink.write(part.data(), part.size());
         },
-        [this](bool) { --streams; });
+        [&open](bool) { --open; });
   }
 
   bool post_allowed(const httplib::Request& req, httplib::Response& res) {
@@ -430,13 +596,19 @@ struct Kiosk::Impl {
       res.set_content(state_json().dump() + "\n", "application/json");
     } else if (p == "/kiosk/preview.mjpg") {
       if (!get) return only_get(), true;
-      stream(res);
-    } else if (p == "/kiosk/preview.jpg") {
+      stream(res, false);
+    } else if (p == "/kiosk/composite.mjpg") {
       if (!get) return only_get(), true;
+      last_composite_viewer_us = steady_now_us();
+      stream(res, true);
+    } else if (p == "/kiosk/preview.jpg" || p == "/kiosk/composite.jpg") {
+      if (!get) return only_get(), true;
+      const bool composite = p == "/kiosk/composite.jpg";
+      if (composite) last_composite_viewer_us = steady_now_us();
       std::shared_ptr<const std::string> img;
       {
         std::lock_guard lock(mu);
-        img = frame_jpeg;
+        img = composite ? composite_jpeg : frame_jpeg;
       }
       if (!img) {
         res.status = 503;
@@ -498,8 +670,10 @@ struct Kiosk::Impl {
 };
 
 Kiosk::Kiosk(const Config& cfg, Camera& camera, KioskTrigger& trigger, const LandmarkDetector& detector,
-             std::function<std::string()> status_json, std::function<std::string()> last_result)
-    : impl_(std::make_unique<Impl>(cfg, camera, trigger, detector, std::move(status_json), std::move(last_result))) {}
+             std::function<std::string()> status_json, std::function<std::string()> last_result,
+             const FaceModel* model)
+    : impl_(std::make_unique<Impl>(cfg, camera, trigger, detector, std::move(status_json), std::move(last_result),
+                                   model)) {}
 
 Kiosk::~Kiosk() = default;
 
@@ -521,7 +695,15 @@ void Kiosk::resume_camera() {
   impl_->cv.notify_all();
 }
 
+void Kiosk::tracked_frame(const Frame& frame, const FaceState& state, const Eigen::VectorXf& identity) {
+  impl_->offer_composite(frame.image, state, identity, frame.index);
+}
+
 void Kiosk::frame(const cv::Mat& bgr) {
+  {
+    std::lock_guard lock(impl_->mu);
+    ++impl_->recorded_frames;
+  }
   if (!impl_->watched()) return;
   // ≤ 20 previews a second while recording: the recorder and the tracker need the cores more.
   const int64_t now = steady_now_us();
@@ -549,6 +731,7 @@ void Kiosk::tracked(const Landmarks68* face) {
 void Kiosk::take_started() {
   std::lock_guard lock(impl_->mu);
   impl_->take_frames = impl_->take_face_frames = 0;
+  impl_->recorded_frames = 0;
   impl_->tracked_face.reset();
 }
 

@@ -11,6 +11,10 @@
 //     GET  /kiosk/preview.mjpg    multipart/x-mixed-replace JPEG stream (boundary "fbframe"), the
 //                                 tracked face drawn on it; ≤ 2 at once (more: 503)
 //     GET  /kiosk/preview.jpg     the latest preview frame (503 before the first)
+//     GET  /kiosk/composite.mjpg  the live composite preview (composite_preview.h) as the same kind of
+//                                 stream: the camera's face in the active target; ≤ 2 at once (more: 503);
+//                                 503 when the kiosk has no model (a test's kiosk)
+//     GET  /kiosk/composite.jpg   its latest frame (503 before the first)
 //     GET  /kiosk/thumb/<i>.jpg   thumbnail of targets.folders[i] (its first frame, 160 px wide)
 //     GET  /kiosk/result.mp4      the last result video (status last_result; Range requests served)
 //     POST /kiosk/press           the record button: one press, as the GPIO button's (202)
@@ -27,6 +31,22 @@
 //   stopped the camera; resume_camera() gives it back. A camera error while
 //   idle is shown (preview.camera_error, "camera unplugged: …") and the
 //   camera is tried again every 2 s.
+// - The composite preview runs only while someone watches IT (a composite
+//   request in the last 5 s), on its own thread at nice +5 (the recorder and
+//   the tracker come first), from the live tracker's results — nothing is
+//   tracked twice: while recording, the recorder's tracker hands it every
+//   tracked frame (tracked_frame(); only the newest waiting one is composited,
+//   older ones are dropped); while idle, the kiosk's thread tracks the camera
+//   frames with an OnlineTracker (instead of the HOG search above; the hint
+//   then comes from its landmarks; the tracker starts afresh when the camera
+//   starts and after 2 s without a face, so each visitor gets an identity of
+//   their own). The target frame is the take's (or the idle) frame index
+//   modulo the target's kept frames; the target is loaded when the composite
+//   is first watched and again when the active target changes, and let go
+//   after 60 s unwatched. state: preview.composite = {available, frames,
+//   composited, passed_through, target, error, ms: {align, colour, blend,
+//   jpeg} (means per composited frame)}, preview.tracked_frames (this take's
+//   tracked states so far), preview.recorded_frames (frames offered).
 // - Face hint: "none" (no face), "closer" (face narrower than 18 % of the
 //   frame), "turn" (the nose more than 25 % of the eye distance off the eyes'
 //   midline: not facing the camera), "ok".
@@ -52,6 +72,8 @@
 #include "capture/trigger.h"
 #include "firmware-app/daemon/config.h"
 #include "pipeline/landmarks/landmarks.h"
+#include "pipeline/model/model.h"
+#include "pipeline/track/track.h"
 
 namespace httplib {
 struct Request;
@@ -84,7 +106,8 @@ class Kiosk {
  public:
   // `camera` and `trigger` must outlive the kiosk; `status_json` is the status document.
   Kiosk(const Config& cfg, Camera& camera, KioskTrigger& trigger, const LandmarkDetector& detector,
-        std::function<std::string()> status_json, std::function<std::string()> last_result);
+        std::function<std::string()> status_json, std::function<std::string()> last_result,
+        const FaceModel* model = nullptr);  // null: no composite preview
   ~Kiosk();
   Kiosk(const Kiosk&) = delete;
   Kiosk& operator=(const Kiosk&) = delete;
@@ -96,6 +119,8 @@ class Kiosk {
   void resume_camera();  // after the take's processing
   void frame(const cv::Mat& bgr);            // recording: every frame (cheap: the newest is kept)
   void tracked(const Landmarks68* face);     // recording: the tracker's face (null: none)
+  // Recording, the tracker's thread: a tracked frame for the composite preview (cheap: the newest is kept).
+  void tracked_frame(const Frame& frame, const FaceState& state, const Eigen::VectorXf& identity);
   void take_started();                       // recording: counts of tracked frames start again
   std::string active_target() const;
   double take_length_s() const;              // of the active target (take.length_s if set)

@@ -27,11 +27,13 @@ namespace fs = std::filesystem;
 class LiveTracker {
  public:
   LiveTracker(const FaceModel& model, const LandmarkDetector& detector, size_t capacity, double fps,
-              std::function<void(const FaceState&)> on_tracked)
+              std::function<void(const FaceState&)> on_tracked,
+              std::function<void(const Frame&, const FaceState&, const Eigen::VectorXf&)> on_tracked_frame)
       : tracker_(model, detector.clone()),
         capacity_(capacity),
         fps_(fps),
         on_tracked_(std::move(on_tracked)),
+        on_tracked_frame_(std::move(on_tracked_frame)),
         thread_([this] { run(); }) {}
   ~LiveTracker() {
     abort();
@@ -79,6 +81,7 @@ class LiveTracker {
     f.index = pushed_++;
     const FaceState& s = tracker_.push(f);
     if (on_tracked_) on_tracked_(s);
+    if (on_tracked_frame_) on_tracked_frame_(f, s, tracker_.identity());
   }
   void run() {
     try {
@@ -123,6 +126,7 @@ class LiveTracker {
   const size_t capacity_;
   const double fps_;
   const std::function<void(const FaceState&)> on_tracked_;
+  const std::function<void(const Frame&, const FaceState&, const Eigen::VectorXf&)> on_tracked_frame_;
   std::mutex mu_;
   std::condition_variable cv_;
   std::deque<Frame> queue_;
@@ -162,7 +166,7 @@ TakeResult record_take(Camera& camera, Trigger& trigger, const FaceModel& model,
     vo.fps = r.fps;
     writer.emplace(video_path, r.width, r.height, vo);
     if (with_audio) audio.emplace(rq.audio_capture, wav_path);
-    tracker.emplace(model, detector, static_cast<size_t>(std::max(1, rq.queue_frames)), r.fps, rq.on_tracked);
+    tracker.emplace(model, detector, static_cast<size_t>(std::max(1, rq.queue_frames)), r.fps, rq.on_tracked, rq.on_tracked_frame);
   } catch (const std::exception& e) {
     camera.stop();
     r.error = e.what();

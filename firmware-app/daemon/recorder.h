@@ -54,6 +54,9 @@ struct TakeRequest {
   std::function<void(const cv::Mat& image)> on_image;
   // Every frame's tracked state, on the tracker's thread, in order.
   std::function<void(const FaceState& state)> on_tracked;
+  // The same with the frame it was tracked on and the tracker's identity
+  // weights then (the kiosk's composite preview; must be cheap: keep, don't work).
+  std::function<void(const Frame& frame, const FaceState& state, const Eigen::VectorXf& identity)> on_tracked_frame;
 };
 
 struct TakeResult {

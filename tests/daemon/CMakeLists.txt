@@ -9,7 +9,8 @@ add_dependencies(test_daemon faceboothd)
 fb_add_test(test_daemon_security
   SOURCES test_daemon_security.cpp daemon_test_util.cpp
   LIBS fb_daemon fb_fixtures fb_replay fb_media)
-# The kiosk routes (firmware-app/daemon/kiosk.h) on a loopback server with a fake camera; journal lines.
+# The kiosk routes (firmware-app/daemon/kiosk.h) on a loopback server with a fake camera, the live
+# composite preview (composite_preview.h); journal lines.
 fb_add_test(test_kiosk
-  SOURCES test_kiosk.cpp test_journal.cpp daemon_test_util.cpp
+  SOURCES test_kiosk.cpp test_composite_preview.cpp test_journal.cpp daemon_test_util.cpp
   LIBS fb_daemon fb_fixtures fb_replay fb_media)

@@ -2,11 +2,17 @@
 """The kiosk page in a real browser (Debian's chromium, headless, through
 chromedriver and python3-selenium) against faceboothd on the fake camera.
 
-Steps, each with a screenshot in --out (01-loaded.png ... 06-camera-error.png):
+Steps, each with a screenshot in --out (01-loaded.png ... 06-camera-error.png, and
+02b-composite.png):
   1. the page loads: title, the record button, the target's thumbnail decoded;
   2. the preview shows frames: the <img> stream decodes, two canvas copies of
      it 0.6 s apart differ, the daemon's preview frame count grows, and the
      fixture's face is found ("Ready!");
+  2b. the view toggle shows the live composite (/kiosk/composite.mjpg): the
+     <img> decodes at the target's size, two canvas copies 1 s apart differ,
+     the daemon's composited count grows (a face put in, not the target
+     passed through), the camera stream is closed; the composite stays on
+     through the take and keeps composing while it records;
   3. clicking Record starts a take: the page's state becomes "recording" and,
      once frames arrive, the countdown shows 1..3 (a 3 s take);
   4. the progress bar advances while processing (two rising values > 0);
@@ -169,7 +175,41 @@ listen = "127.0.0.1:{port}"
         time.sleep(0.3)
         shot("02-preview")
 
-        # 3. Record starts a take.
+        # 2b. The live composite: the toggle puts the visitor's face into the scene.
+        def composite_state():
+            return get_json(base + "/kiosk/state")["preview"]["composite"]
+        assert composite_state()["available"] is True
+        toggle = driver.find_element(By.ID, "view-toggle")
+        assert toggle.text == "See yourself in the scene", toggle.text
+        toggle.click()
+        wait_for("composite frames", lambda: js("return document.getElementById('composite').naturalWidth") > 0, 60)
+        wait_for("faces composited", lambda: composite_state()["composited"] >= 3, 60)
+        assert js("return document.body.dataset.view") == "composite"
+        assert js("return getComputedStyle(document.getElementById('preview')).display") == "none"
+        assert js("return getComputedStyle(document.getElementById('composite')).display") == "block"
+        assert not js("return document.getElementById('preview').getAttribute('src')"), "the camera stream is still open"
+        assert driver.find_element(By.ID, "view-toggle").text == "Show the camera"
+        size = js("const i = document.getElementById('composite'); return [i.naturalWidth, i.naturalHeight]")
+        thumb = js("const i = document.querySelector('.target img'); return [i.naturalWidth, i.naturalHeight]")
+        # The composite is a target frame: the thumbnail's (160 px wide) aspect.
+        assert abs(size[0] / size[1] - thumb[0] / thumb[1]) < 0.02, (size, thumb)
+        composite_hash = canvas_hash.replace("'preview'", "'composite'")
+        c0 = composite_state()
+        a = hashlib.sha1(js(composite_hash).encode()).hexdigest()
+        time.sleep(1.0)
+        b = hashlib.sha1(js(composite_hash).encode()).hexdigest()
+        c1 = composite_state()
+        assert a != b, "the composite did not change in 1 s"
+        assert c1["composited"] >= c0["composited"] + 3, "composited %d -> %d in 1 s" % (c0["composited"], c1["composited"])
+        assert c1["error"] == "", c1["error"]
+        print("composite: %dx%d, %d composited in 1 s (%d passed through so far), image changed; "
+              "ms per frame: align %.1f colour %.1f blend %.1f jpeg %.1f" %
+              (size[0], size[1], c1["composited"] - c0["composited"], c1["passed_through"],
+               c1["ms"]["align"], c1["ms"]["colour"], c1["ms"]["blend"], c1["ms"]["jpeg"]))
+        shot("02b-composite")
+
+        # 3. Record starts a take (the composite still shown: it follows the take's tracker).
+        rec0 = composite_state()["composited"]
         record.click()
         wait_for("recording", lambda: js("return document.body.dataset.state") == "recording", 10, 0.05)
         count = wait_for("the countdown", lambda: js(
@@ -179,6 +219,7 @@ listen = "127.0.0.1:{port}"
         assert record.text == "Stop", record.text
         time.sleep(0.7)
         shot("03-recording")
+        assert js("return getComputedStyle(document.getElementById('composite')).display") == "block"
 
         # 4. Processing: the bar advances.
         wait_for("processing", lambda: js("return document.body.dataset.state") == "processing", 15, 0.05)
@@ -199,6 +240,9 @@ listen = "127.0.0.1:{port}"
             time.sleep(0.1)
         if not shot_taken:
             shot("04-processing")
+        rec1 = composite_state()["composited"]
+        assert rec1 >= rec0 + 5, "composited %d -> %d over the 3 s take" % (rec0, rec1)
+        print("composite while recording: %d faces composited" % (rec1 - rec0))
         rising = [v for v in seen if v > 0]
         assert len(rising) >= 2 and max(rising) > min(rising), "progress values seen: %r" % seen
         print("progress values seen while processing: %s" % ", ".join("%.2f" % v for v in seen[:12]))
