@@ -14,8 +14,13 @@
 // camera's rate when they match), stream_fps (JPEG parts the client got), and
 // where the composite's time goes (mean ms per composited frame: align,
 // colour, blend, jpeg). Each line carries the 1-minute load average.
-//   bench_preview [--source CLIP] [--target CLIP] [--idle-s S] [--take-s S]
+//   bench_preview [--source CLIP] [--target CLIP] [--idle-s S] [--take-s S] [--no-composite 1]
+// --no-composite 1: nobody opens the composite stream (the baseline: tracking
+// and the camera preview alone); composite_fps is then 0.
 // The clips made from the shared media live in a temporary folder, removed at the end.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -74,8 +79,17 @@ void write_640x480(const std::string& in, const std::string& out) {
 }
 
 int free_port() {
-  httplib::Server probe;
-  const int port = probe.bind_to_any_port("127.0.0.1");
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t n = sizeof a;
+  int port = 0;
+  if (fd >= 0 && ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0 &&
+      ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &n) == 0)
+    port = ntohs(a.sin_port);
+  if (fd >= 0) ::close(fd);
+  if (port == 0) throw Error("bench_preview: no free loopback port");
   return port;
 }
 
@@ -93,11 +107,13 @@ int main(int argc, char** argv) {
   std::string source = shared + "/media/clip_lp_d10_woman_selfie_talking.mp4";
   std::string target = shared + "/media/clip_vr_4_woman_bluebg_talking.mp4";
   double idle_s = 6, take_s = 8;
+  bool composite = true;
   for (int i = 1; i + 1 < argc; i += 2) {
     if (!std::strcmp(argv[i], "--source")) source = argv[i + 1];
     if (!std::strcmp(argv[i], "--target")) target = argv[i + 1];
     if (!std::strcmp(argv[i], "--idle-s")) idle_s = std::atof(argv[i + 1]);
     if (!std::strcmp(argv[i], "--take-s")) take_s = std::atof(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--no-composite")) composite = std::atoi(argv[i + 1]) == 0;
   }
   const fs::path dir = fs::temp_directory_path() / ("facebooth-bench-preview-" + std::to_string(getpid()));
   int rc = 0;
@@ -132,7 +148,7 @@ int main(int argc, char** argv) {
     std::atomic<bool> done{false};
     std::atomic<int64_t> parts{0};
     std::thread viewer([&] {
-      while (!done) {
+      while (!done && composite) {
         httplib::Client c("127.0.0.1", port);
         c.set_read_timeout(5, 0);
         std::string tail;
@@ -180,7 +196,8 @@ int main(int argc, char** argv) {
     const auto print = [&](const char* phase, const char* metric, double value, const char* unit,
                            nlohmann::json extra = nlohmann::json::object()) {
       nlohmann::json j = {{"bench", "preview"}, {"phase", phase}, {"metric", metric}, {"value", value},
-                          {"unit", unit},      {"width", 640},    {"height", 480},    {"load_avg_1m", load1()}};
+                          {"unit", unit},      {"width", 640},    {"height", 480},    {"load_avg_1m", load1()},
+                          {"composite_watched", composite}};
       j.update(extra);
       std::printf("%s\n", j.dump().c_str());
       std::fflush(stdout);
@@ -191,7 +208,8 @@ int main(int argc, char** argv) {
     while (Clock::now() < wait_end) {
       {
         std::lock_guard lock(smu);
-        if (!samples.empty() && samples.back().composited > 5) break;
+        if (!samples.empty() && (samples.back().composited > 5 || (!composite && samples.back().preview_frames > 5)))
+          break;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }

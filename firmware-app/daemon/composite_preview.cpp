@@ -34,6 +34,8 @@ double eye_distance(const Landmarks68& lm) {
   return std::hypot(d.x, d.y);
 }
 
+constexpr int kRefitEvery = 4;       // composites per colour fit
+constexpr int kMaxSampleRadius = 2;  // 5×5 patches for the fit (replay: up to 13×13)
 constexpr int kValidMargin = 2;  // px of coverage not composited (align.h valid_source), as replay does
 
 }  // namespace
@@ -50,6 +52,8 @@ struct CompositePreview::Impl {
   std::vector<double> iod;
   Eigen::VectorXf target_neutral;
 
+  GainField gain;  // the last colour fit, and how many composites ago
+  int gain_age = 0;
   // The cover scale for the last identity seen.
   Eigen::VectorXf scale_identity;
   double scale = 1;
@@ -84,6 +88,7 @@ struct CompositePreview::Impl {
     frames = std::move(f);
     dir = folder;
     scale_identity.resize(0);
+    gain = GainField();
   }
 
   cv::Mat compose(const cv::Mat& source, const FaceState& state, const Eigen::VectorXf& identity, int64_t index,
@@ -114,13 +119,19 @@ struct CompositePreview::Impl {
     if (timing) timing->align_ms += ms_since(t0);
 
     t0 = Clock::now();
-    // Both images sampled over the same pixels (where the aligned source is valid), as replay does.
+    // Robust samples of both images over the same (valid) pixels, as replay
+    // takes them but on 5×5 patches: the seam's differences every frame, the
+    // colour fit every kRefitEvery composites (its gain field lives on the
+    // mesh, so it follows the face in between).
     std::vector<uint8_t> want(mask.size());
     for (size_t v = 0; v < want.size(); ++v) want[v] = (mask[v] || skin[v]) && a.visible[v];
-    const int radius = sample_radius(iod[j]);
+    const int radius = std::min(kMaxSampleRadius, sample_radius(iod[j]));
     const VertexColours sc = robust_vertex_colours(a.image, valid, a.target_xy, want, radius);
     const VertexColours tc = robust_vertex_colours(timg, valid, a.target_xy, want, radius);
-    const GainField gain = gain_field(topo, sc, tc, skin);
+    if (!gain.valid || ++gain_age >= kRefitEvery) {
+      gain = gain_field(topo, sc, tc, skin);
+      gain_age = 0;
+    }
     std::vector<cv::Vec3f> source_colours = sc.colour;
     if (gain.valid) {
       a.image = apply_gain(a.image, a.coverage, topo, a.target_xy, gain);
@@ -131,8 +142,9 @@ struct CompositePreview::Impl {
     t0 = Clock::now();
     // The source side: the mask's vertices with valid samples in both, less
     // the mask's boundary loop, so the seam — that region's own boundary —
-    // runs just inside the mask, where the rendered face is valid (comparator
-    // (a), replay's mask seam, without its occluder test and time smoothing).
+    // runs just inside the mask, where the rendered face is valid (replay's
+    // comparator (a), the mask seam, without its occluder test and its
+    // smoothing in time).
     std::vector<uint8_t> label(mask.size());
     for (size_t v = 0; v < label.size(); ++v)
       label[v] = mask[v] && !boundary[v] && a.visible[v] && sc.valid[v] && tc.valid[v];

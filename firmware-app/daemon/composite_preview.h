@@ -13,13 +13,15 @@
 //   target frame j by the pipeline's own stages, with nothing of the
 //   paper's post-take work (no graph cut, no temporal smoothing):
 //     align_frame (Eq. 5, the cover scale of the two neutral faces)
-//     → colour transfer fitted on this frame's skin samples (robust_vertex_colours
-//       of both images over the valid pixels, gain_field, apply_gain)
-//     → blend_frame with the mask's vertices (less its boundary loop, so the
-//       seam runs just inside the rendered face; only vertices with valid
-//       samples in both) as the source side: the mask's own boundary is the
-//       seam, as replay's comparator (a) — no graph cut —, seam differences
-//       the robust samples' (trusted where both show skin), ratio membrane,
+//     → colour transfer: robust samples of both images over the valid pixels
+//       (robust_vertex_colours on 5×5 patches), gain_field refitted every
+//       4th composite — the field lives on the mesh, so it follows the face
+//       and is reused in between —, apply_gain
+//     → blend_frame with the mask's vertices (valid samples in both, less the
+//       mask's boundary loop, so the seam runs just inside the rendered face)
+//       as the source side: the mask's own boundary is the seam, as replay's
+//       comparator (a) — no graph cut, no smoothing in time —; the samples'
+//       seam differences, trusted where both show skin; ratio membrane,
 //       feathered.
 //   Where either face is not tracked, target frame j unchanged.
 //   Per target frame, its pose, projected vertices and inter-ocular distance

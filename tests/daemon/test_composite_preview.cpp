@@ -134,7 +134,7 @@ TEST_CASE("composite preview: the source face in the target frame, the target el
   // whole face by ~+30 levels (mean |diff| 32).
   CHECK((mean_inside[0] + mean_inside[1] + mean_inside[2]) / 3 < 20);
   // No overall brightness or tint: the signed mean over the changed pixels is
-  // within 8 levels in every channel (measured −0.4, 2.0, 4.6).
+  // within 8 levels in every channel (measured B 4.2, G 1.5, R −0.4).
   cv::Mat signed_diff;
   cv::subtract(out, target[30], signed_diff, cv::noArray(), CV_16SC3);
   const cv::Scalar bias = cv::mean(signed_diff, grey > 0);
