@@ -144,7 +144,7 @@ TEST_CASE("composite preview: the source face in the target frame, the target el
   CHECK(timing.blend_ms > 0);
 }
 
-TEST_CASE("kiosk composite routes: 503 without a model; with one, frames while watched", "[daemon][kiosk]") {
+TEST_CASE("kiosk composite routes: 503 without a model, and with one frames while watched", "[daemon][kiosk]") {
   const test::FixtureClips& clips = test::fixture_clips(320, 320, 90);
   Config cfg;
   cfg.targets = {clips.prepared};
