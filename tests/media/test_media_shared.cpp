@@ -64,10 +64,8 @@ TEST_CASE("shared clips: probe agrees with ffprobe and the reader decodes every 
 
 TEST_CASE("shared clips: `facebooth probe --json` prints ffprobe's frame count") {
   const std::string bin = std::string(FACEBOOTH_BIN_DIR) + "/facebooth";
-  if (!fs::exists(bin)) {
-    WARN("facebooth not built (" << bin << "); CLI check skipped");
-    return;
-  }
+  // test_media depends on facebooth (tests/media/CMakeLists.txt): a missing binary is a failure.
+  REQUIRE(fs::exists(bin));
   const std::string f = shared_clips().front();
   const RunResult r = run(quote(bin) + " probe --json " + quote(f));
   REQUIRE(r.status == 0);
