@@ -39,7 +39,8 @@ endif()
 if(FACEBOOTH_SANITIZE STREQUAL "thread")
   # Every program links the TSan runtime; only the code that makes threads is
   # instrumented (FACEBOOTH_TSAN_TARGETS, at the end): capture/ (LED, triggers),
-  # the daemon (recorder and its tracker queue, status, watchdog, server),
+  # the daemon (recorder and its tracker queue, status, watchdog, server, the
+  # kiosk's live composite preview),
   # faceboothd, replay (its decoding thread and two workers) and the tests.
   # The other pipeline libraries make no threads and are compiled as in a
   # normal build (ccache hits), like the system libraries.
@@ -108,7 +109,7 @@ add_subdirectory(tests)
 
 if(FACEBOOTH_SANITIZE STREQUAL "thread")
   set(FACEBOOTH_TSAN_TARGETS fb_capture fb_daemon faceboothd fb_catch_main test_capture test_daemon
-    test_daemon_security fb_replay test_replay)
+    test_daemon_security test_kiosk fb_replay test_replay)
   foreach(t ${FACEBOOTH_TSAN_TARGETS})
     if(TARGET ${t})
       target_compile_options(${t} PRIVATE ${FACEBOOTH_TSAN_OPTIONS})
