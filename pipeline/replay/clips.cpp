@@ -60,7 +60,11 @@ ClipTiming clip_timing(const TrackedClip& clip) {
   const VideoInfo info = probe(clip.video);
   ClipTiming c;
   const std::vector<int64_t>& tp = clip.track.pts_us;
-  bool track_times = !info.variable_frame_rate && !tp.empty() && tp.size() == clip.track.frames.size();
+  // The track's own times stand in for a pass over the stream only when the
+  // container's frame count agrees with the track's; otherwise the pass below
+  // counts the frames, and a track that does not fit its clip is refused.
+  bool track_times = !info.variable_frame_rate && !tp.empty() && tp.size() == clip.track.frames.size() &&
+                     info.frame_count == static_cast<int64_t>(clip.track.frames.size());
   for (size_t k = 1; track_times && k < tp.size(); ++k) track_times = tp[k] > tp[k - 1];
   if (!clip.frames.empty()) {
     for (const Frame& f : clip.frames) c.pts_us.push_back(f.pts_us);
