@@ -449,7 +449,15 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   const int flicker_step = 2;  // flicker on half-size frames: a quarter of the optical-flow cost
   FlickerMeter flicker;         // streamed: no output frame is kept; only when asked for (an optical flow a frame)
   std::vector<uint8_t> blend_source(T);
-  for (size_t k = 0; k < T; ++k) blend_source[k] = tracked(pairs[k]) && (!seam_method || kept[k].image.empty());
+  auto debug_drawn = [&](size_t k) {
+    return !o.debug_dir.empty() &&
+           (o.debug_frames.empty() ? k % std::max<size_t>(1, T / 6) == 0
+                                   : std::find(o.debug_frames.begin(), o.debug_frames.end(), static_cast<int>(k)) !=
+                                         o.debug_frames.end());
+  };
+  // The source frame is decoded again where the alignment was not kept, and for a debug frame (seam_source_N.png).
+  for (size_t k = 0; k < T; ++k)
+    blend_source[k] = tracked(pairs[k]) && (!seam_method || kept[k].image.empty() || debug_drawn(k));
   // Only frames past the kept alignments' budget (and the classic swap) need their source frame again.
   double psnr_sum = 0;
   int psnr_n = 0;
@@ -493,7 +501,8 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
           region = landmark_hull_mask(size, tl);
         } else {
           const Clock::time_point ta = Clock::now();
-          AlignedFrame a = kept[k].image.empty() ? align_pair(pairs[k], fp.source)
+          // (a debug frame is aligned again: a kept alignment has no source_xy for seam_source_N.png)
+          AlignedFrame a = kept[k].image.empty() || debug_drawn(k) ? align_pair(pairs[k], fp.source)
                                                  : restore_aligned(kept[k], size, xy[k], visible[k]);
           kept[k] = KeptAligned{};  // used once
           const double da = seconds_since(ta);
@@ -517,11 +526,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
           out = b.image;
           region = b.region;
           r.uncovered = cv::countNonZero(region & (a.coverage == 0));
-          const bool drawn = o.debug_frames.empty()
-                                 ? k % std::max<size_t>(1, T / 6) == 0
-                                 : std::find(o.debug_frames.begin(), o.debug_frames.end(), static_cast<int>(k)) !=
-                                       o.debug_frames.end();
-          if (!o.debug_dir.empty() && drawn) {
+          if (debug_drawn(k)) {
             const std::string n = std::to_string(k);
             write_png(o.debug_dir, "seam_" + n + ".png",
                       draw_seam(timg, topo, a.target_xy, problem.active[k], labels.source[k], problem.source_hard[k]));
@@ -529,7 +534,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
             write_png(o.debug_dir, "pasted_" + n + ".png", preview_frame(timg, a, topo, mask, false));
             {  // the same seam over the source frame (its vertices where the texture was read), with its landmarks
               const size_t sk = static_cast<size_t>(pairs[k].source);
-              cv::Mat s = draw_seam(source.frames[sk].image, topo, a.source_xy, problem.active[k], labels.source[k],
+              cv::Mat s = draw_seam(fp.source, topo, a.source_xy, problem.active[k], labels.source[k],
                                     problem.source_hard[k]);
               for (const cv::Point2f& p : source.track.frames[sk].landmarks.pt)
                 cv::circle(s, p, 2, cv::Scalar(255, 255, 0), cv::FILLED, cv::LINE_AA);

@@ -69,6 +69,15 @@ TEST_CASE("self-replacement reproduces the target inside the face (PSNR >= 40 dB
   CHECK(r.frames == static_cast<int64_t>(q.images.size()));
   CHECK(r.metrics.at("psnr_face") >= 40.0);
   for (size_t k = 0; k < r.retime.map.size(); ++k) CHECK(r.retime.map[k] == static_cast<int>(k));
+  // With debug PNGs of two frames (their alignment not kept but redone, the
+  // source frame decoded again for seam_source_N.png): the same result.
+  o.debug_dir = tmp("self_debug");
+  o.debug_frames = {0, 10};
+  const ReplayResult d = replay(src, tgt, tmp("self_out_debug.mp4"), o, model());
+  CHECK(d.metrics.at("psnr_face") == r.metrics.at("psnr_face"));
+  CHECK(d.metrics.at("flicker") == r.metrics.at("flicker"));
+  for (const char* f : {"seam_", "seam_source_", "pasted_", "aligned_", "membrane_", "valid_", "result_"})
+    for (const char* n : {"0", "10"}) CHECK(fs::exists(o.debug_dir + "/" + f + n + ".png"));
 }
 
 TEST_CASE("a second take: the temporal seam against mask-boundary and per-frame seams, and the classic swap") {
