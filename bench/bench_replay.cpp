@@ -12,7 +12,9 @@
 //   cpu_s:     the measured process's CPU seconds over the same span (all threads)
 //   peak_rss_mb: the measured process's (the inputs and the prepared target
 //              are made in another child before it)
-//   bench_replay [--variants 640x480:10,1280x720:10,...] [SOURCE_CLIP TARGET_CLIP]
+//   bench_replay [--variants 640x480:10,1280x720:10,...] [--keep] [SOURCE_CLIP TARGET_CLIP]
+//   (--keep: leave each variant's folder — source.mp4, target.mp4, prepared/,
+//   out.mp4 — in the temporary directory and print its path, for profiling)
 //   (default: 640x480:5, 640x480:10, 640x480:20, 1280x720:5, 1280x720:10, 1280x720:20)
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -183,7 +185,12 @@ int main(int argc, char** argv) try {
   const std::string shared = FACEBOOTH_BENCH_SHARED;
   std::vector<Variant> variants;
   std::vector<std::string> clips;
+  bool keep = false;
   for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--keep")) {
+      keep = true;
+      continue;
+    }
     if (!std::strcmp(argv[i], "--variants") && i + 1 < argc) {
       std::stringstream list(argv[++i]);
       for (std::string item; std::getline(list, item, ',');) variants.push_back(parse_variant(item));
@@ -208,7 +215,10 @@ int main(int argc, char** argv) try {
     const bool ok = in_child(v.name(), [&] { return make_variant(v, dir, src_clip, tgt_clip); }) &&
                     in_child(v.name(), [&] { return run_variant(v, dir); });
     if (!ok) ++failed;
-    fs::remove_all(dir);
+    if (keep)
+      std::fprintf(stderr, "bench_replay: %s: kept %s\n", v.name().c_str(), dir.c_str());
+    else
+      fs::remove_all(dir);
   }
   return failed ? 1 : 0;
 } catch (const std::exception& e) {

@@ -1,5 +1,8 @@
 // `facebooth prepare`, `replay`, `align` and `eval`: the pipeline of
 // pipeline/replay from the command line (the daemon calls the same replay()).
+#include <malloc.h>
+
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -85,10 +88,16 @@ void run_replay(const ReplayArgs& a) {
   // The clips are probed before the (slow) predictor load: a bad file fails at once.
   (void)probe(a.source);
   if (!fs::is_directory(a.target)) (void)probe(a.target);
-  const LandmarkDetector detector(a.c.predictor);
   auto tt = std::chrono::steady_clock::now();
-  TrackedClip target = load_target(a.target, model, detector, a.c.quiet);
-  TrackedClip source = load_source(a.source, model, detector, nullptr, a.c.quiet);
+  TrackedClip target, source;
+  {
+    const LandmarkDetector detector(a.c.predictor);
+    target = load_target(a.target, model, detector, a.c.quiet);
+    source = load_source(a.source, model, detector, nullptr, a.c.quiet);
+  }
+  // replay() needs no landmark detector: dlib's predictor (~95 MB) goes back
+  // to the system before it, not after (issue 13: peak RSS).
+  malloc_trim(0);
   const double track_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tt).count();
   json out;
   auto one = [&](BlendMethod m, const std::string& path) {

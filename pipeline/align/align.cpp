@@ -48,14 +48,13 @@ float depth_tolerance(const Eigen::Matrix3Xf& screen) {
 // The farthest z-buffer value among the 2r × 2r pixels around (x, y) (r = 1:
 // the bilinear footprint): a point is hidden only if something nearer covers
 // all of them, which keeps silhouettes from flickering. Off the image: +inf.
-float far_depth(const cv::Mat& depth, float x, float y, int r) {
+float far_depth(const raster::ZBuffer& z, cv::Size image, float x, float y, int r) {
   const int cx = static_cast<int>(std::floor(x)), cy = static_cast<int>(std::floor(y));
+  if (cx - r + 1 < 0 || cy - r + 1 < 0 || cx + r >= image.width || cy + r >= image.height)
+    return std::numeric_limits<float>::infinity();
   float far = -std::numeric_limits<float>::infinity();
   for (int yy = cy - r + 1; yy <= cy + r; ++yy)
-    for (int xx = cx - r + 1; xx <= cx + r; ++xx) {
-      if (xx < 0 || yy < 0 || xx >= depth.cols || yy >= depth.rows) return std::numeric_limits<float>::infinity();
-      far = std::max(far, depth.at<float>(yy, xx));
-    }
+    for (int xx = cx - r + 1; xx <= cx + r; ++xx) far = std::max(far, z.depth_at(xx, yy));
   return far;
 }
 
@@ -102,25 +101,21 @@ AlignedFrame align_frame(const Topology& topo, const Eigen::VectorXf& source_fac
   AlignedFrame out;
   out.coverage = cv::Mat::zeros(target_size, CV_8U);
   out.image = cv::Mat::zeros(target_size, CV_8UC3);
+  out.box = zt.box;  // only the target z-buffer's pixels can be covered
   const float max_u = static_cast<float>(source_image.cols - 1), max_v = static_cast<float>(source_image.rows - 1);
-  // Only the face's bounding box can be covered.
-  const Eigen::Vector3f lo = tgt.rowwise().minCoeff(), hi = tgt.rowwise().maxCoeff();
-  const int bx0 = std::clamp(static_cast<int>(std::floor(lo.x())), 0, target_size.width);
-  const int bx1 = std::clamp(static_cast<int>(std::ceil(hi.x())) + 1, 0, target_size.width);
-  const int by0 = std::clamp(static_cast<int>(std::floor(lo.y())), 0, target_size.height);
-  const int by1 = std::clamp(static_cast<int>(std::ceil(hi.y())) + 1, 0, target_size.height);
-  for (int y = by0; y < by1; ++y) {
-    const int32_t* tp = zt.tri.ptr<int32_t>(y);
-    const cv::Vec2f* bp = zt.bary.ptr<cv::Vec2f>(y);
+  for (int y = zt.box.y; y < zt.box.y + zt.box.height; ++y) {
+    const int32_t* tp = zt.tri.ptr<int32_t>(y - zt.box.y);  // index x − box.x
+    const cv::Vec2f* bp = zt.bary.ptr<cv::Vec2f>(y - zt.box.y);
     cv::Vec3b* ip = out.image.ptr<cv::Vec3b>(y);
     uint8_t* cp = out.coverage.ptr<uint8_t>(y);
-    for (int x = bx0; x < bx1; ++x) {
-      if (tp[x] < 0 || !source_front[static_cast<size_t>(tp[x])]) continue;
-      const auto& tri = topo.triangles[static_cast<size_t>(tp[x])];
-      const float b1 = bp[x][0], b2 = bp[x][1], b0 = 1 - b1 - b2;
+    for (int x = zt.box.x; x < zt.box.x + zt.box.width; ++x) {
+      const int i = x - zt.box.x;
+      if (tp[i] < 0 || !source_front[static_cast<size_t>(tp[i])]) continue;
+      const auto& tri = topo.triangles[static_cast<size_t>(tp[i])];
+      const float b1 = bp[i][0], b2 = bp[i][1], b0 = 1 - b1 - b2;
       const Eigen::Vector3f s = b0 * src.col(tri[0]) + b1 * src.col(tri[1]) + b2 * src.col(tri[2]);
       if (!(s.x() >= 0 && s.y() >= 0 && s.x() <= max_u && s.y() <= max_v)) continue;
-      if (s.z() > far_depth(zs.depth, s.x(), s.y(), 1) + tol_s) continue;  // hidden in the source frame
+      if (s.z() > far_depth(zs, source_image.size(), s.x(), s.y(), 1) + tol_s) continue;  // hidden in the source frame
       ip[x] = bilinear(source_image, s.x(), s.y());
       cp[x] = 255;
     }
@@ -136,7 +131,7 @@ AlignedFrame align_frame(const Topology& topo, const Eigen::VectorXf& source_fac
   const float max_x = static_cast<float>(target_size.width - 1), max_y = static_cast<float>(target_size.height - 1);
   for (int v = 0; v < k; ++v)
     if (on_front[static_cast<size_t>(v)] && tgt(0, v) >= 0 && tgt(1, v) >= 0 && tgt(0, v) <= max_x && tgt(1, v) <= max_y)
-      out.visible[static_cast<size_t>(v)] = tgt(2, v) <= far_depth(zt.depth, tgt(0, v), tgt(1, v), 2) + tol_t;
+      out.visible[static_cast<size_t>(v)] = tgt(2, v) <= far_depth(zt, target_size, tgt(0, v), tgt(1, v), 2) + tol_t;
   return out;
 }
 

@@ -54,6 +54,7 @@ struct AlignOptions {
 struct AlignedFrame {
   cv::Mat image;                 // CV_8UC3, target size: the source face rendered in the target pose, black elsewhere
   cv::Mat coverage;              // CV_8U, 255 where a visible source triangle was drawn
+  cv::Rect box;                  // image and coverage are 0 outside this rectangle (it may be larger than what was drawn)
   Eigen::Matrix2Xf target_xy;    // 2 × K: every vertex of f_S in the target pose (Eq. 5), pixels
   Eigen::Matrix2Xf source_xy;    // 2 × K: every vertex of f_S in the source pose (the texture coordinates), pixels
   std::vector<uint8_t> visible;  // K: 1 = inside the frame, on a target-front-facing triangle, passes the depth test

@@ -9,28 +9,47 @@
 namespace facebooth::raster {
 
 ZBuffer rasterise(const std::vector<std::array<int32_t, 3>>& triangles, const Eigen::Matrix3Xf& screen, cv::Size size) {
-  ZBuffer z;
-  z.depth.create(size, CV_32F);
-  z.depth.setTo(std::numeric_limits<float>::infinity());
-  z.tri.create(size, CV_32S);
-  z.tri.setTo(-1);
-  z.bary.create(size, CV_32FC2);  // only read where tri ≥ 0
-  for (size_t t = 0; t < triangles.size(); ++t) {
-    const Eigen::Vector3f a = screen.col(triangles[t][0]), b = screen.col(triangles[t][1]), c = screen.col(triangles[t][2]);
-    // Twice the signed area; front-facing triangles have area2 < 0.
-    const float area2 = (b.x() - a.x()) * (c.y() - a.y()) - (b.y() - a.y()) * (c.x() - a.x());
-    if (!(area2 < -1e-9f)) continue;  // back-facing, degenerate or NaN
+  // Twice the signed area; front-facing triangles have area2 < 0.
+  auto area2 = [](const Eigen::Vector3f& a, const Eigen::Vector3f& b, const Eigen::Vector3f& c) {
+    return (b.x() - a.x()) * (c.y() - a.y()) - (b.y() - a.y()) * (c.x() - a.x());
+  };
+  // The pixels a triangle may cover: its bounding box's pixel centres, clipped to the image.
+  auto pixels = [&](const Eigen::Vector3f& a, const Eigen::Vector3f& b, const Eigen::Vector3f& c) {
     const int x0 = std::max(0, static_cast<int>(std::ceil(std::min({a.x(), b.x(), c.x()}))));
     const int x1 = std::min(size.width - 1, static_cast<int>(std::floor(std::max({a.x(), b.x(), c.x()}))));
     const int y0 = std::max(0, static_cast<int>(std::ceil(std::min({a.y(), b.y(), c.y()}))));
     const int y1 = std::min(size.height - 1, static_cast<int>(std::floor(std::max({a.y(), b.y(), c.y()}))));
-    const float inv = 1.0f / area2;
-    for (int y = y0; y <= y1; ++y) {
-      float* dp = z.depth.ptr<float>(y);
-      int32_t* tp = z.tri.ptr<int32_t>(y);
-      cv::Vec2f* bp = z.bary.ptr<cv::Vec2f>(y);
+    return cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);  // empty when x1 < x0 or y1 < y0
+  };
+  ZBuffer z;
+  int bx0 = size.width, by0 = size.height, bx1 = 0, by1 = 0;  // the union, exclusive ends
+  for (const auto& t : triangles) {
+    const Eigen::Vector3f a = screen.col(t[0]), b = screen.col(t[1]), c = screen.col(t[2]);
+    if (!(area2(a, b, c) < -1e-9f)) continue;  // back-facing, degenerate or NaN
+    const cv::Rect r = pixels(a, b, c);
+    if (r.width <= 0 || r.height <= 0) continue;
+    bx0 = std::min(bx0, r.x), by0 = std::min(by0, r.y);
+    bx1 = std::max(bx1, r.x + r.width), by1 = std::max(by1, r.y + r.height);
+  }
+  z.box = bx1 > bx0 && by1 > by0 ? cv::Rect(bx0, by0, bx1 - bx0, by1 - by0) : cv::Rect();
+  z.depth.create(z.box.size(), CV_32F);
+  z.depth.setTo(std::numeric_limits<float>::infinity());
+  z.tri.create(z.box.size(), CV_32S);
+  z.tri.setTo(-1);
+  z.bary.create(z.box.size(), CV_32FC2);  // only read where tri ≥ 0
+  if (z.box.empty()) return z;
+  for (size_t t = 0; t < triangles.size(); ++t) {
+    const Eigen::Vector3f a = screen.col(triangles[t][0]), b = screen.col(triangles[t][1]), c = screen.col(triangles[t][2]);
+    const float a2 = area2(a, b, c);
+    if (!(a2 < -1e-9f)) continue;
+    const cv::Rect r = pixels(a, b, c);
+    const float inv = 1.0f / a2;
+    for (int y = r.y; y < r.y + r.height; ++y) {
+      float* dp = z.depth.ptr<float>(y - z.box.y);  // index x − box.x
+      int32_t* tp = z.tri.ptr<int32_t>(y - z.box.y);
+      cv::Vec2f* bp = z.bary.ptr<cv::Vec2f>(y - z.box.y);
       const float py = static_cast<float>(y);
-      for (int x = x0; x <= x1; ++x) {
+      for (int x = r.x; x < r.x + r.width; ++x) {
         const float px = static_cast<float>(x);
         // b1 weighs vertex b: area of (a, p, c) over area of (a, b, c); likewise b2.
         const float b1 = ((px - a.x()) * (c.y() - a.y()) - (py - a.y()) * (c.x() - a.x())) * inv;
@@ -39,10 +58,11 @@ ZBuffer rasterise(const std::vector<std::array<int32_t, 3>>& triangles, const Ei
         constexpr float kEdge = -1e-5f;  // edges inclusive, so shared edges leave no cracks
         if (b0 < kEdge || b1 < kEdge || b2 < kEdge) continue;
         const float d = b0 * a.z() + b1 * b.z() + b2 * c.z();
-        if (d < dp[x]) {
-          dp[x] = d;
-          tp[x] = static_cast<int32_t>(t);
-          bp[x] = cv::Vec2f(b1, b2);
+        const int i = x - z.box.x;
+        if (d < dp[i]) {
+          dp[i] = d;
+          tp[i] = static_cast<int32_t>(t);
+          bp[i] = cv::Vec2f(b1, b2);
         }
       }
     }

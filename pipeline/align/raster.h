@@ -13,13 +13,19 @@
 //   triangle whose outside faces the camera has a negative 2D cross product)
 //   or degenerate are skipped. For every pixel centre inside (edges
 //   inclusive) a front-facing triangle, the nearest triangle wins.
-// Guarantees: depth = +inf and tri = −1 where nothing is drawn; elsewhere
-//   bary holds (b1, b2) of the winning triangle (b0 = 1 − b1 − b2).
-// Cost: O(Σ bounding-box area of the triangles).
+// Guarantees: the buffers cover only `box`, the bounding box of the
+//   front-facing triangles clipped to the image (empty when none is drawn);
+//   triangle()/depth_at() answer for any pixel of the image, −1 and +inf
+//   outside box or where nothing is drawn; inside, bary holds (b1, b2) of the
+//   winning triangle (b0 = 1 − b1 − b2).
+// Cost: O(box area + Σ bounding-box area of the triangles): nothing is
+//   allocated or cleared for the rest of the frame (a face fills a fraction
+//   of a 720p frame; a full-frame buffer cost more than the drawing).
 #pragma once
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include <Eigen/Core>
@@ -28,9 +34,17 @@
 namespace facebooth::raster {
 
 struct ZBuffer {
-  cv::Mat depth;  // CV_32F
+  cv::Rect box;   // the image pixels the buffers below cover (row y of a buffer is image row box.y + y)
+  cv::Mat depth;  // CV_32F, box-sized
   cv::Mat tri;    // CV_32S, triangle index or −1
   cv::Mat bary;   // CV_32FC2, (b1, b2); undefined where tri = −1
+  // At image pixel (x, y): the winning triangle (−1: none) and its depth (+inf: none).
+  int triangle(int x, int y) const {
+    return box.contains({x, y}) ? tri.at<int32_t>(y - box.y, x - box.x) : -1;
+  }
+  float depth_at(int x, int y) const {
+    return box.contains({x, y}) ? depth.at<float>(y - box.y, x - box.x) : std::numeric_limits<float>::infinity();
+  }
 };
 
 // True when the triangle (a, b, c) faces the camera (negative 2D cross product).

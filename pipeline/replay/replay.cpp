@@ -66,12 +66,12 @@ struct KeptAligned {
   cv::Mat image, coverage;  // the box's pixels; outside it both are 0
 };
 KeptAligned keep_aligned(const AlignedFrame& a) {
-  cv::Mat drawn = a.coverage.clone();
-  std::vector<cv::Mat> ch;
-  cv::split(a.image, ch);
-  for (const cv::Mat& c : ch) drawn |= c;
+  // Drawn pixels have coverage 255 (the image is 0 wherever coverage is), all inside a.box.
+  const cv::Rect in_box = a.box & cv::Rect(0, 0, a.coverage.cols, a.coverage.rows);
   KeptAligned k;
-  k.box = cv::boundingRect(drawn);
+  if (in_box.area() == 0) return k;
+  const cv::Rect drawn = cv::boundingRect(a.coverage(in_box));
+  k.box = drawn + in_box.tl();
   if (k.box.area() > 0) {
     k.image = a.image(k.box).clone();
     k.coverage = a.coverage(k.box).clone();
@@ -88,6 +88,7 @@ AlignedFrame restore_aligned(const KeptAligned& k, cv::Size size, const Eigen::M
     k.image.copyTo(a.image(k.box));
     k.coverage.copyTo(a.coverage(k.box));
   }
+  a.box = k.box;
   a.target_xy = xy;
   a.visible = visible;
   return a;

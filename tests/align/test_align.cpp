@@ -50,10 +50,10 @@ Drawn draw(const Topology& topo, const Eigen::VectorXf& f, const Pose& p, cv::Si
   Drawn d{cv::Mat(size, CV_8UC3, cv::Scalar(30, 60, 90)), cv::Mat::zeros(size, CV_8U)};
   for (int y = 0; y < size.height; ++y)
     for (int x = 0; x < size.width; ++x) {
-      const int t = z.tri.at<int32_t>(y, x);
+      const int t = z.triangle(x, y);
       if (t < 0) continue;
       const auto& tri = topo.triangles[static_cast<size_t>(t)];
-      const cv::Vec2f b = z.bary.at<cv::Vec2f>(y, x);
+      const cv::Vec2f b = z.bary.at<cv::Vec2f>(y - z.box.y, x - z.box.x);
       const Eigen::Vector3f X = (1 - b[0] - b[1]) * f.segment<3>(3 * tri[0]) + b[0] * f.segment<3>(3 * tri[1]) +
                                 b[1] * f.segment<3>(3 * tri[2]);
       d.image.at<cv::Vec3b>(y, x) = texture(X);
@@ -115,8 +115,9 @@ TEST_CASE("rasteriser: the nearest front-facing triangle wins, as a per-pixel br
         }
         if (margin < 1e-3f) continue;  // on an edge: either answer is right
         drawn += best >= 0;
-        REQUIRE(z.tri.at<int32_t>(y, x) == best);
-        if (best >= 0) REQUIRE(z.depth.at<float>(y, x) == Approx(best_z).margin(1e-3));
+        REQUIRE(z.triangle(x, y) == best);
+        if (best >= 0) REQUIRE(z.depth_at(x, y) == Approx(best_z).margin(1e-3));
+        if (best < 0) REQUIRE(z.depth_at(x, y) == std::numeric_limits<float>::infinity());
       }
     CHECK(drawn > 0);
   }
