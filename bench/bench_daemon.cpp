@@ -2,12 +2,14 @@
 // A 10 s 640x480 take (fake camera playing a generated fixture in real time,
 // tracked on the fly by the daemon's recorder) into a prepared 10 s target,
 // through Daemon::take_now() — the same path a button press takes.
-// Prints JSON lines; the target is <= 5 s (issue 7).
+// Prints JSON lines with the load average (1 min) before and after the take;
+// the target is <= 3 s (issue 13; issue 7 asked for <= 5 s).
 //   bench_daemon [--frames N] [--width W] [--height H]
 #include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <string>
 #include <thread>
 #include <unistd.h>
@@ -25,6 +27,15 @@
 
 using namespace facebooth;
 namespace fs = std::filesystem;
+
+namespace {
+double load_1min() {
+  std::ifstream in("/proc/loadavg");
+  double l = -1;
+  in >> l;
+  return l;
+}
+}  // namespace
 
 int main(int argc, char** argv) {
   int frames = 300, width = 640, height = 480;
@@ -48,7 +59,9 @@ int main(int argc, char** argv) {
             "\"\n[replay]\naudio = \"none\"\n",
         "bench.toml");
     daemon::Daemon d(cfg);
+    const double load_before = load_1min();
     const daemon::Job job = d.take_now();
+    const double load_after = load_1min();
     if (job.state != daemon::Job::State::Done) {
       std::fprintf(stderr, "bench_daemon: take failed: %s\n", job.error.c_str());
       return 1;
@@ -58,7 +71,9 @@ int main(int argc, char** argv) {
                               {"metric", "take_end_to_result_s"},
                               {"value", job.processing_s},
                               {"unit", "s"},
-                              {"target_s", 5.0},
+                              {"target_s", 3.0},  // issue 13
+                              {"load_1min_before", load_before},
+                              {"load_1min_after", load_after},
                               {"take_frames", job.frames},
                               {"tracked_live", job.tracked_live},
                               {"output_frames", out.frame_count},

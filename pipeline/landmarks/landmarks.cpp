@@ -18,7 +18,11 @@ namespace facebooth {
 
 struct LandmarkDetector::Impl {
   std::shared_ptr<const dlib::shape_predictor> predictor;  // immutable, shared by clones
-  dlib::frontal_face_detector detector = dlib::get_frontal_face_detector();
+  // dlib builds its HOG detector by decoding a compressed string (~0.3 s);
+  // clones copy the decoded one (microseconds). The copy is each clone's own:
+  // dlib's detector keeps scratch buffers, so one is not shared across threads.
+  std::shared_ptr<const dlib::frontal_face_detector> decoded;
+  dlib::frontal_face_detector detector;
 };
 
 namespace {
@@ -88,6 +92,8 @@ LandmarkDetector::LandmarkDetector(const std::string& predictor_path) : impl_(st
     throw Error(predictor_path, "shape predictor has " + std::to_string(sp->num_parts()) +
                                     " parts, expected 68 (iBUG)");
   impl_->predictor = std::move(sp);
+  impl_->decoded = std::make_shared<const dlib::frontal_face_detector>(dlib::get_frontal_face_detector());
+  impl_->detector = *impl_->decoded;
 }
 
 LandmarkDetector::LandmarkDetector(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -98,6 +104,8 @@ LandmarkDetector& LandmarkDetector::operator=(LandmarkDetector&&) noexcept = def
 LandmarkDetector LandmarkDetector::clone() const {
   auto impl = std::make_unique<Impl>();
   impl->predictor = impl_->predictor;
+  impl->decoded = impl_->decoded;
+  impl->detector = *impl->decoded;
   return LandmarkDetector(std::move(impl));
 }
 

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <functional>
 #include <map>
+#include <thread>
 
 #include "pipeline/common/error.h"
 #include "pipeline/common/progress.h"
@@ -13,6 +14,9 @@
 namespace facebooth {
 
 using namespace track_detail;
+
+// track_video tracks the two halves of a video on two threads when each has at least this many frames.
+constexpr int64_t kMinHalfFrames = 30;
 
 namespace {
 
@@ -35,32 +39,43 @@ void smooth_run(std::vector<FitResult>& fits, size_t begin, size_t end, const Tr
 
 namespace {
 
-// The offline tracker over frames that `next` hands over one at a time, in
-// order: only the on-the-fly pass sees pixels (its markers are kept), so no
-// frame is held after it is tracked.
-Track track_stream(const std::function<bool(Frame&)>& next, double fps, const FaceModel& model,
-                   const LandmarkDetector& detector, const TrackOptions& options,
-                   const std::vector<Keyframe>& keyframes, Progress* progress) {
-  std::map<int, const Keyframe*> keys;
-  for (const Keyframe& k : keyframes) keys[k.frame] = &k;
-  // 1. On the fly, keeping every frame's markers.
+// The on-the-fly pass over frames that `next` hands over one at a time, in
+// order, keeping every frame's markers: only this pass sees pixels, so no
+// frame is held after it is tracked. `first`: the index of the first frame
+// handed over (key frames are looked up by index in the whole video).
+struct OnlinePass {
+  Track track;
+  std::vector<FrameMarkers> markers;
+};
+OnlinePass online_pass(const std::function<bool(Frame&)>& next, const FaceModel& model, const LandmarkDetector& detector,
+                       const TrackOptions& options, const std::map<int, const Keyframe*>& keys, size_t first,
+                       Progress* progress) {
   OnlineTracker online(model, detector.clone(), options);
   online.keep_markers(true);
-  size_t T = 0;
   Frame f;
-  for (; next(f); ++T) {
-    const auto it = keys.find(static_cast<int>(T));
+  for (size_t t = first; next(f); ++t) {
+    const auto it = keys.find(static_cast<int>(t));
     online.push(f, it != keys.end() ? &it->second->landmarks : nullptr);
     if (progress) progress->advance();
   }
+  return {online.track(), online.markers()};
+}
+
+// Steps 2–4 of the offline tracker (identity over the whole sequence, refits,
+// key frames, zero-lag smoothing) on the on-the-fly pass's result.
+Track finish_offline(OnlinePass pass, double fps, const FaceModel& model, const TrackOptions& options,
+                     const std::vector<Keyframe>& keyframes) {
+  std::map<int, const Keyframe*> keys;
+  for (const Keyframe& k : keyframes) keys[k.frame] = &k;
+  const size_t T = pass.track.frames.size();
   for (const Keyframe& k : keyframes) {
     if (k.frame < 0 || static_cast<size_t>(k.frame) >= T)
       throw Error("keyframes", "frame " + std::to_string(k.frame) + " is outside the video (0.." +
                                    std::to_string(static_cast<int64_t>(T) - 1) + ")");
   }
-  Track track = online.track();
+  Track track = std::move(pass.track);
   if (fps > 0) track.fps = fps;
-  std::vector<FrameMarkers> markers = online.markers();
+  std::vector<FrameMarkers> markers = std::move(pass.markers);
   const JawContour contour(model);
   std::vector<double> iod(T, 1.0);
   std::vector<char> tracked(T, 0);
@@ -164,6 +179,27 @@ Track track_stream(const std::function<bool(Frame&)>& next, double fps, const Fa
   return track;
 }
 
+// The offline tracker over frames handed over in order by `next`.
+Track track_stream(const std::function<bool(Frame&)>& next, double fps, const FaceModel& model,
+                   const LandmarkDetector& detector, const TrackOptions& options,
+                   const std::vector<Keyframe>& keyframes, Progress* progress) {
+  std::map<int, const Keyframe*> keys;
+  for (const Keyframe& k : keyframes) keys[k.frame] = &k;
+  return finish_offline(online_pass(next, model, detector, options, keys, 0, progress), fps, model, options, keyframes);
+}
+
+// Two on-the-fly passes joined at frame `split`: the earlier's frames then the
+// later's (its own tracker: it starts by detecting the face, as after a lost
+// frame). The first pass's identity starts the whole sequence's re-estimate.
+OnlinePass join(OnlinePass a, OnlinePass b) {
+  if (b.track.frames.empty()) return a;
+  a.track.frames.insert(a.track.frames.end(), b.track.frames.begin(), b.track.frames.end());
+  a.track.pts_us.insert(a.track.pts_us.end(), b.track.pts_us.begin(), b.track.pts_us.end());
+  a.markers.insert(a.markers.end(), std::make_move_iterator(b.markers.begin()), std::make_move_iterator(b.markers.end()));
+  if (a.track.identity.size() == 0) a.track.identity = b.track.identity, a.track.identity_offsets = b.track.identity_offsets;
+  return a;
+}
+
 }  // namespace
 
 Track track_frames(const std::vector<Frame>& frames, double fps, const FaceModel& model,
@@ -204,7 +240,46 @@ Track track_video(const std::string& video, const FaceModel& model, const Landma
     return true;
   };
   if (frames_out) frames_out->clear();
-  Track track = track_stream(next, info.fps, model, detector, options, keyframes, progress);
+  std::map<int, const Keyframe*> keys;
+  for (const Keyframe& k : keyframes) keys[k.frame] = &k;
+  // Both cores (issue 13): the second half is tracked at the same time by a
+  // tracker of its own, on a second reader that steps over the first half
+  // (decoded, not converted). The halves' trackers are independent; the
+  // identity, the refits and the smoothing below run over the whole joined
+  // sequence, so the join leaves no step. The container's frame count only
+  // balances the halves: each pass reads what is really there.
+  const int64_t split = info.frame_count / 2;
+  const bool halves = !frames_out && options.parallel && split >= kMinHalfFrames && std::thread::hardware_concurrency() >= 2;
+  OnlinePass later;
+  std::exception_ptr later_error;
+  std::thread second;
+  if (halves) {
+    second = std::thread([&] {
+      try {
+        VideoReader rb(video);
+        int64_t pts = 0, skipped = 0;
+        while (skipped < split && rb.skip(pts)) ++skipped;
+        if (skipped < split) return;  // fewer frames than the container says: the first pass reads them all
+        const auto next_b = [&](Frame& f) { return rb.read(f); };
+        later = online_pass(next_b, model, detector, options, keys, static_cast<size_t>(split), progress);
+      } catch (...) {
+        later_error = std::current_exception();
+      }
+    });
+  }
+  int64_t taken = 0;
+  const auto next_a = [&](Frame& f) { return (!halves || taken < split) && next(f) && (++taken, true); };
+  OnlinePass pass;
+  try {
+    pass = online_pass(next_a, model, detector, options, keys, 0, progress);
+  } catch (...) {
+    if (second.joinable()) second.join();
+    throw;
+  }
+  if (second.joinable()) second.join();
+  if (later_error) std::rethrow_exception(later_error);
+  Track track = finish_offline(halves ? join(std::move(pass), std::move(later)) : std::move(pass), info.fps, model,
+                               options, keyframes);
   track.video = video;
   return track;
 }

@@ -1,9 +1,13 @@
 // Tracking on the real clips of ../shared/media (registered only when it exists).
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+
+#include <Eigen/Geometry>
 
 #include "pipeline/media/media.h"
 #include "pipeline/track/track.h"
@@ -101,5 +105,53 @@ TEST_CASE("measure: static repeated frame", "[.measure3]") {
     const Track b = track_frames(frames, 30, model(), detector(), o);
     std::printf("offsets ridge %g: offline %.4f, offsets norm %.3f\n", off, b.mean_landmark_error_iod(),
                 b.identity_offsets.size() ? b.identity_offsets.norm() : 0.0);
+  }
+}
+
+TEST_CASE("the two halves tracked at once agree with one pass: pose within 2 % of the eye distance and 2 degrees") {
+  // d10 (448 frames) and vr_4 (199): the second half's tracker starts by
+  // detecting the face at the middle frame; the joined sequence is refitted
+  // and smoothed as one, so the tracks differ only by what a fresh detection
+  // changes in the markers. The bound is below the tracker's own landmark
+  // error (~2.5 % of the eye distance on these clips).
+  for (const char* clip : {"clip_lp_d10_woman_selfie_talking.mp4", "clip_vr_4_woman_bluebg_talking.mp4"}) {
+    TrackOptions one;
+    one.parallel = false;
+    const Track a = track_video(media(clip), model(), detector(), one);
+    const Track b = track_video(media(clip), model(), detector());  // parallel by default
+    REQUIRE(a.frames.size() == b.frames.size());
+    REQUIRE(a.frames.size() >= 190);
+    REQUIRE(a.pts_us == b.pts_us);
+    CHECK(a.tracked_count() == b.tracked_count());
+    double worst_t = 0, worst_deg = 0, mid_t = 0, sum_t = 0;
+    size_t worst_at = 0, n = 0;
+    const size_t mid = a.frames.size() / 2;
+    for (size_t t = 0; t < a.frames.size(); ++t) {
+      if (!a.frames[t].tracked || !b.frames[t].tracked) continue;
+      const auto& l = a.frames[t].landmarks.pt;
+      const double iod = cv::norm((l[36] + l[39]) * 0.5f - (l[42] + l[45]) * 0.5f);
+      const double dt = (a.frames[t].pose.t - b.frames[t].pose.t).norm() / iod;
+      sum_t += dt, ++n;
+      if (dt > worst_t) worst_at = t;
+      const Eigen::AngleAxisd d(a.frames[t].pose.R.transpose() * b.frames[t].pose.R);
+      worst_t = std::max(worst_t, dt);
+      worst_deg = std::max(worst_deg, d.angle() * 180 / M_PI);
+      if (t == mid) mid_t = dt;
+    }
+    // (Before the middle the on-the-fly passes are the same; the offline steps then differ a little everywhere.)
+    double first_half = 0;
+    for (size_t t = 0; t + 10 < mid; ++t)
+      if (a.frames[t].tracked) {
+        const auto& l = a.frames[t].landmarks.pt;
+        const double iod = cv::norm((l[36] + l[39]) * 0.5f - (l[42] + l[45]) * 0.5f);
+        first_half = std::max(first_half, (a.frames[t].pose.t - b.frames[t].pose.t).norm() / iod);
+      }
+    std::printf("%s: halves vs one pass: translation / eye distance mean %.4f, worst %.4f at frame %zu of %zu (%.3f at the "
+                "middle frame, %.3f before it), worst rotation %.3f deg, landmark error %.4f vs %.4f IOD\n",
+                clip, sum_t / static_cast<double>(std::max<size_t>(n, 1)), worst_t, worst_at, a.frames.size(), mid_t,
+                first_half, worst_deg, b.mean_landmark_error_iod(), a.mean_landmark_error_iod());
+    CHECK(worst_t <= 0.02);
+    CHECK(worst_deg <= 2.0);
+    CHECK(b.mean_landmark_error_iod() <= a.mean_landmark_error_iod() * 1.05 + 1e-4);
   }
 }
