@@ -102,10 +102,13 @@ cv::Mat valid_source(const AlignedFrame& aligned, int margin_px = 2);
 // A per-vertex field rasterised barycentrically across `triangles` at the
 // projected positions xy (pixel centres at integer coordinates; shared edges
 // are drawn by both triangles with the same values): `values` where `drawn`
-// is 255, 0 elsewhere; `box` bounds the drawn pixels. O(Σ triangle box area).
+// is 255, 0 elsewhere. Both cover only `box`, the bounding box of the drawn
+// triangles clipped to the frame (row y, column x of them is image pixel
+// (box.x + x, box.y + y)): nothing is allocated for the rest of the frame.
+// O(box area + Σ triangle box area).
 struct MeshField {
-  cv::Mat values;  // CV_32FC3
-  cv::Mat drawn;   // CV_8U
+  cv::Mat values;  // CV_32FC3, box-sized
+  cv::Mat drawn;   // CV_8U, box-sized
   cv::Rect box;
 };
 MeshField interpolate_on_mesh(const std::vector<std::array<int32_t, 3>>& triangles, const Eigen::Matrix2Xf& xy,

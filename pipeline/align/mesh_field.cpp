@@ -13,22 +13,36 @@ MeshField interpolate_on_mesh(const std::vector<std::array<int32_t, 3>>& triangl
   if (values.size() != static_cast<size_t>(xy.cols()))
     throw Error("mesh field", std::to_string(values.size()) + " values for " + std::to_string(xy.cols()) + " vertices");
   MeshField out;
-  out.values = cv::Mat::zeros(size, CV_32FC3);
-  out.drawn = cv::Mat::zeros(size, CV_8U);
   const int w = size.width, h = size.height;
   auto pos = [&](int32_t v) { return Eigen::Vector2d(xy(0, v), xy(1, v)); };
-  for (const auto& t : triangles) {
-    for (int32_t v : t)
-      if (v < 0 || v >= xy.cols()) throw Error("mesh field", "triangle vertex " + std::to_string(v) + " out of range");
-    const Eigen::Vector2d a = pos(t[0]), b = pos(t[1]), c = pos(t[2]);
-    const double area = (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();
-    if (std::abs(area) < 1e-12) continue;
+  // The pixel centres a triangle's bounding box holds, clipped to the frame (empty when none).
+  auto pixels = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
     const int x0 = std::max(0, static_cast<int>(std::ceil(std::min({a.x(), b.x(), c.x()}))));
     const int x1 = std::min(w - 1, static_cast<int>(std::floor(std::max({a.x(), b.x(), c.x()}))));
     const int y0 = std::max(0, static_cast<int>(std::ceil(std::min({a.y(), b.y(), c.y()}))));
     const int y1 = std::min(h - 1, static_cast<int>(std::floor(std::max({a.y(), b.y(), c.y()}))));
-    if (x0 > x1 || y0 > y1) continue;
-    out.box |= cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
+    return x0 > x1 || y0 > y1 ? cv::Rect() : cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
+  };
+  auto area2 = [](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
+    return (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();
+  };
+  for (const auto& t : triangles) {
+    for (int32_t v : t)
+      if (v < 0 || v >= xy.cols()) throw Error("mesh field", "triangle vertex " + std::to_string(v) + " out of range");
+    const Eigen::Vector2d a = pos(t[0]), b = pos(t[1]), c = pos(t[2]);
+    if (std::abs(area2(a, b, c)) < 1e-12) continue;
+    out.box |= pixels(a, b, c);
+  }
+  out.values = cv::Mat::zeros(out.box.size(), CV_32FC3);
+  out.drawn = cv::Mat::zeros(out.box.size(), CV_8U);
+  if (out.box.empty()) return out;
+  for (const auto& t : triangles) {
+    const Eigen::Vector2d a = pos(t[0]), b = pos(t[1]), c = pos(t[2]);
+    const double area = area2(a, b, c);
+    if (std::abs(area) < 1e-12) continue;
+    const cv::Rect r = pixels(a, b, c);
+    if (r.empty()) continue;
+    const int x0 = r.x, x1 = r.x + r.width - 1, y0 = r.y, y1 = r.y + r.height - 1;
     const cv::Vec3f ra = values[static_cast<size_t>(t[0])], rb = values[static_cast<size_t>(t[1])],
                     rc = values[static_cast<size_t>(t[2])];
     // Barycentric λ_i(x, y) = α_i(y) + β_i x; per row, the span where all three
@@ -46,13 +60,13 @@ MeshField interpolate_on_mesh(const std::vector<std::array<int32_t, 3>>& triangl
         else if (alpha[i] < kEdge) hi = lo - 1;
       }
       const int xs = static_cast<int>(std::ceil(lo)), xe = static_cast<int>(std::floor(hi));
-      auto* m = out.values.ptr<cv::Vec3f>(y);
-      auto* g = out.drawn.ptr<uint8_t>(y);
+      auto* m = out.values.ptr<cv::Vec3f>(y - out.box.y);  // index x − box.x
+      auto* g = out.drawn.ptr<uint8_t>(y - out.box.y);
       for (int x = xs; x <= xe; ++x) {
         const float l0 = static_cast<float>(alpha[0] + beta[0] * x), l1 = static_cast<float>(alpha[1] + beta[1] * x);
         const float l2 = static_cast<float>(alpha[2] + beta[2] * x);
-        m[x] = l0 * ra + l1 * rb + l2 * rc;
-        g[x] = 255;
+        m[x - out.box.x] = l0 * ra + l1 * rb + l2 * rc;
+        g[x - out.box.x] = 255;
       }
     }
   }

@@ -167,8 +167,13 @@ void smooth_membrane_in_time(std::vector<VertexMembrane>& frames, double sigma_f
 
 struct BlendOutput {
   cv::Mat image;     // CV_8UC3 composite
-  cv::Mat membrane;  // CV_32FC3 r(x) inside the region, 0 outside (debug, metrics)
-  cv::Mat region;    // CV_8U 255 where the composite may differ from the target
+  cv::Mat membrane;  // CV_32FC3 r(x) inside the region, 0 outside (debug, metrics); covers only `box`
+  cv::Rect box;      // membrane's pixels: row y, column x of it is image pixel (box.x + x, box.y + y); region is 0 outside
+  cv::Mat region;    // CV_8U 255 where the composite may differ from the target (frame-sized)
+  // r at image pixel (x, y): 0 outside box.
+  cv::Vec3f membrane_at(int x, int y) const {
+    return box.contains({x, y}) ? membrane.at<cv::Vec3f>(y - box.y, x - box.x) : cv::Vec3f(0, 0, 0);
+  }
   int seam_vertices = 0;    // vertices of the polygon the membrane was built on
   int region_vertices = 0;  // vertices r was computed at
 };

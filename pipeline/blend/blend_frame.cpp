@@ -300,7 +300,7 @@ BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
   const size_t k = static_cast<size_t>(in.xy.cols());
   BlendOutput out;
   out.image = in.target.clone();
-  out.membrane = cv::Mat::zeros(in.target.size(), CV_32FC3);
+  out.membrane = cv::Mat(0, 0, CV_32FC3);  // box-sized once the region is drawn
   out.region = cv::Mat::zeros(in.target.size(), CV_8U);
   std::vector<uint8_t> drawn = in.source_label;  // source-labelled and visible
   for (size_t v = 0; v < k; ++v) drawn[v] = drawn[v] && (in.visible.empty() || in.visible[v]);
@@ -323,16 +323,18 @@ BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
   // Rasterise r barycentrically; pixel centres at integer coordinates.
   const int w = in.target.cols, h = in.target.rows;
   MeshField field = interpolate_on_mesh(tris, in.xy, r, in.target.size());
+  const cv::Rect box = field.box;
   out.membrane = field.values;
-  out.region = field.drawn;
+  out.box = box;
+  if (box.empty()) return out;
+  cv::Mat region_box = out.region(box);
+  field.drawn.copyTo(region_box);
   if (!in.valid.empty()) {
     if (in.valid.size() != in.target.size() || in.valid.type() != CV_8U)
       throw Error("blend", "valid mask is not CV_8U of the target's size");
-    out.region &= in.valid;
-    out.membrane.setTo(cv::Scalar::all(0), out.region == 0);
+    region_box &= in.valid(box);
+    out.membrane.setTo(cv::Scalar::all(0), region_box == 0);
   }
-  const cv::Rect box = field.box;
-  if (box.empty()) return out;
 
   // Inward feather: α = min(1, dist / (feather + 1)), dist = 1 + the number of
   // 3×3 erosions a pixel survives (chessboard distance to the outside; for a
@@ -353,7 +355,9 @@ BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
   const float ramp = options.feather_px + 1;
   for (int y = roi.y; y < roi.y + roi.height; ++y) {
     const auto* g = out.region.ptr<uint8_t>(y);
-    const auto* m = out.membrane.ptr<cv::Vec3f>(y);
+    // The region lies inside box: a row of roi outside it has no region pixel.
+    if (y < box.y || y >= box.y + box.height) continue;
+    const auto* m = out.membrane.ptr<cv::Vec3f>(y - box.y);  // index x − box.x
     const auto* s = in.aligned_source.ptr<cv::Vec3b>(y);
     auto* o = out.image.ptr<cv::Vec3b>(y);
     const uint8_t* dr = rings > 0 ? dist.ptr<uint8_t>(y - roi.y) : nullptr;
@@ -366,23 +370,23 @@ BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
       cv::Vec3f blended;
       if (options.membrane == MembraneKind::Additive) {
         for (int c = 0; c < 3; ++c) {
-          const float sc = s[x][c], mc = m[x][c];
+          const float sc = s[x][c], mc = m[x - box.x][c];
           if (sc + mc > 255.0f && mc > 0) scale = std::min(scale, (255.0f - sc) / mc);
           if (sc + mc < 0.0f && mc < 0) scale = std::min(scale, -sc / mc);
         }
-        for (int c = 0; c < 3; ++c) blended[c] = static_cast<float>(s[x][c]) + scale * m[x][c];
+        for (int c = 0; c < 3; ++c) blended[c] = static_cast<float>(s[x][c]) + scale * m[x - box.x][c];
       } else {
         // (S + ε)·exp(r/L) − ε ≤ 255 ⇔ r ≤ L·ln((255 + ε)/(S + ε)); ≥ 0 always
         // holds for ε > 0 only when exp(r/L) ≥ ε/(S + ε).
         constexpr float eps = static_cast<float>(kRatioEpsilon), units = static_cast<float>(kRatioUnits);
         for (int c = 0; c < 3; ++c) {
-          const float sc = s[x][c] + eps, mc = m[x][c];
+          const float sc = s[x][c] + eps, mc = m[x - box.x][c];
           const float hi = units * std::log((255.0f + eps) / sc), lo = units * std::log(eps / sc);
           if (mc > hi && mc > 0) scale = std::min(scale, hi / mc);
           if (mc < lo && mc < 0) scale = std::min(scale, lo / mc);
         }
         for (int c = 0; c < 3; ++c)
-          blended[c] = (static_cast<float>(s[x][c]) + eps) * std::exp(scale * m[x][c] / units) - eps;
+          blended[c] = (static_cast<float>(s[x][c]) + eps) * std::exp(scale * m[x - box.x][c] / units) - eps;
       }
       for (int c = 0; c < 3; ++c) o[x][c] = cv::saturate_cast<uint8_t>(o[x][c] + alpha * (blended[c] - o[x][c]));
     }

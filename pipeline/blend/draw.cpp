@@ -11,15 +11,15 @@
 namespace facebooth {
 
 cv::Mat draw_membrane(const BlendOutput& out) {
-  if (out.image.empty() || out.membrane.size() != out.image.size() || out.region.size() != out.image.size())
+  if (out.image.empty() || out.membrane.size() != out.box.size() || out.region.size() != out.image.size())
     throw Error("draw membrane", "blend output is incomplete");
-  cv::Mat magnitude(out.image.size(), CV_32F);
+  cv::Mat magnitude = cv::Mat::zeros(out.image.size(), CV_32F);
   float peak = 0;
-  for (int y = 0; y < magnitude.rows; ++y) {
-    const auto* m = out.membrane.ptr<cv::Vec3f>(y);
-    const auto* g = out.region.ptr<uint8_t>(y);
-    auto* a = magnitude.ptr<float>(y);
-    for (int x = 0; x < magnitude.cols; ++x) {
+  for (int y = 0; y < out.box.height; ++y) {
+    const auto* m = out.membrane.ptr<cv::Vec3f>(y);  // box-sized
+    const auto* g = out.region.ptr<uint8_t>(y + out.box.y) + out.box.x;
+    auto* a = magnitude.ptr<float>(y + out.box.y) + out.box.x;
+    for (int x = 0; x < out.box.width; ++x) {
       a[x] = g[x] ? static_cast<float>(std::sqrt(m[x].dot(m[x]))) : 0.0f;
       peak = std::max(peak, a[x]);
     }

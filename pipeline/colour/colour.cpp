@@ -312,8 +312,8 @@ cv::Mat apply_gain(const cv::Mat& aligned, const cv::Mat& coverage, const Topolo
   cv::Mat touched(field.box.size(), CV_8U, cv::Scalar(0));
   aligned(field.box).convertTo(box, CV_32FC3);
   for (int y = 0; y < box.rows; ++y) {
-    const auto* g = field.values.ptr<cv::Vec3f>(y + field.box.y) + field.box.x;
-    const uint8_t* d = field.drawn.ptr<uint8_t>(y + field.box.y) + field.box.x;
+    const auto* g = field.values.ptr<cv::Vec3f>(y);  // box-sized, as box is
+    const uint8_t* d = field.drawn.ptr<uint8_t>(y);
     const uint8_t* c = coverage.ptr<uint8_t>(y + field.box.y) + field.box.x;
     auto* p = box.ptr<cv::Vec3f>(y);
     auto* m = touched.ptr<uint8_t>(y);
@@ -344,11 +344,11 @@ cv::Mat draw_gain(const cv::Mat& target, const Topology& topo, const Eigen::Matr
   if (target.empty() || target.type() != CV_8UC3) throw Error("colour", "target is not 8-bit BGR");
   cv::Mat out = target * 0.4;
   const MeshField field = interpolate_on_mesh(topo.triangles, xy, gain.gain, target.size());
-  for (int y = field.box.y; y < field.box.y + field.box.height; ++y) {
-    const auto* g = field.values.ptr<cv::Vec3f>(y);
+  for (int y = 0; y < field.box.height; ++y) {
+    const auto* g = field.values.ptr<cv::Vec3f>(y);  // box-sized
     const uint8_t* d = field.drawn.ptr<uint8_t>(y);
-    auto* p = out.ptr<cv::Vec3b>(y);
-    for (int x = field.box.x; x < field.box.x + field.box.width; ++x)
+    auto* p = out.ptr<cv::Vec3b>(y + field.box.y) + field.box.x;
+    for (int x = 0; x < field.box.width; ++x)
       if (d[x]) {
         const auto level = cv::saturate_cast<uint8_t>(128.0f + 128.0f * std::log2(g[x][0]));
         p[x] = cv::Vec3b(level, level, level);

@@ -136,6 +136,9 @@ TEST_CASE("blend: pixels outside the region are never changed, the region is the
   BlendInput in = face_input(noise, target);
   const BlendOutput out = blend_frame(in, additive());
   CHECK(changed_outside(out, target) == 0);
+  // The membrane covers the region's box; the region has nothing outside it.
+  REQUIRE(out.membrane.size() == out.box.size());
+  CHECK(cv::countNonZero(out.region) == cv::countNonZero(out.region(out.box)));
   const Diff inside = diff_inside(out.image, target, out.region);
   CHECK(inside.mean > 20);  // noise came through
   // Twin of the raster: the same triangles filled by OpenCV at 1/16 px.
@@ -159,7 +162,7 @@ TEST_CASE("blend: pixels outside the region are never changed, the region is the
       const double alpha = std::min(1.0, d.at<float>(y, x) / 3.0);
       ring1 += d.at<float>(y, x) == 1;
       // S + r kept in range by one factor on r for all three channels (the hue of S).
-      const cv::Vec3f r = out.membrane.at<cv::Vec3f>(y, x);
+      const cv::Vec3f r = out.membrane_at(x, y);
       const cv::Vec3b sv = noise.at<cv::Vec3b>(y, x);
       double scale = 1;
       for (int c = 0; c < 3; ++c) {
@@ -243,7 +246,7 @@ TEST_CASE("blend: the membrane equals the brute-force MVC interpolant of 3x3-mea
     Eigen::Vector3d l;
     if (!bary(t, x, y, l) || cover.at<int>(y, x) != 1) continue;
     const Eigen::Vector3d want = l(0) * r[static_cast<size_t>(t[0])] + l(1) * r[static_cast<size_t>(t[1])] + l(2) * r[static_cast<size_t>(t[2])];
-    const cv::Vec3f got = out.membrane.at<cv::Vec3f>(y, x);
+    const cv::Vec3f got = out.membrane_at(x, y);
     for (int c = 0; c < 3; ++c) {
       worst_membrane = std::max(worst_membrane, std::abs(got[c] - want(c)));
       const double img = cv::saturate_cast<uint8_t>(source.at<cv::Vec3b>(y, x)[c] + want(c));
@@ -397,15 +400,16 @@ TEST_CASE("blend: an outlier seam difference cannot blow the membrane, and the r
   const BlendOutput out = blend_frame(in, o);
   double lo, hi;
   std::vector<cv::Mat> ch;
+  REQUIRE(out.membrane.size() == out.box.size());
   cv::split(out.membrane, ch);
-  cv::minMaxLoc(ch[0], &lo, &hi, nullptr, nullptr, out.region);
+  cv::minMaxLoc(ch[0], &lo, &hi, nullptr, nullptr, out.region(out.box));
   CHECK(hi == Approx(12).margin(1e-3));  // the spike was rejected: the membrane is the plain offset
   CHECK(lo == Approx(12).margin(1e-3));
   // Without the filter, the spike is bounded by the seam's own range, never beyond.
   o.seam_median = 0;
   const BlendOutput raw = blend_frame(in, o);
   cv::split(raw.membrane, ch);
-  cv::minMaxLoc(ch[0], &lo, &hi, nullptr, nullptr, raw.region);
+  cv::minMaxLoc(ch[0], &lo, &hi, nullptr, nullptr, raw.region(raw.box));
   CHECK(hi <= 200 + 1e-3);
   CHECK(hi > 30);
   // Hue: a bright source pushed past 255 is shortened alike in all channels.
