@@ -16,6 +16,7 @@
 //   (--keep: leave each variant's folder — source.mp4, target.mp4, prepared/,
 //   out.mp4 — in the temporary directory and print its path, for profiling)
 //   (default: 640x480:5, 640x480:10, 640x480:20, 1280x720:5, 1280x720:10, 1280x720:20)
+#include <malloc.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -26,6 +27,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
@@ -120,15 +122,18 @@ int make_variant(const Variant& v, const fs::path& dir, const std::string& src_c
 int run_variant(const Variant& v, const fs::path& dir) {
   const std::string src = (dir / "source.mp4").string();
   const FaceModel model = FaceModel::load(FaceModel::default_path());
-  const LandmarkDetector detector;
+  auto detector = std::make_unique<const LandmarkDetector>();
   const double rss_before = peak_rss_mb();
   const double load_before = load_1min();
   const double cpu0 = cpu_seconds();
   const auto t0 = Clock::now();
-  TrackedClip target = load_target((dir / "prepared").string(), model, detector, true);
+  TrackedClip target = load_target((dir / "prepared").string(), model, *detector, true);
   const auto t1 = Clock::now();
-  TrackedClip source = load_source(src, model, detector, nullptr, true);
+  TrackedClip source = load_source(src, model, *detector, nullptr, true);
   const double track_s = std::chrono::duration<double>(Clock::now() - t1).count();
+  // As `facebooth replay` does: replay() needs no landmark predictor, so it goes back first.
+  detector.reset();
+  malloc_trim(0);
   ReplayOptions o;
   o.quiet = true;
   const auto t2 = Clock::now();
