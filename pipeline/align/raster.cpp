@@ -44,12 +44,32 @@ ZBuffer rasterise(const std::vector<std::array<int32_t, 3>>& triangles, const Ei
     if (!(a2 < -1e-9f)) continue;
     const cv::Rect r = pixels(a, b, c);
     const float inv = 1.0f / a2;
+    // Per row, the span of x where the triangle can be: each edge function
+    // is linear in x, so its sign changes once. The span is padded by a pixel
+    // each side and the exact test below still decides every pixel, so only
+    // pixels certainly outside are skipped (the same pixels as testing the
+    // whole bounding box, half the work).
+    const double ax = a.x(), ay = a.y(), bx = b.x(), by = b.y(), cx = c.x(), cy = c.y();
     for (int y = r.y; y < r.y + r.height; ++y) {
       float* dp = z.depth.ptr<float>(y - z.box.y);  // index x − box.x
       int32_t* tp = z.tri.ptr<int32_t>(y - z.box.y);
       cv::Vec2f* bp = z.bary.ptr<cv::Vec2f>(y - z.box.y);
       const float py = static_cast<float>(y);
-      for (int x = r.x; x < r.x + r.width; ++x) {
+      double lo = r.x, hi = r.x + r.width - 1;
+      // Edge (p, q): e(x) = (q.x − p.x)(y − p.y) − (q.y − p.y)(x − p.x); inside a
+      // front-facing (negative-area) triangle every e ≤ 0.
+      auto clip = [&](double px_, double py_, double qx, double qy) {
+        const double slope = -(qy - py_), at0 = (qx - px_) * (y - py_) + (qy - py_) * px_;  // e(x) = at0 + slope·x
+        if (slope > 0) hi = std::min(hi, -at0 / slope + 1);
+        else if (slope < 0) lo = std::max(lo, -at0 / slope - 1);
+        else if (at0 > 0.5 * std::abs(qx - px_)) hi = lo - 1;  // a horizontal edge, the row over half a pixel outside it
+      };
+      clip(ax, ay, bx, by);
+      clip(bx, by, cx, cy);
+      clip(cx, cy, ax, ay);
+      const int xs = std::max(r.x, static_cast<int>(std::floor(lo))),
+                xe = std::min(r.x + r.width - 1, static_cast<int>(std::ceil(hi)));
+      for (int x = xs; x <= xe; ++x) {
         const float px = static_cast<float>(x);
         // b1 weighs vertex b: area of (a, p, c) over area of (a, b, c); likewise b2.
         const float b1 = ((px - a.x()) * (c.y() - a.y()) - (py - a.y()) * (c.x() - a.x())) * inv;
