@@ -12,7 +12,8 @@
 //   cpu_s:     the measured process's CPU seconds over the same span (all threads)
 //   peak_rss_mb: the measured process's (the inputs and the prepared target
 //              are made in another child before it)
-//   bench_replay [--variants 640x480:10,1280x720:10,...] [--keep] [SOURCE_CLIP TARGET_CLIP]
+//   bench_replay [--variants 640x480:10,1280x720:10,...] [--keep] [--keep-aligned-mb N] [SOURCE_CLIP TARGET_CLIP]
+//   (--keep-aligned-mb: ReplayOptions::keep_aligned_bytes, default 32)
 //   (--keep: leave each variant's folder — source.mp4, target.mp4, prepared/,
 //   out.mp4 — in the temporary directory and print its path, for profiling)
 //   (default: 640x480:5, 640x480:10, 640x480:20, 1280x720:5, 1280x720:10, 1280x720:20)
@@ -119,7 +120,7 @@ int make_variant(const Variant& v, const fs::path& dir, const std::string& src_c
 }
 
 // One variant's replay, in this (child) process: prints its JSON line.
-int run_variant(const Variant& v, const fs::path& dir) {
+int run_variant(const Variant& v, const fs::path& dir, size_t keep_aligned_bytes) {
   const std::string src = (dir / "source.mp4").string();
   const FaceModel model = FaceModel::load(FaceModel::default_path());
   auto detector = std::make_unique<const LandmarkDetector>();
@@ -136,6 +137,7 @@ int run_variant(const Variant& v, const fs::path& dir) {
   malloc_trim(0);
   ReplayOptions o;
   o.quiet = true;
+  o.keep_aligned_bytes = keep_aligned_bytes;
   const auto t2 = Clock::now();
   const ReplayResult r = replay(source, target, (dir / "out.mp4").string(), o, model);
   const auto t3 = Clock::now();
@@ -153,6 +155,7 @@ int run_variant(const Variant& v, const fs::path& dir) {
                             {"cpu_s", cpu_seconds() - cpu0},
                             {"peak_rss_mb", peak_rss_mb()},
                             {"rss_before_mb", rss_before},
+                            {"keep_aligned_mb", static_cast<double>(keep_aligned_bytes) / (1 << 20)},
                             {"width", v.width},
                             {"height", v.height},
                             {"seconds", v.seconds},
@@ -191,7 +194,12 @@ int main(int argc, char** argv) try {
   std::vector<Variant> variants;
   std::vector<std::string> clips;
   bool keep = false;
+  size_t keep_aligned = ReplayOptions{}.keep_aligned_bytes;
   for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--keep-aligned-mb") && i + 1 < argc) {
+      keep_aligned = static_cast<size_t>(std::max(0, std::atoi(argv[++i]))) << 20;
+      continue;
+    }
     if (!std::strcmp(argv[i], "--keep")) {
       keep = true;
       continue;
@@ -218,7 +226,7 @@ int main(int argc, char** argv) try {
     fs::create_directories(dir);
     std::fprintf(stderr, "bench_replay: %s: making the inputs and the prepared target\n", v.name().c_str());
     const bool ok = in_child(v.name(), [&] { return make_variant(v, dir, src_clip, tgt_clip); }) &&
-                    in_child(v.name(), [&] { return run_variant(v, dir); });
+                    in_child(v.name(), [&] { return run_variant(v, dir, keep_aligned); });
     if (!ok) ++failed;
     if (keep)
       std::fprintf(stderr, "bench_replay: %s: kept %s\n", v.name().c_str(), dir.c_str());

@@ -58,9 +58,8 @@ struct Pairing {
 
 // The first alignment's pixels, kept for the blend pass (issue 13, item 2):
 // the bounding box of what align_frame() drew, image and coverage. Kept while
-// their total stays under kKeptAlignedBytes (bounded whatever the clip's
-// length); the frames past it are aligned again.
-constexpr size_t kKeptAlignedBytes = size_t{32} << 20;
+// their total stays under ReplayOptions::keep_aligned_bytes (bounded whatever
+// the clip's length); the frames past it are aligned again.
 struct KeptAligned {
   cv::Rect box;
   cv::Mat image, coverage;  // the box's pixels; outside it both are 0
@@ -281,7 +280,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
       KeptAligned keep = keep_aligned(a);
       {
         std::lock_guard<std::mutex> lock(kept_mutex);
-        if (kept_total + kept_bytes(keep) <= kKeptAlignedBytes) {
+        if (kept_total + kept_bytes(keep) <= o.keep_aligned_bytes) {
           kept_total += kept_bytes(keep);
           kept[k] = std::move(keep);
         }

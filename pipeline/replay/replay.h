@@ -103,6 +103,11 @@ struct ReplayOptions {
   std::string debug_dir;      // empty: no debug PNGs
   std::vector<int> debug_frames;  // output frames drawn into debug_dir; empty: six evenly spaced
   int crf = 18;
+  // The first pass's aligned pixels kept for the blend pass (each frame's
+  // face box), up to this many bytes in all; frames past it are aligned and
+  // their source frame decoded again. The bound keeps memory independent of
+  // the clip's length; a larger one trades memory for that second alignment.
+  size_t keep_aligned_bytes = size_t{32} << 20;
   bool quiet = false;         // no progress lines
   std::function<void(const std::string& stage, double fraction)> on_progress;  // e.g. the daemon's status
 };
