@@ -12,6 +12,8 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cmath>
+#include <cstdlib>
 #include <chrono>
 #include <cstring>
 #include <filesystem>
@@ -33,6 +35,19 @@ extern char** environ;
 namespace facebooth::test {
 
 namespace fs = std::filesystem;
+
+double time_scale() {
+  static const double scale = [] {
+    const char* v = std::getenv("FACEBOOTH_TEST_TIME_SCALE");
+    if (!v || !*v) return 1.0;
+    char* end = nullptr;
+    const double x = std::strtod(v, &end);
+    if (*end != '\0' || !std::isfinite(x) || x < 1)
+      throw Error("FACEBOOTH_TEST_TIME_SCALE", std::string("'") + v + "' is not a number >= 1");
+    return x;
+  }();
+  return scale;
+}
 
 std::string fresh_dir(const std::string& name) {
   const fs::path p = fs::temp_directory_path() / ("facebooth-test-daemon-" + std::to_string(getpid())) / name;
@@ -183,7 +198,8 @@ std::vector<std::string> NotifySocket::received() const {
 
 bool NotifySocket::wait_for(const std::string& line, double timeout_s) {
   std::unique_lock lock(mu_);
-  return cv_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] { return has_locked(line); });
+  return cv_.wait_for(lock, std::chrono::duration<double>(timeout_s * time_scale()),
+                      [&] { return has_locked(line); });
 }
 
 DaemonProcess::DaemonProcess(const std::string& config, const std::string& log, const std::string& notify_socket) {
@@ -228,10 +244,19 @@ void DaemonProcess::kill_hard() {
   pid_ = -1;
 }
 
+bool DaemonProcess::wait_exit(double timeout_s) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s * time_scale());
+  while (running()) {
+    if (std::chrono::steady_clock::now() >= end) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return true;
+}
+
 int DaemonProcess::terminate(double timeout_s) {
   if (pid_ <= 0) return -1;
   ::kill(pid_, SIGTERM);
-  for (int i = 0; i < static_cast<int>(timeout_s * 100); ++i) {
+  for (int i = 0; i < static_cast<int>(timeout_s * time_scale() * 100); ++i) {
     int st = 0;
     if (::waitpid(pid_, &st, WNOHANG) == pid_) {
       pid_ = -1;
@@ -250,7 +275,7 @@ DaemonProcess::~DaemonProcess() {
 nlohmann::json wait_status(const std::string& state_dir, const std::function<bool(const nlohmann::json&)>& pred,
                            double timeout_s, DaemonProcess* process) {
   nlohmann::json last;
-  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s * time_scale());
   while (std::chrono::steady_clock::now() < end) {
     const std::string text = read_text(state_dir + "/status.json");
     if (!text.empty()) {

@@ -15,6 +15,14 @@
 
 namespace facebooth::test {
 
+// How much longer than usual the tests wait for the daemon: the number in
+// FACEBOOTH_TEST_TIME_SCALE (>= 1; scripts/sanitize sets it, since the
+// sanitized builds run several times slower), else 1. Every wait below
+// (wait_status, NotifySocket::wait_for, DaemonProcess::terminate and
+// wait_exit) is scaled by it; what the tests check is not. A value that is
+// not a number >= 1 throws, naming the variable.
+double time_scale();
+
 std::string fresh_dir(const std::string& name);  // empty folder under the test temp dir
 std::string read_text(const std::string& path);
 void write_text(const std::string& path, const std::string& text);
@@ -71,6 +79,7 @@ class DaemonProcess {
   pid_t pid() const { return pid_; }
   void kill_hard();           // SIGKILL and reap
   int terminate(double timeout_s = 10);  // SIGTERM, wait up to timeout_s (then SIGKILL: -2); exit status
+  bool wait_exit(double timeout_s);     // until it exits by itself or timeout_s passes; true if it has
   bool running();
  private:
   pid_t pid_ = -1;

@@ -172,15 +172,13 @@ TEST_CASE("faceboothd: bad config and missing target are one-line errors, exit 1
   const FixtureClips& clips = fixture_clips(320, 320, 90);
   const Booth bad = write_booth("badcfg", "file:" + clips.source, clips.prepared, "", "[take]\nlenght_s = 3\n");
   DaemonProcess d(bad.config, bad.log);
-  for (int i = 0; i < 500 && d.running(); ++i) usleep(20000);
-  CHECK_FALSE(d.running());  // exited by itself
+  CHECK(d.wait_exit(10));  // exited by itself
   const std::string log = log_of(bad);
   CHECK(log.find("faceboothd: " + bad.config + ":") != std::string::npos);
   CHECK(log.find("take.lenght_s: unknown key") != std::string::npos);
 
   const Booth nt = write_booth("notarget", "file:" + clips.source, clips.target, "", "");
   DaemonProcess d2(nt.config, nt.log);
-  for (int i = 0; i < 500 && d2.running(); ++i) usleep(20000);
-  CHECK_FALSE(d2.running());
+  CHECK(d2.wait_exit(10));
   CHECK(log_of(nt).find("not a prepared target") != std::string::npos);
 }

@@ -149,7 +149,6 @@ TEST_CASE("faceboothd: SIGKILL at random points, the restart resumes and leaves 
                                  &again);
       INFO(read_text(b.log));
       REQUIRE(s["state"] == "idle");
-      CHECK(leftovers(b).empty());
       const auto jobs = daemon::load_jobs(b.state);
       CHECK(jobs.size() == before.size());
       for (const Job& job : jobs) {
@@ -169,6 +168,15 @@ TEST_CASE("faceboothd: SIGKILL at random points, the restart resumes and leaves 
         CHECK(jobs[0].state == Job::State::Done);
       }
       CHECK(again.terminate(180) == 0);
+      // Looked for once the restarted daemon has stopped: while it runs, its
+      // own status writes have a temporary for a moment (a restart that
+      // finishes a job writes "idle" twice: the job's end, then the main
+      // loop's start), and a look between the two saw one (TSan's slowdown
+      // widened the window). What the killed daemon left is still there
+      // unless the restart removed it.
+      const std::vector<std::string> left = leftovers(b);
+      INFO("left: " << nlohmann::json(left).dump());
+      CHECK(left.empty());
     }
   }
 }
