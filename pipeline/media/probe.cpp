@@ -18,7 +18,13 @@ namespace media_detail {
 namespace {
 
 // Long enough for a slow SD card, short enough that a wedged file fails.
+// The discoverer's clock is the wall clock: a process starved of CPU (a
+// sanitizer build beside other work, a loaded machine) ran past it on small
+// good clips (TSan: test_replay's timing tests, test_daemon's disk-full
+// case). A file that times out is read once more, three times as long, before
+// it is called corrupt: slow is not wedged.
 constexpr GstClockTime kDiscoverTimeout = 20 * GST_SECOND;
+constexpr GstClockTime kDiscoverRetryTimeout = 3 * kDiscoverTimeout;
 
 std::string caps_of(GstDiscovererStreamInfo* info, std::string (*name)(const GstCaps*)) {
   GstCaps* caps = gst_discoverer_stream_info_get_caps(info);
@@ -33,16 +39,25 @@ Inspection inspect(const std::string& path) {
   check_regular_file(path);
   ensure_gstreamer();
   GError* err = nullptr;
-  GstDiscoverer* disc = gst_discoverer_new(kDiscoverTimeout, &err);
-  if (!disc) {
-    std::string msg = err ? err->message : "unknown reason";
-    if (err) g_error_free(err);
-    throw Error(path, "cannot start GStreamer discoverer (" + msg + ")");
+  GstDiscoverer* disc = nullptr;
+  GstDiscovererInfo* info = nullptr;
+  GstDiscovererResult result = GST_DISCOVERER_ERROR;
+  for (const GstClockTime timeout : {kDiscoverTimeout, kDiscoverRetryTimeout}) {
+    if (info) gst_discoverer_info_unref(info);
+    if (disc) g_object_unref(disc);
+    if (err) g_clear_error(&err);
+    disc = gst_discoverer_new(timeout, &err);
+    if (!disc) {
+      std::string msg = err ? err->message : "unknown reason";
+      if (err) g_error_free(err);
+      throw Error(path, "cannot start GStreamer discoverer (" + msg + ")");
+    }
+    gchar* uri = gst_filename_to_uri(path.c_str(), nullptr);
+    info = gst_discoverer_discover_uri(disc, uri, &err);
+    g_free(uri);
+    result = info ? gst_discoverer_info_get_result(info) : GST_DISCOVERER_ERROR;
+    if (result != GST_DISCOVERER_TIMEOUT) break;
   }
-  gchar* uri = gst_filename_to_uri(path.c_str(), nullptr);
-  GstDiscovererInfo* info = gst_discoverer_discover_uri(disc, uri, &err);
-  g_free(uri);
-  const GstDiscovererResult result = info ? gst_discoverer_info_get_result(info) : GST_DISCOVERER_ERROR;
   std::string why = err ? err->message : "";
   if (err) g_error_free(err);
   std::replace(why.begin(), why.end(), '\n', ' ');
