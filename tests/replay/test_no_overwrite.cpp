@@ -9,7 +9,6 @@
 
 #include <algorithm>
 #include <array>
-#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -174,13 +173,14 @@ TEST_CASE("facebooth replay/prepare/track/align refuse an output that is an inpu
   };
   for (const Case& c : cases) {
     INFO(c.cmd);
-    const auto t0 = std::chrono::steady_clock::now();
-    const Run r = run(cd + q(bin) + " " + c.cmd + " -q");
-    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    // Refused before the model, the predictor or a frame is loaded: with both
+    // pointing at files that do not exist, the refusal is still the one line
+    // (a load first would fail on them instead). No clock: a sanitizer build
+    // on a loaded machine takes seconds only to start.
+    const Run r = run(cd + q(bin) + " " + c.cmd + " -q --model no-such-model.fbm --landmarks no-such-predictor.dat");
     CHECK(r.status == 1);
     CHECK(r.out == "facebooth: " + c.output + ": is the same file as the input " + c.input +
                        "; refusing to overwrite it (choose another output)\n");
-    CHECK(s < 3.0);  // refused before the model, the predictor or a frame is loaded
   }
   CHECK(bytes(target) == original);
   CHECK(bytes((d / "hard.mp4").string()) == original);
