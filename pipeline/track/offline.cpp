@@ -39,6 +39,13 @@ void smooth_run(std::vector<FitResult>& fits, size_t begin, size_t end, const Tr
 
 namespace {
 
+// Key frames by frame index.
+std::map<int, const Keyframe*> key_map(const std::vector<Keyframe>& keyframes) {
+  std::map<int, const Keyframe*> keys;
+  for (const Keyframe& k : keyframes) keys[k.frame] = &k;
+  return keys;
+}
+
 // The on-the-fly pass over frames that `next` hands over one at a time, in
 // order, keeping every frame's markers: only this pass sees pixels, so no
 // frame is held after it is tracked. `first`: the index of the first frame
@@ -65,8 +72,7 @@ OnlinePass online_pass(const std::function<bool(Frame&)>& next, const FaceModel&
 // key frames, zero-lag smoothing) on the on-the-fly pass's result.
 Track finish_offline(OnlinePass pass, double fps, const FaceModel& model, const TrackOptions& options,
                      const std::vector<Keyframe>& keyframes) {
-  std::map<int, const Keyframe*> keys;
-  for (const Keyframe& k : keyframes) keys[k.frame] = &k;
+  const std::map<int, const Keyframe*> keys = key_map(keyframes);
   const size_t T = pass.track.frames.size();
   for (const Keyframe& k : keyframes) {
     if (k.frame < 0 || static_cast<size_t>(k.frame) >= T)
@@ -183,20 +189,18 @@ Track finish_offline(OnlinePass pass, double fps, const FaceModel& model, const 
 Track track_stream(const std::function<bool(Frame&)>& next, double fps, const FaceModel& model,
                    const LandmarkDetector& detector, const TrackOptions& options,
                    const std::vector<Keyframe>& keyframes, Progress* progress) {
-  std::map<int, const Keyframe*> keys;
-  for (const Keyframe& k : keyframes) keys[k.frame] = &k;
+  const std::map<int, const Keyframe*> keys = key_map(keyframes);
   return finish_offline(online_pass(next, model, detector, options, keys, 0, progress), fps, model, options, keyframes);
 }
 
-// Two on-the-fly passes joined at frame `split`: the earlier's frames then the
-// later's (its own tracker: it starts by detecting the face, as after a lost
-// frame). The first pass's identity starts the whole sequence's re-estimate.
+// Two on-the-fly passes joined: the earlier's frames then the later's (its own
+// tracker: it starts by detecting the face, as after a lost frame). The first
+// pass's identity starts the whole sequence's re-estimate.
 OnlinePass join(OnlinePass a, OnlinePass b) {
   if (b.track.frames.empty()) return a;
   a.track.frames.insert(a.track.frames.end(), b.track.frames.begin(), b.track.frames.end());
   a.track.pts_us.insert(a.track.pts_us.end(), b.track.pts_us.begin(), b.track.pts_us.end());
   a.markers.insert(a.markers.end(), std::make_move_iterator(b.markers.begin()), std::make_move_iterator(b.markers.end()));
-  if (a.track.identity.size() == 0) a.track.identity = b.track.identity, a.track.identity_offsets = b.track.identity_offsets;
   return a;
 }
 
@@ -240,8 +244,7 @@ Track track_video(const std::string& video, const FaceModel& model, const Landma
     return true;
   };
   if (frames_out) frames_out->clear();
-  std::map<int, const Keyframe*> keys;
-  for (const Keyframe& k : keyframes) keys[k.frame] = &k;
+  const std::map<int, const Keyframe*> keys = key_map(keyframes);
   // Both cores (issue 13): the second half is tracked at the same time by a
   // tracker of its own, on a second reader that steps over the first half
   // (decoded, not converted). The halves' trackers are independent; the
