@@ -9,8 +9,12 @@
 // mbp (pressed lips). Like the ICT blendshapes they add to any identity. The
 // 68 landmarks are derived from the package's own contour lists (arc-length
 // sampling along lips, eyes, brows, face oval; the nose from the midline).
+// The canonical mesh stops about a quarter of the eye spacing above the
+// brows; two rows of forehead are added above it (add_forehead_skirt), so
+// the seam can give a target's raised or high brows to the source.
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <opencv2/imgproc.hpp>
 #include <random>
 #include <set>
@@ -75,12 +79,97 @@ float smooth01(float t) {
 }
 float gauss(const Vec3& a, const Vec3& b, float sigma) { return std::exp(-(a - b).squaredNorm() / (2 * sigma * sigma)); }
 
+
+// The canonical mesh ends about a quarter of the eye spacing above the brows.
+// A raised brow, a brow dlib reads low, or a tall brow ridge then puts a
+// target's real brows in the mesh's top ring, which the seam keeps the
+// target's, and they show above the source's (measured on the shared clips:
+// vr_4 into d10 looking down). This adds `rings` rows of vertices above the
+// forehead part of the outer boundary (the boundary vertices higher than
+// `y_from`), each row `step` further out along the surface (the direction
+// away from the boundary's inner neighbours, across the boundary), tapering
+// to the old boundary over the last `taper` vertices at each temple. The new
+// triangles keep the mesh's winding; the vertices are appended, so every
+// index so far stays valid.
+void add_forehead_skirt(Eigen::Matrix3Xf& V, std::vector<std::array<int32_t, 3>>& tris, float y_from, float step,
+                        int rings, int taper) {
+  std::set<std::pair<int32_t, int32_t>> edges;
+  for (const auto& t : tris)
+    for (int k = 0; k < 3; ++k) edges.insert({t[k], t[(k + 1) % 3]});
+  std::map<int32_t, int32_t> next;
+  std::map<int32_t, std::set<int32_t>> around;
+  for (const auto& [a, b] : edges) {
+    if (!edges.count({b, a})) next[a] = b;
+    around[a].insert(b);
+    around[b].insert(a);
+  }
+  // The outer boundary: the longest loop.
+  Chain outer;
+  std::set<int32_t> seen;
+  for (const auto& [start, unused] : next) {
+    (void)unused;
+    if (seen.count(start)) continue;
+    Chain loop;
+    for (int32_t v = start; !seen.count(v) && next.count(v); v = next.at(v)) seen.insert(v), loop.push_back(v);
+    if (loop.size() > outer.size()) outer = loop;
+  }
+  const size_t L = outer.size();
+  if (L < 8) throw Error("mesh", "no outer boundary to grow a forehead from");
+  // Rotate so the run above y_from is contiguous, with one anchor below at each end.
+  size_t low = 0;
+  while (low < L && V(1, outer[low]) > y_from) ++low;
+  if (low == L) throw Error("mesh", "the whole boundary is above the forehead line");
+  std::rotate(outer.begin(), outer.begin() + static_cast<long>(low), outer.end());
+  size_t first = 0;
+  while (first < L && V(1, outer[first]) <= y_from) ++first;
+  size_t last = first;
+  while (last + 1 < L && V(1, outer[last + 1]) > y_from) ++last;
+  if (first >= L || last - first < 3) throw Error("mesh", "too few boundary vertices above the forehead line");
+  Chain arc;  // the anchor before the run, the run, the anchor after it (outer[0] when the run ends the loop)
+  for (size_t i = first - 1; i <= last + 1; ++i) arc.push_back(outer[i % L]);
+  const std::set<int32_t> on_loop(outer.begin(), outer.end());
+  const size_t m = arc.size() - 1;  // arc[0] and arc[m] are the anchors
+  std::vector<Vec3> out(arc.size(), Vec3::Zero());
+  std::vector<float> scale(arc.size(), 0);
+  for (size_t i = 1; i < m; ++i) {
+    const Vec3 a = V.col(arc[i]);
+    const Vec3 along = (Vec3(V.col(arc[i + 1])) - Vec3(V.col(arc[i - 1]))).normalized();
+    Vec3 in = Vec3::Zero();
+    int count = 0;
+    for (int32_t u : around[arc[i]])
+      if (!on_loop.count(u)) in += Vec3(V.col(u)) - a, ++count;
+    if (count == 0) throw Error("mesh", "a forehead boundary vertex has no inner neighbour");
+    in -= in.dot(along) * along;
+    out[i] = -in.normalized();
+    scale[i] = smooth01(static_cast<float>(std::min(i, m - i)) / static_cast<float>(taper));
+  }
+  Chain row = arc;  // the current outer row, anchors included
+  for (int r = 1; r <= rings; ++r) {
+    Chain grown(arc.size());
+    grown[0] = arc[0];
+    grown[m] = arc[m];
+    for (size_t i = 1; i < m; ++i) {
+      const int32_t v = static_cast<int32_t>(V.cols());
+      V.conservativeResize(Eigen::NoChange, V.cols() + 1);
+      V.col(v) = Vec3(V.col(arc[i])) + static_cast<float>(r) * step * scale[i] * out[i];
+      grown[i] = v;
+    }
+    // row[i] → row[i+1] is a boundary edge of the triangles so far: the new ones run it backwards.
+    tris.push_back({row[1], row[0], grown[1]});
+    for (size_t i = 1; i + 1 < m; ++i) {
+      tris.push_back({row[i + 1], row[i], grown[i]});
+      tris.push_back({row[i + 1], grown[i], grown[i + 1]});
+    }
+    tris.push_back({row[m], row[m - 1], grown[m - 1]});
+    row = grown;
+  }
+}
 }  // namespace
 
 ScanSet build_default_scan_set(const std::string& mediapipe_dir) {
   mediapipe::CanonicalMesh mesh = mediapipe::load_canonical_mesh(mediapipe_dir);
   Eigen::Matrix3Xf& V = mesh.vertices;
-  const Eigen::Index n = V.cols();
+  Eigen::Index n = V.cols();
   Geometry g{V};
 
   auto lips = chains_of(mesh.contours.at("lips"));
@@ -197,6 +286,13 @@ ScanSet build_default_scan_set(const std::string& mediapipe_dir) {
   std::vector<std::array<int32_t, 3>> tris;
   for (const auto& t : mesh.triangles)
     if (!(inner_set.count(t[0]) && inner_set.count(t[1]) && inner_set.count(t[2]))) tris.push_back(t);
+
+  {  // two rows more forehead, 0.18 eye spacings each, above the eyes' height
+    const float eye_y = 0.25f * (V(1, lm[36]) + V(1, lm[39]) + V(1, lm[42]) + V(1, lm[45]));
+    const float spacing = (0.5f * (g.p(lm[42]) + g.p(lm[45])) - 0.5f * (g.p(lm[36]) + g.p(lm[39]))).norm();
+    add_forehead_skirt(V, tris, eye_y, 0.18f * spacing, 2, 7);
+    n = V.cols();
+  }
 
   // --- parametric shapes, as 3 × n displacement fields on the canonical face ---
   const Vec3 eye_r = 0.5f * (g.p(lm[36]) + g.p(lm[39])), eye_l = 0.5f * (g.p(lm[42]) + g.p(lm[45]));

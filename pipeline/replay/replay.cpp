@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -37,10 +38,6 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 
 // The composite stays this many pixels inside what the aligned source covers.
 constexpr int kValidMargin = 2;
-// dlib's 68-point fit under-reads a strongly raised brow (d10's, in the
-// shared clips, by about its own brow-to-eye distance): the source's feature
-// hull lifts its brows by one brow-to-eye distance, the target's by half.
-constexpr float kSourceBrowLift = 1.0f;
 // σ (frames) of the membrane's smoothing in time on the mesh.
 constexpr double kMembraneSigma = 8.0;
 
@@ -212,8 +209,19 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
     // head. Measured (facebooth eval --source, descriptor): frames nearer the
     // source 0.55 -> 0.80 (d18 -> vr_4) and 0.71 -> 0.91 (vr_4 -> d10)
     // against the features-only core, flicker and seam visibility unchanged.
-    if (o.core_rings > 0)
-      for (int32_t v : mask_core(topo, mask, o.core_rings)) core.push_back(v);
+    // Above the brows two rings more: the forehead's outer rows (the default
+    // model's added ones) are the seam's to choose, so where the source's
+    // hair lies across a forehead corner the cut passes below it (the
+    // target's own brows are held by the per-frame core below).
+    if (o.core_rings > 0) {
+      const Eigen::VectorXf mean_face = model.face(model.mean());
+      float brow_y = -std::numeric_limits<float>::infinity();
+      for (int l = 17; l <= 26; ++l) brow_y = std::max(brow_y, mean_face(3 * topo.landmarks[static_cast<size_t>(l)] + 1));
+      std::vector<uint8_t> deep(mask.size(), 0);
+      for (int32_t v : mask_core(topo, mask, o.core_rings + 2)) deep[static_cast<size_t>(v)] = 1;
+      for (int32_t v : mask_core(topo, mask, o.core_rings))
+        if (deep[static_cast<size_t>(v)] || mean_face(3 * v + 1) <= brow_y) core.push_back(v);
+    }
     std::sort(core.begin(), core.end());
     core.erase(std::unique(core.begin(), core.end()), core.end());
   }
@@ -302,12 +310,17 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
       const std::vector<uint8_t> source_skin = skin_like(sc, skin);
       const bool judged = std::find(source_skin.begin(), source_skin.end(), 1) != source_skin.end();
       // The vertices that carry the source's own brows, eyes, nose and mouth
-      // in its frame (its landmarks' hull, brows lifted): a brow raised above
-      // the mesh's brow vertices is dark and may touch the hair at a forehead
-      // corner, but is never taken for hair, and stays the source's.
-      const std::vector<int32_t> source_features = target_feature_core(
-          a.source_xy, a.visible, source.track.frames[static_cast<size_t>(pairs[k].source)].landmarks.pt,
-          kSourceBrowLift);
+      // in its frame (its landmarks' hull, brows lifted half their distance to
+      // the eyes and up to their upper edges read from the frame: dlib
+      // under-reads a raised brow, d10's in the shared clips by about that
+      // distance): a raised brow is dark and may touch the hair at a forehead
+      // corner, but is never taken for hair, and stays the source's. (A blanket
+      // lift of one brow-to-eye distance reached the hair across the corners
+      // of the default model's taller forehead.)
+      const auto& sl = source.track.frames[static_cast<size_t>(pairs[k].source)].landmarks.pt;
+      const std::array<cv::Point2f, 10> source_tops = brow_tops(fp.source, sl);
+      const std::vector<int32_t> source_features =
+          target_feature_core(a.source_xy, a.visible, sl, 0.5f, {source_tops.begin(), source_tops.end()});
       std::vector<int32_t> guarded = features;
       guarded.insert(guarded.end(), source_features.begin(), source_features.end());
       occluded[k] =
@@ -324,8 +337,9 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
       if (o.mask == "face") {  // the target's brows, eyes, nose and mouth always under the source's
         std::vector<uint8_t> allowed = inner;
         for (size_t v = 0; v < allowed.size(); ++v) allowed[v] = allowed[v] && act[v];
-        const auto extra = target_feature_core(a.target_xy, allowed,
-                                               target.track.frames[static_cast<size_t>(pairs[k].target)].landmarks.pt);
+        const auto& tl = target.track.frames[static_cast<size_t>(pairs[k].target)].landmarks.pt;
+        const std::array<cv::Point2f, 10> tops = brow_tops(timg, tl);  // a raised brow dlib under-reads
+        const auto extra = target_feature_core(a.target_xy, allowed, tl, 0.5f, {tops.begin(), tops.end()});
         std::vector<int32_t>& c = problem.source_hard[k];
         c.insert(c.end(), extra.begin(), extra.end());
         for (int32_t v : source_features)  // and the source's own features, as above

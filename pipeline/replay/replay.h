@@ -29,7 +29,8 @@
 //     faces show skin, is a brightness ratio by default (MembraneKind),
 //     bounded and smoothed in time on the mesh; the face mask's core is the
 //     brows, eyes, nose and mouth (default_core), the target's own features in
-//     each frame (target_feature_core) and everything core_rings rings inside
+//     each frame (target_feature_core, with its brows' upper edges read from
+//     the frame: brow_tops) and everything core_rings rings inside
 //     the outline; a target frame that repeats the one before it gets the
 //     same composite (hold_repeated_frames; metrics "held_frames"); MaskSeam, FrameSeam and
 //     Classic are the comparators (a) mask boundary as the seam, (b)
@@ -87,9 +88,10 @@ struct ReplayOptions {
   ColourMode colour = ColourMode::Auto;  // colour and lighting transfer before the seam (colour.h)
   MembraneKind membrane = MembraneKind::Ratio;  // how the seam's residual is spread (blend.h)
   // Mask "face": the core also holds every vertex this many rings inside the
-  // outline (2: a different person's face, the seam only in the outer rings;
-  // 0: only the features, the seam free to find where two takes of one
-  // person agree — a multi-take montage).
+  // outline, above the brows two rings more (1: a different person's face, the
+  // seam only in the outer rings and the forehead's outer rows; 0: only the
+  // features, the seam free to find where two takes of one person agree — a
+  // multi-take montage).
   int core_rings = 1;
   // The temporal flicker metric (an optical flow a frame pair, at half size):
   // a report figure, not needed to make the result, so only when asked for

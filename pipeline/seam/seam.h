@@ -135,9 +135,22 @@ std::vector<int32_t> default_core(const FaceModel& model);
 // `brow_lift` is how far the brows are lifted, in brow-to-eye distances
 // (0.5 for the target; dlib's fit under-reads a strongly raised brow, by up
 // to its own brow-to-eye distance, so the source's hull lifts them by 1).
+// `more`: further points the hull takes in (the target's brow tops read from
+// its pixels, align.h brow_tops).
 std::vector<int32_t> target_feature_core(const Eigen::Matrix2Xf& xy, const std::vector<uint8_t>& allowed,
                                          const std::array<cv::Point2f, 68>& target_landmarks,
-                                         float brow_lift = 0.5f);
+                                         float brow_lift = 0.5f, const std::vector<cv::Point2f>& more = {});
+
+// The upper edge of each brow (landmarks 17–26, in order) found in the frame:
+// from the landmark, along its side's eye-to-brow direction, the first point
+// above the darkest sample (the brow) where the luminance is back half way to
+// the forehead's (the brightest sample up to 1.6 brow-to-eye distances
+// above the landmark), the profile averaged over 5 px across. dlib's fit
+// under-reads a strongly raised brow by up to its brow-to-eye distance; this
+// reads it from the pixels, for target_feature_core's `more`. A brow without
+// contrast (< 12 levels) or off the frame keeps its landmark. `image`
+// CV_8UC3. O(10 · brow-to-eye distance) samples.
+std::array<cv::Point2f, 10> brow_tops(const cv::Mat& image, const std::array<cv::Point2f, 68>& landmarks);
 
 // Something over the source's face that reaches in from outside it — hair
 // across a forehead corner or a cheek, a hand at the jaw: the vertices that

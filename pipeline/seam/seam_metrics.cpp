@@ -122,8 +122,72 @@ std::vector<int32_t> default_core(const FaceModel& model) {
   return core;
 }
 
+namespace {
+
+cv::Point2f mean_of(const std::array<cv::Point2f, 68>& lm, int first, int last) {
+  cv::Point2f m(0, 0);
+  for (int l = first; l <= last; ++l) m += lm[static_cast<size_t>(l)];
+  return m * (1.0f / static_cast<float>(last - first + 1));
+}
+
+// Luminance (BT.601) at (x, y), bilinear; -1 off the image.
+double luminance(const cv::Mat& img, double x, double y) {
+  if (!(x >= 0 && y >= 0 && x <= img.cols - 1 && y <= img.rows - 1)) return -1;
+  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+  const int x1 = std::min(x0 + 1, img.cols - 1), y1 = std::min(y0 + 1, img.rows - 1);
+  const double fx = x - x0, fy = y - y0;
+  auto lum = [&](int xx, int yy) {
+    const cv::Vec3b p = img.at<cv::Vec3b>(yy, xx);
+    return 0.114 * p[0] + 0.587 * p[1] + 0.299 * p[2];
+  };
+  return (1 - fy) * ((1 - fx) * lum(x0, y0) + fx * lum(x1, y0)) + fy * ((1 - fx) * lum(x0, y1) + fx * lum(x1, y1));
+}
+
+}  // namespace
+
+std::array<cv::Point2f, 10> brow_tops(const cv::Mat& image, const std::array<cv::Point2f, 68>& lm) {
+  if (image.empty() || image.type() != CV_8UC3) throw Error("align", "brow tops: the frame is empty or not BGR");
+  std::array<cv::Point2f, 10> out{};
+  for (int l = 17; l <= 26; ++l) {
+    const int side = l <= 21 ? 0 : 1;
+    const cv::Point2f ref = lm[static_cast<size_t>(l)];
+    out[static_cast<size_t>(l - 17)] = ref;
+    const cv::Point2f up = mean_of(lm, 17 + 5 * side, 21 + 5 * side) - mean_of(lm, 36 + 6 * side, 41 + 6 * side);
+    const double be = cv::norm(up);
+    if (!(be > 2) || !std::isfinite(be)) continue;
+    const double ax = up.x / be, ay = up.y / be;  // unit, eye to brow
+    // Samples from 0.3 brow-to-eye distances below the landmark to 1.6 above, 1 px apart.
+    const int lo = -static_cast<int>(std::lround(0.3 * be)), hi = static_cast<int>(std::lround(1.6 * be));
+    std::vector<double> prof;
+    bool inside = true;
+    for (int s = lo; s <= hi && inside; ++s) {
+      double sum = 0;
+      for (int a = -2; a <= 2; ++a) {
+        const double v = luminance(image, ref.x + s * ax - a * ay, ref.y + s * ay + a * ax);
+        if (v < 0) inside = false;
+        sum += v;
+      }
+      prof.push_back(sum / 5);
+    }
+    if (!inside || prof.size() < 8) continue;
+    const size_t up_to = static_cast<size_t>(std::lround(0.8 * be) - lo);  // the brow: no higher than 0.8 above
+    size_t dark = 0;
+    for (size_t i = 0; i <= std::min(up_to, prof.size() - 1); ++i)
+      if (prof[i] < prof[dark]) dark = i;
+    const double forehead = *std::max_element(prof.begin() + static_cast<long>(dark), prof.end());
+    if (forehead - prof[dark] < 12) continue;
+    const double half = prof[dark] + 0.5 * (forehead - prof[dark]);
+    size_t top = dark;
+    while (top + 1 < prof.size() && prof[top] < half) ++top;
+    const double s = static_cast<double>(static_cast<long>(top) + lo);
+    if (s > 0) out[static_cast<size_t>(l - 17)] = cv::Point2f(static_cast<float>(ref.x + s * ax), static_cast<float>(ref.y + s * ay));
+  }
+  return out;
+}
+
 std::vector<int32_t> target_feature_core(const Eigen::Matrix2Xf& xy, const std::vector<uint8_t>& allowed,
-                                         const std::array<cv::Point2f, 68>& lm, float brow_lift) {
+                                         const std::array<cv::Point2f, 68>& lm, float brow_lift,
+                                         const std::vector<cv::Point2f>& more) {
   if (allowed.size() != static_cast<size_t>(xy.cols())) throw Error("seam problem", "allowed flags do not match the vertices");
   std::vector<cv::Point2f> features, hull;
   for (int l = 17; l <= 67; ++l) features.push_back(lm[static_cast<size_t>(l)]);
@@ -134,6 +198,7 @@ std::vector<int32_t> target_feature_core(const Eigen::Matrix2Xf& xy, const std::
     const cv::Point2f up = brow_lift * (brow - eye);
     for (int l = 17 + 5 * side; l <= 21 + 5 * side; ++l) features.push_back(lm[static_cast<size_t>(l)] + up);
   }
+  features.insert(features.end(), more.begin(), more.end());
   cv::convexHull(features, hull);
   std::vector<int32_t> core;
   for (Eigen::Index v = 0; v < xy.cols(); ++v)

@@ -1,5 +1,6 @@
 // The multilinear model (Eq. 1–4) on the built-in default scan set.
 #include <catch2/catch.hpp>
+#include <map>
 #include <random>
 
 #include "model_test_util.h"
@@ -15,6 +16,40 @@ TEST_CASE("default scan set: 16 x 5 x 5 scans on the MediaPipe mesh with a close
   CHECK(s.vertex_count >= 468);
   CHECK(s.topology.hole_centres.size() == 1);  // the mouth, opened and fanned shut
   check_annotations(s, 0.03);
+}
+
+TEST_CASE("default scan set: the forehead reaches 0.75 eye spacings above the brows, as one manifold surface") {
+  const ScanSet& s = default_scans();
+  const auto& t = s.topology;
+  auto at = [&](int32_t v) -> Eigen::Vector3f { return s.data.block<3, 1>(3 * v, 0); };
+  const auto& lm = t.landmarks;
+  const float spacing = (0.5f * (at(lm[42]) + at(lm[45])) - 0.5f * (at(lm[36]) + at(lm[39]))).norm();
+  float brow = -1e30f, top = -1e30f;
+  for (int l = 17; l <= 26; ++l) brow = std::max(brow, at(lm[l]).y());
+  for (int32_t v = 0; v < s.vertex_count; ++v) top = std::max(top, at(v).y());
+  INFO("top of the mesh " << (top - brow) / spacing << " eye spacings above the highest brow landmark");
+  // The canonical mesh alone: 0.50 (a raised target brow lay in its top ring); with the two rows 0.85.
+  CHECK((top - brow) / spacing > 0.75f);
+  CHECK((top - brow) / spacing < 1.0f);  // forehead, not the scalp
+  // Every undirected edge on one or two triangles, each directed edge once:
+  // the added rows keep the mesh manifold and its winding consistent.
+  std::map<std::pair<int32_t, int32_t>, int> directed;
+  for (const auto& tri : t.triangles)
+    for (int k = 0; k < 3; ++k) ++directed[{tri[k], tri[(k + 1) % 3]}];
+  int twice = 0, unpaired = 0;
+  for (const auto& [e, n] : directed) {
+    twice += n > 1;
+    unpaired += !directed.count({e.second, e.first});
+  }
+  CHECK(twice == 0);
+  CHECK(unpaired == static_cast<int>(t.boundary_loop.size()));  // the outer loop only: the mouth is fanned shut
+  // The forehead faces the viewer (+z) in the neutral scan: no folded triangle.
+  int folded = 0;
+  for (const auto& tri : t.triangles) {
+    if (at(tri[0]).y() < brow || at(tri[1]).y() < brow || at(tri[2]).y() < brow) continue;
+    if ((at(tri[1]) - at(tri[0])).cross(at(tri[2]) - at(tri[0])).z() <= 0) ++folded;
+  }
+  CHECK(folded == 0);
 }
 
 TEST_CASE("untruncated default model reproduces every scan to float precision (Eq. 1)") {

@@ -1,4 +1,4 @@
-// The temporal seam on the default face model (469 vertices): a generated
+// The temporal seam on the default face model (495 vertices): a generated
 // sequence whose aligned source differs from the target strongly in the
 // face's middle (another identity), little in the outer ring, and carries a
 // dark bar across the forehead. Numbers everywhere.
@@ -298,5 +298,50 @@ TEST_CASE("target_feature_core: the landmarks' hull, brows lifted by brow_lift b
   CHECK_FALSE(has(one, 4));
   CHECK_FALSE(has(one, 5));
   CHECK(has(target_feature_core(xy, allowed, lm, 1.5f), 2));  // up to y = 50
+  // More points for the hull (a brow top read from the pixels, brow_tops): up to y = 52.
+  const std::vector<int32_t> more = target_feature_core(xy, allowed, lm, 0.5f, {{30, 52}, {70, 52}});
+  CHECK(has(more, 2));
+  CHECK_FALSE(has(more, 4));
+  CHECK_FALSE(has(more, 5));
   CHECK_THROWS_AS(target_feature_core(xy, std::vector<uint8_t>(3, 1), lm), Error);
+}
+
+TEST_CASE("brow_tops: a raised brow's upper edge read from the pixels, the landmark kept without contrast") {
+  // Landmarks as above (brows on y = 80, eyes on y = 100: brow-to-eye 20 px)
+  // on skin (luminance ~170); the right brow drawn 20 px higher than its
+  // landmarks say (y 55..65, as dlib under-reads a raised brow), the left one
+  // where they are (y 76..84).
+  std::array<cv::Point2f, 68> lm{};
+  for (int i = 0; i < 5; ++i) lm[static_cast<size_t>(17 + i)] = {30.f + 10.f * i, 80.f};
+  for (int i = 0; i < 5; ++i) lm[static_cast<size_t>(22 + i)] = {90.f + 10.f * i, 80.f};
+  for (int e = 0; e < 2; ++e)
+    for (int i = 0; i < 6; ++i)
+      lm[static_cast<size_t>(36 + 6 * e + i)] = {50.f + 60.f * e + 10.f * std::cos(1.047f * i),
+                                                  100.f + 5.f * std::sin(1.047f * i)};
+  cv::Mat img(200, 160, CV_8UC3, cv::Scalar(150, 165, 200));
+  cv::rectangle(img, cv::Point(25, 55), cv::Point(75, 65), cv::Scalar(40, 45, 60), cv::FILLED);
+  cv::rectangle(img, cv::Point(85, 76), cv::Point(135, 84), cv::Scalar(40, 45, 60), cv::FILLED);
+  for (int e = 0; e < 2; ++e) cv::ellipse(img, cv::Point(50 + 60 * e, 100), cv::Size(10, 5), 0, 0, 360, cv::Scalar(30, 30, 30), cv::FILLED);
+  const std::array<cv::Point2f, 10> tops = brow_tops(img, lm);
+  for (int b = 0; b < 5; ++b) {
+    INFO("right brow point " << b << ": " << tops[static_cast<size_t>(b)]);
+    CHECK(std::abs(tops[static_cast<size_t>(b)].y - 54.5f) <= 1.5f);
+    CHECK(std::abs(tops[static_cast<size_t>(b)].x - lm[static_cast<size_t>(17 + b)].x) <= 0.5f);  // straight up: the eye is below
+  }
+  for (int b = 5; b < 10; ++b) {
+    INFO("left brow point " << b << ": " << tops[static_cast<size_t>(b)]);
+    CHECK(std::abs(tops[static_cast<size_t>(b)].y - 75.5f) <= 1.5f);
+  }
+  // No brow to see (plain skin): the landmarks themselves.
+  const cv::Mat plain(200, 160, CV_8UC3, cv::Scalar(150, 165, 200));
+  const std::array<cv::Point2f, 10> kept = brow_tops(plain, lm);
+  for (int b = 0; b < 10; ++b) CHECK(kept[static_cast<size_t>(b)] == lm[static_cast<size_t>(17 + b)]);
+  // A profile that would leave the frame: the landmark too.
+  const std::array<cv::Point2f, 10> cropped = brow_tops(img(cv::Rect(0, 60, 160, 140)).clone(), [&] {
+    std::array<cv::Point2f, 68> l = lm;
+    for (auto& p : l) p.y -= 60;
+    return l;
+  }());
+  CHECK(cropped[0] == cv::Point2f(lm[17].x, lm[17].y - 60));
+  CHECK_THROWS_AS(brow_tops(cv::Mat(), lm), Error);
 }
