@@ -249,10 +249,8 @@ ScanSet build_ict_scan_set(const std::string& ict_dir, const IctOptions& options
 
 // MediaPipe's 468-vertex canonical mesh from the npm package @mediapipe/face_mesh
 // (folder holding face_mesh_solution_packed_assets{.data,_loader.js} and
-// face_mesh.js), with two rows of forehead added above its top (0.18 eye
-// spacings each, tapering to the temples: 495 vertices), deformed by the
-// project's own parametric identity, expression and viseme shapes (see
-// default_source.cpp). Works on a fresh machine.
+// face_mesh.js), deformed by the project's own parametric identity, expression
+// and viseme shapes (see default_source.cpp). Works on a fresh machine.
 ScanSet build_default_scan_set(const std::string& mediapipe_dir);
 
 // Closes holes (eyes, mouth) with fan centres, finds the outer boundary loop,
