@@ -146,7 +146,7 @@ double luminance(const cv::Mat& img, double x, double y) {
 }  // namespace
 
 std::array<cv::Point2f, 10> brow_tops(const cv::Mat& image, const std::array<cv::Point2f, 68>& lm) {
-  if (image.empty() || image.type() != CV_8UC3) throw Error("align", "brow tops: the frame is empty or not BGR");
+  if (image.empty() || image.type() != CV_8UC3) throw Error("brow tops", "the frame is empty or not BGR");
   std::array<cv::Point2f, 10> out{};
   for (int l = 17; l <= 26; ++l) {
     const int side = l <= 21 ? 0 : 1;
@@ -180,7 +180,9 @@ std::array<cv::Point2f, 10> brow_tops(const cv::Mat& image, const std::array<cv:
     size_t top = dark;
     while (top + 1 < prof.size() && prof[top] < half) ++top;
     const double s = static_cast<double>(static_cast<long>(top) + lo);
-    if (s > 0) out[static_cast<size_t>(l - 17)] = cv::Point2f(static_cast<float>(ref.x + s * ax), static_cast<float>(ref.y + s * ay));
+    if (s > 0)
+      out[static_cast<size_t>(l - 17)] =
+          cv::Point2f(static_cast<float>(ref.x + s * ax), static_cast<float>(ref.y + s * ay));
   }
   return out;
 }

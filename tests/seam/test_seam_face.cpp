@@ -321,12 +321,14 @@ TEST_CASE("brow_tops: a raised brow's upper edge read from the pixels, the landm
   cv::Mat img(200, 160, CV_8UC3, cv::Scalar(150, 165, 200));
   cv::rectangle(img, cv::Point(25, 55), cv::Point(75, 65), cv::Scalar(40, 45, 60), cv::FILLED);
   cv::rectangle(img, cv::Point(85, 76), cv::Point(135, 84), cv::Scalar(40, 45, 60), cv::FILLED);
-  for (int e = 0; e < 2; ++e) cv::ellipse(img, cv::Point(50 + 60 * e, 100), cv::Size(10, 5), 0, 0, 360, cv::Scalar(30, 30, 30), cv::FILLED);
+  for (int e = 0; e < 2; ++e)
+    cv::ellipse(img, cv::Point(50 + 60 * e, 100), cv::Size(10, 5), 0, 0, 360, cv::Scalar(30, 30, 30), cv::FILLED);
   const std::array<cv::Point2f, 10> tops = brow_tops(img, lm);
   for (int b = 0; b < 5; ++b) {
     INFO("right brow point " << b << ": " << tops[static_cast<size_t>(b)]);
     CHECK(std::abs(tops[static_cast<size_t>(b)].y - 54.5f) <= 1.5f);
-    CHECK(std::abs(tops[static_cast<size_t>(b)].x - lm[static_cast<size_t>(17 + b)].x) <= 0.5f);  // straight up: the eye is below
+    // straight up: the eye is below
+    CHECK(std::abs(tops[static_cast<size_t>(b)].x - lm[static_cast<size_t>(17 + b)].x) <= 0.5f);
   }
   for (int b = 5; b < 10; ++b) {
     INFO("left brow point " << b << ": " << tops[static_cast<size_t>(b)]);
