@@ -13,6 +13,7 @@
 #include "pipeline/align/align.h"
 #include "pipeline/colour/colour.h"
 #include "pipeline/common/error.h"
+#include "pipeline/common/lab_tables.h"
 
 namespace facebooth {
 
@@ -112,12 +113,14 @@ inline double luma(const cv::Vec3f& bgr) { return 0.114 * bgr[0] + 0.587 * bgr[1
 // BGR (0..255, float) <-> CIE Lab (L 0..100, a, b about 0), in place.
 void to_lab(std::vector<cv::Vec3f>& c) {
   if (c.empty()) return;
+  prepare_lab_tables();
   cv::Mat m(1, static_cast<int>(c.size()), CV_32FC3, c.data());
   m *= 1.0 / 255.0;
   cv::cvtColor(m, m, cv::COLOR_BGR2Lab);
 }
 void from_lab(std::vector<cv::Vec3f>& c) {
   if (c.empty()) return;
+  prepare_lab_tables();
   cv::Mat m(1, static_cast<int>(c.size()), CV_32FC3, c.data());
   cv::cvtColor(m, m, cv::COLOR_Lab2BGR);
   m *= 255.0;
@@ -324,6 +327,7 @@ cv::Mat apply_gain(const cv::Mat& aligned, const cv::Mat& coverage, const Topolo
     }
   }
   if (!is_identity(gain.chroma)) {
+    prepare_lab_tables();
     box *= 1.0 / 255.0;
     cv::cvtColor(box, box, cv::COLOR_BGR2Lab);
     for (int y = 0; y < box.rows; ++y) {

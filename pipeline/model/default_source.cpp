@@ -88,11 +88,12 @@ float gauss(const Vec3& a, const Vec3& b, float sigma) { return std::exp(-(a - b
 // forehead part of the outer boundary (the boundary vertices higher than
 // `y_from`), each row `step` further out along the surface (the direction
 // away from the boundary's inner neighbours, across the boundary), tapering
-// to the old boundary over the last `taper` vertices at each temple. The new
+// to the old boundary over the last `taper` vertices at each temple and from
+// |x| = x_full to x_zero (a tenth of a row over the temples, where hair hangs). The new
 // triangles keep the mesh's winding; the vertices are appended, so every
 // index so far stays valid.
 void add_forehead_skirt(Eigen::Matrix3Xf& V, std::vector<std::array<int32_t, 3>>& tris, float y_from, float step,
-                        int rings, int taper) {
+                        int rings, int taper, float x_full, float x_zero) {
   std::set<std::pair<int32_t, int32_t>> edges;
   for (const auto& t : tris)
     for (int k = 0; k < 3; ++k) edges.insert({t[k], t[(k + 1) % 3]});
@@ -141,7 +142,9 @@ void add_forehead_skirt(Eigen::Matrix3Xf& V, std::vector<std::array<int32_t, 3>>
     if (count == 0) throw Error("mesh", "a forehead boundary vertex has no inner neighbour");
     in -= in.dot(along) * along;
     out[i] = -in.normalized();
-    scale[i] = smooth01(static_cast<float>(std::min(i, m - i)) / static_cast<float>(taper));
+    // (at least a tenth of a row over the temples: no zero-area triangle)
+    scale[i] = smooth01(static_cast<float>(std::min(i, m - i)) / static_cast<float>(taper)) *
+               std::max(0.1f, smooth01((x_zero - std::abs(a.x())) / (x_zero - x_full)));
   }
   Chain row = arc;  // the current outer row, anchors included
   for (int r = 1; r <= rings; ++r) {
@@ -290,7 +293,8 @@ ScanSet build_default_scan_set(const std::string& mediapipe_dir) {
   {  // two rows more forehead, 0.18 eye spacings each, above the eyes' height
     const float eye_y = 0.25f * (V(1, lm[36]) + V(1, lm[39]) + V(1, lm[42]) + V(1, lm[45]));
     const float spacing = (0.5f * (g.p(lm[42]) + g.p(lm[45])) - 0.5f * (g.p(lm[36]) + g.p(lm[39]))).norm();
-    add_forehead_skirt(V, tris, eye_y, 0.18f * spacing, 2, 7);
+    const float tail = 0.5f * (std::abs(V(0, lm[17])) + std::abs(V(0, lm[26])));  // the brows' outer ends
+    add_forehead_skirt(V, tris, eye_y, 0.18f * spacing, 2, 7, tail - 0.35f * spacing, tail + 0.15f * spacing);
     n = V.cols();
   }
 

@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "pipeline/common/error.h"
+#include "pipeline/common/lab_tables.h"
 
 namespace facebooth {
 
@@ -44,6 +45,7 @@ void QualityMeter::add_colours(Colours& c, const cv::Mat& image, const cv::Mat& 
   const cv::Rect roi = bounding_rect_of(mask, 0);
   if (roi.empty()) return;
   cv::Mat lab;
+  prepare_lab_tables();
   cv::cvtColor(image(roi), lab, cv::COLOR_BGR2Lab);
   const int b = o_.colour_bins;
   for (int y = 0; y < roi.height; ++y) {
@@ -286,6 +288,7 @@ cv::Mat QualityMeter::draw(const cv::Mat& result, const FaceFrame& target) const
     for (size_t i = 0; i < known.size(); ++i) known[i] |= s[i];
   }
   cv::Mat lab, luma;
+  prepare_lab_tables();
   cv::cvtColor(result, lab, cv::COLOR_BGR2Lab);
   cv::cvtColor(target.image, luma, cv::COLOR_BGR2GRAY);
   const int b = o_.colour_bins;

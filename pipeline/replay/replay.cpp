@@ -7,7 +7,6 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
-#include <limits>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -209,18 +208,19 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
     // head. Measured (facebooth eval --source, descriptor): frames nearer the
     // source 0.55 -> 0.80 (d18 -> vr_4) and 0.71 -> 0.91 (vr_4 -> d10)
     // against the features-only core, flicker and seam visibility unchanged.
-    // Above the brows two rings more: the forehead's outer rows (the default
-    // model's added ones) are the seam's to choose, so where the source's
-    // hair lies across a forehead corner the cut passes below it (the
-    // target's own brows are held by the per-frame core below).
+    // Above the eyes two rings more: the forehead's and temples' outer rows
+    // (the default model's added ones among them) are the seam's to choose,
+    // so where the source's hair lies across a forehead corner or a temple
+    // the cut passes inside it (the target's own brows are held by the
+    // per-frame core below).
     if (o.core_rings > 0) {
       const Eigen::VectorXf mean_face = model.face(model.mean());
-      float brow_y = -std::numeric_limits<float>::infinity();
-      for (int l = 17; l <= 26; ++l) brow_y = std::max(brow_y, mean_face(3 * topo.landmarks[static_cast<size_t>(l)] + 1));
+      float eye_y = 0;
+      for (int l = 36; l <= 47; ++l) eye_y += mean_face(3 * topo.landmarks[static_cast<size_t>(l)] + 1) / 12.0f;
       std::vector<uint8_t> deep(mask.size(), 0);
       for (int32_t v : mask_core(topo, mask, o.core_rings + 2)) deep[static_cast<size_t>(v)] = 1;
       for (int32_t v : mask_core(topo, mask, o.core_rings))
-        if (deep[static_cast<size_t>(v)] || mean_face(3 * v + 1) <= brow_y) core.push_back(v);
+        if (deep[static_cast<size_t>(v)] || mean_face(3 * v + 1) <= eye_y) core.push_back(v);
     }
     std::sort(core.begin(), core.end());
     core.erase(std::unique(core.begin(), core.end()), core.end());

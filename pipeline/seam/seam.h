@@ -148,7 +148,9 @@ std::vector<int32_t> target_feature_core(const Eigen::Matrix2Xf& xy, const std::
 // above the landmark), the profile averaged over 5 px across. dlib's fit
 // under-reads a strongly raised brow by up to its brow-to-eye distance; this
 // reads it from the pixels, for target_feature_core's `more`. A brow without
-// contrast (< 12 levels) or off the frame keeps its landmark. `image`
+// contrast (< 12 levels), off the frame, or whose dark never ends or is
+// thicker than 0.6 brow-to-eye distances (hair over a temple) keeps its
+// landmark. `image`
 // CV_8UC3. O(10 · brow-to-eye distance) samples.
 std::array<cv::Point2f, 10> brow_tops(const cv::Mat& image, const std::array<cv::Point2f, 68>& landmarks);
 

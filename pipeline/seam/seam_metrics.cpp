@@ -179,6 +179,9 @@ std::array<cv::Point2f, 10> brow_tops(const cv::Mat& image, const std::array<cv:
     const double half = prof[dark] + 0.5 * (forehead - prof[dark]);
     size_t top = dark;
     while (top + 1 < prof.size() && prof[top] < half) ++top;
+    // Not a brow: the dark never ends (hair over a temple above a brow tail),
+    // or it is thicker than a brow could be.
+    if (prof[top] < half || static_cast<double>(top - dark) > 0.6 * be) continue;
     const double s = static_cast<double>(static_cast<long>(top) + lo);
     if (s > 0)
       out[static_cast<size_t>(l - 17)] =

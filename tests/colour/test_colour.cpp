@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "pipeline/align/align.h"
+#include "pipeline/common/lab_tables.h"
 #include "pipeline/colour/colour.h"
 #include "pipeline/common/error.h"
 #include "tests/blend/blend_test_util.h"
@@ -126,6 +127,7 @@ TEST_CASE("colour: the transfer recovers a tone change and a side light, ignores
   std::vector<cv::Vec3f> white(k, cv::Vec3f(150, 150, 150));
   const std::vector<cv::Vec3f> w2 = apply_gain(white, g);
   cv::Mat lab(1, 1, CV_32FC3, cv::Scalar(w2[0][0] / 255, w2[0][1] / 255, w2[0][2] / 255));
+  prepare_lab_tables();  // OpenCV's tables outside leak checking (lab_tables.h)
   cv::cvtColor(lab, lab, cv::COLOR_BGR2Lab);
   const cv::Vec3f wl = lab.at<cv::Vec3f>(0, 0);
   INFO("grey after the transfer: Lab " << wl[0] << " " << wl[1] << " " << wl[2]);

@@ -306,7 +306,7 @@ TEST_CASE("target_feature_core: the landmarks' hull, brows lifted by brow_lift b
   CHECK_THROWS_AS(target_feature_core(xy, std::vector<uint8_t>(3, 1), lm), Error);
 }
 
-TEST_CASE("brow_tops: a raised brow's upper edge read from the pixels, the landmark kept without contrast") {
+TEST_CASE("brow_tops: a raised brow's upper edge read from the pixels, the landmark kept without contrast or under hair") {
   // Landmarks as above (brows on y = 80, eyes on y = 100: brow-to-eye 20 px)
   // on skin (luminance ~170); the right brow drawn 20 px higher than its
   // landmarks say (y 55..65, as dlib under-reads a raised brow), the left one
@@ -334,6 +334,13 @@ TEST_CASE("brow_tops: a raised brow's upper edge read from the pixels, the landm
     INFO("left brow point " << b << ": " << tops[static_cast<size_t>(b)]);
     CHECK(std::abs(tops[static_cast<size_t>(b)].y - 75.5f) <= 1.5f);
   }
+  // Hair over the temple above a brow: the dark never ends (or is far thicker
+  // than a brow), so it is not read as a brow reaching into the hair.
+  cv::Mat hair = img.clone();
+  cv::rectangle(hair, cv::Point(25, 0), cv::Point(75, 65), cv::Scalar(40, 45, 60), cv::FILLED);
+  const std::array<cv::Point2f, 10> under_hair = brow_tops(hair, lm);
+  for (int b = 0; b < 5; ++b) CHECK(under_hair[static_cast<size_t>(b)] == lm[static_cast<size_t>(17 + b)]);
+  for (int b = 5; b < 10; ++b) CHECK(std::abs(under_hair[static_cast<size_t>(b)].y - 75.5f) <= 1.5f);
   // No brow to see (plain skin): the landmarks themselves.
   const cv::Mat plain(200, 160, CV_8UC3, cv::Scalar(150, 165, 200));
   const std::array<cv::Point2f, 10> kept = brow_tops(plain, lm);
