@@ -273,6 +273,13 @@ listen = "127.0.0.1:{port}"
         text = driver.find_element(By.ID, "error").text
         assert "camera" in text.lower(), text
         assert "disconnected after %d frames" % frames_before_unplug in text, text
+        # The error box and the pill come from separate status updates: on a
+        # loaded machine the pill may follow a poll later (it said 'Ready' once).
+        try:
+            wait_for("the status pill to say No camera",
+                     lambda: driver.find_element(By.ID, "state-pill").text == "No camera", 10)
+        except AssertionError:
+            pass  # the assert below names what the pill says
         pill = driver.find_element(By.ID, "state-pill").text
         assert pill == "No camera", "the status pill says %r under a camera error" % pill
         shot("06-camera-error")
