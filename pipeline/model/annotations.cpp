@@ -7,18 +7,13 @@
 #include <set>
 
 #include "pipeline/common/error.h"
+#include "pipeline/model/boundary.h"
 #include "pipeline/model/model.h"
 
 namespace facebooth {
 
-namespace {
-
-using Loop = std::vector<int32_t>;
-
-Eigen::Vector3f vertex(const ScanSet& s, int col, int v) { return s.data.block<3, 1>(3 * v, col); }
-
-// Closed boundary loops, each ordered along the triangles' winding.
-std::vector<Loop> boundary_loops(const std::vector<std::array<int32_t, 3>>& tris) {
+// (boundary.h)
+std::vector<std::vector<int32_t>> boundary_loops(const std::vector<std::array<int32_t, 3>>& tris) {
   std::set<std::pair<int32_t, int32_t>> edges;
   for (const auto& t : tris)
     for (int k = 0; k < 3; ++k) edges.insert({t[k], t[(k + 1) % 3]});
@@ -28,12 +23,12 @@ std::vector<Loop> boundary_loops(const std::vector<std::array<int32_t, 3>>& tris
       if (next.count(a)) throw Error("mesh", "non-manifold boundary at vertex " + std::to_string(a));
       next[a] = b;
     }
-  std::vector<Loop> loops;
+  std::vector<std::vector<int32_t>> loops;
   std::set<int32_t> seen;
   for (const auto& [start, unused] : next) {
     (void)unused;
     if (seen.count(start)) continue;
-    Loop loop;
+    std::vector<int32_t> loop;
     int32_t v = start;
     while (!seen.count(v)) {
       seen.insert(v);
@@ -46,6 +41,13 @@ std::vector<Loop> boundary_loops(const std::vector<std::array<int32_t, 3>>& tris
   }
   return loops;
 }
+
+namespace {
+
+using Loop = std::vector<int32_t>;
+
+Eigen::Vector3f vertex(const ScanSet& s, int col, int v) { return s.data.block<3, 1>(3 * v, col); }
+
 
 double perimeter(const ScanSet& s, const Loop& loop) {
   double p = 0;

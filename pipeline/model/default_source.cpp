@@ -9,8 +9,8 @@
 // mbp (pressed lips). Like the ICT blendshapes they add to any identity. The
 // 68 landmarks are derived from the package's own contour lists (arc-length
 // sampling along lips, eyes, brows, face oval; the nose from the midline).
-// The canonical mesh stops about a quarter of the eye spacing above the
-// brows; two rows of forehead are added above it (add_forehead_skirt), so
+// The canonical mesh stops half an eye spacing above the brow landmarks;
+// two rows of forehead are added above it (add_forehead_skirt), so
 // the seam can give a target's raised or high brows to the source.
 #include <algorithm>
 #include <cmath>
@@ -20,6 +20,7 @@
 #include <set>
 
 #include "pipeline/common/error.h"
+#include "pipeline/model/boundary.h"
 #include "pipeline/model/mediapipe_mesh.h"
 #include "pipeline/model/model.h"
 
@@ -79,8 +80,7 @@ float smooth01(float t) {
 }
 float gauss(const Vec3& a, const Vec3& b, float sigma) { return std::exp(-(a - b).squaredNorm() / (2 * sigma * sigma)); }
 
-
-// The canonical mesh ends about a quarter of the eye spacing above the brows.
+// The canonical mesh ends half an eye spacing above the brow landmarks.
 // A raised brow, a brow dlib reads low, or a tall brow ridge then puts a
 // target's real brows in the mesh's top ring, which the seam keeps the
 // target's, and they show above the source's (measured on the shared clips:
@@ -89,31 +89,17 @@ float gauss(const Vec3& a, const Vec3& b, float sigma) { return std::exp(-(a - b
 // `y_from`), each row `step` further out along the surface (the direction
 // away from the boundary's inner neighbours, across the boundary), tapering
 // to the old boundary over the last `taper` vertices at each temple and from
-// |x| = x_full to x_zero (a tenth of a row over the temples, where hair hangs). The new
-// triangles keep the mesh's winding; the vertices are appended, so every
+// |x| = x_full to x_zero (a tenth of a row over the temples, where hair
+// hangs). The new triangles keep the mesh's winding; the vertices are appended, so every
 // index so far stays valid.
 void add_forehead_skirt(Eigen::Matrix3Xf& V, std::vector<std::array<int32_t, 3>>& tris, float y_from, float step,
                         int rings, int taper, float x_full, float x_zero) {
-  std::set<std::pair<int32_t, int32_t>> edges;
-  for (const auto& t : tris)
-    for (int k = 0; k < 3; ++k) edges.insert({t[k], t[(k + 1) % 3]});
-  std::map<int32_t, int32_t> next;
   std::map<int32_t, std::set<int32_t>> around;
-  for (const auto& [a, b] : edges) {
-    if (!edges.count({b, a})) next[a] = b;
-    around[a].insert(b);
-    around[b].insert(a);
-  }
-  // The outer boundary: the longest loop.
-  Chain outer;
-  std::set<int32_t> seen;
-  for (const auto& [start, unused] : next) {
-    (void)unused;
-    if (seen.count(start)) continue;
-    Chain loop;
-    for (int32_t v = start; !seen.count(v) && next.count(v); v = next.at(v)) seen.insert(v), loop.push_back(v);
-    if (loop.size() > outer.size()) outer = loop;
-  }
+  for (const auto& t : tris)
+    for (int k = 0; k < 3; ++k) around[t[k]].insert(t[(k + 1) % 3]), around[t[(k + 1) % 3]].insert(t[k]);
+  Chain outer;  // the outer boundary: the longest loop
+  for (Chain& loop : boundary_loops(tris))
+    if (loop.size() > outer.size()) outer = std::move(loop);
   const size_t L = outer.size();
   if (L < 8) throw Error("mesh", "no outer boundary to grow a forehead from");
   // Rotate so the run above y_from is contiguous, with one anchor below at each end.

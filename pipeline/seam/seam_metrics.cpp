@@ -197,10 +197,8 @@ std::vector<int32_t> target_feature_core(const Eigen::Matrix2Xf& xy, const std::
   std::vector<cv::Point2f> features, hull;
   for (int l = 17; l <= 67; ++l) features.push_back(lm[static_cast<size_t>(l)]);
   for (int side = 0; side < 2; ++side) {  // each brow lifted away from its eye
-    cv::Point2f brow(0, 0), eye(0, 0);
-    for (int l = 17 + 5 * side; l <= 21 + 5 * side; ++l) brow += lm[static_cast<size_t>(l)] * 0.2f;
-    for (int l = 36 + 6 * side; l <= 41 + 6 * side; ++l) eye += lm[static_cast<size_t>(l)] * (1.0f / 6.0f);
-    const cv::Point2f up = brow_lift * (brow - eye);
+    const cv::Point2f up =
+        brow_lift * (mean_of(lm, 17 + 5 * side, 21 + 5 * side) - mean_of(lm, 36 + 6 * side, 41 + 6 * side));
     for (int l = 17 + 5 * side; l <= 21 + 5 * side; ++l) features.push_back(lm[static_cast<size_t>(l)] + up);
   }
   features.insert(features.end(), more.begin(), more.end());
