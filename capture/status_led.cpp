@@ -38,9 +38,13 @@ void StatusLed::set(Mode mode) {
     std::lock_guard<std::mutex> lock(mu_);
     if (mode == mode_) return;
     mode_ = mode;
-    if (mode != Mode::Blink) drive(mode == Mode::On);
+    if (mode == Mode::Blink) {  // lit now; the blinker toggles from here
+      blink_start_ = std::chrono::steady_clock::now();
+      ++blinks_;
+    }
+    drive(mode != Mode::Off);
   }
-  cv_.notify_all();  // the blinker starts (or stops) at once
+  cv_.notify_all();  // the blinker starts (or stops)
 }
 
 StatusLed::Mode StatusLed::mode() const {
@@ -59,12 +63,16 @@ void StatusLed::run() {
   std::unique_lock<std::mutex> lock(mu_);
   while (!quit_) {
     cv_.wait(lock, [this] { return quit_ || mode_ == Mode::Blink; });
-    // Toggle times are counted from the blink's start, not from each wake-up,
-    // so the period doesn't drift with scheduling delays.
-    const Clock::time_point start = Clock::now();
-    for (int64_t k = 0; !quit_ && mode_ == Mode::Blink; ++k) {
+    // set(Blink) lit the LED at blink_start_. Toggle k is due k half-periods
+    // after it, counted from there, not from each wake-up, so the period
+    // doesn't drift with scheduling delays; a new set(Blink) starts again.
+    const Clock::time_point start = blink_start_;
+    const uint64_t blink = blinks_;
+    for (int64_t k = 1;; ++k) {
+      if (cv_.wait_until(lock, start + k * half,
+                         [&] { return quit_ || mode_ != Mode::Blink || blinks_ != blink; }))
+        break;
       drive(k % 2 == 0);
-      cv_.wait_until(lock, start + (k + 1) * half, [this] { return quit_ || mode_ != Mode::Blink; });
     }
   }
 }

@@ -5,9 +5,11 @@
 // half of `blink_ms`, off for the other half, starting with on).
 // - The constructor requests the line as an output, dark; a bad line is an
 //   Error then (like GpioTrigger).
-// - set(mode) from any thread takes effect at once; blinking runs on the
-//   LED's own small thread (started with the LED, asleep while not
-//   blinking), so the owner needs no tick().
+// - set(mode) from any thread takes effect at once, on the caller's thread:
+//   Blink lights the LED there too, so the first lit half starts however
+//   busy the machine is. The later toggles run on the LED's own small
+//   thread (started with the LED, asleep while not blinking), timed from
+//   that start, so the owner needs no tick().
 // - A line that fails (chip gone) stops the LED: error() then says why, once
 //   set; set() never throws — a dead LED must not stop the booth.
 // - The destructor turns the LED off (best effort) and joins the thread.
@@ -15,7 +17,9 @@
 //   defaults active_low=0 (LED lit when the line is high), blink_ms=500.
 #pragma once
 
+#include <chrono>
 #include <condition_variable>
+#include <cstdint>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -57,6 +61,8 @@ class StatusLed {
   mutable std::mutex mu_;
   std::condition_variable cv_;
   Mode mode_ = Mode::Off;
+  std::chrono::steady_clock::time_point blink_start_;  // the last set(Blink)
+  uint64_t blinks_ = 0;                                 // set(Blink) calls: a new blink restarts the count
   bool quit_ = false;
   std::string error_;
   std::thread thread_;

@@ -195,10 +195,13 @@ TEST_CASE("kiosk routes: page and state and preview and thumbnails and press and
     std::this_thread::sleep_for(100ms);
   }
   REQUIRE(frames0 > 0);
-  std::this_thread::sleep_for(1s);
+  // The windows below grow with time_scale() (a sanitized build encodes the
+  // JPEGs several times slower); the counts they must reach do not.
+  const auto window = std::chrono::milliseconds(static_cast<int64_t>(1000 * test::time_scale()));
+  std::this_thread::sleep_for(window);
   st = nlohmann::json::parse(body_of(get("/kiosk/state")));
   const int64_t frames1 = st["preview"]["frames"];
-  CHECK(frames1 - frames0 >= 15);  // 30 expected; the machine may be busy
+  CHECK(frames1 - frames0 >= 15);  // 30 a second expected; the machine may be busy
   CHECK(st["preview"]["camera_error"] == "");
   const std::string jpg = get("/kiosk/preview.jpg");
   CHECK(code_of(jpg) == 200);
@@ -206,7 +209,7 @@ TEST_CASE("kiosk routes: page and state and preview and thumbnails and press and
 
   // The MJPEG stream: multipart parts, each a JPEG, at the camera's rate.
   {
-    const std::string stream = read_for(server.port(), "GET /kiosk/preview.mjpg HTTP/1.1\r\n\r\n", 1000ms);
+    const std::string stream = read_for(server.port(), "GET /kiosk/preview.mjpg HTTP/1.1\r\n\r\n", window);
     CHECK(code_of(stream) == 200);
     CHECK(header_of(stream, "Content-Type") == "multipart/x-mixed-replace; boundary=fbframe");
     int parts = 0;
@@ -216,7 +219,7 @@ TEST_CASE("kiosk routes: page and state and preview and thumbnails and press and
       if (data + 2 <= stream.size()) CHECK(stream.substr(data, 2) == "\xFF\xD8");
       ++parts;
     }
-    CHECK(parts >= 10);  // ~30 in 1 s
+    CHECK(parts >= 10);  // ~30 a second
   }
 
   // Pausing the camera (a take starts) stops the preview's own frames.

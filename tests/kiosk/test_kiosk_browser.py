@@ -36,6 +36,10 @@ import time
 import urllib.request
 
 SKIP = 77
+# The observation windows grow with FACEBOOTH_TEST_TIME_SCALE (scripts/sanitize
+# sets it: a sanitized faceboothd encodes its preview several times slower);
+# the counts they must reach do not.
+TIME_SCALE = float(os.environ.get("FACEBOOTH_TEST_TIME_SCALE") or 1)
 
 
 def skip(why):
@@ -163,12 +167,13 @@ listen = "127.0.0.1:{port}"
             return Array.from(g.getImageData(0, 0, 64, 64).data).join(',');"""
         a = hashlib.sha1(js(canvas_hash).encode()).hexdigest()
         f0 = get_json(base + "/kiosk/state")["preview"]["frames"]
-        time.sleep(0.6)
+        window = 0.6 * TIME_SCALE
+        time.sleep(window)
         b = hashlib.sha1(js(canvas_hash).encode()).hexdigest()
         f1 = get_json(base + "/kiosk/state")["preview"]["frames"]
-        assert a != b, "the preview did not change in 0.6 s"
-        assert f1 >= f0 + 5, "preview frames %d -> %d in 0.6 s" % (f0, f1)
-        print("preview: %d frames in 0.6 s, image changed" % (f1 - f0))
+        assert a != b, "the preview did not change in %.1f s" % window
+        assert f1 >= f0 + 5, "preview frames %d -> %d in %.1f s" % (f0, f1, window)
+        print("preview: %d frames in %.1f s, image changed" % (f1 - f0, window))
         # The fixture's face, frontal and 35 % of the frame wide: found, and "Ready!".
         wait_for("the face found", lambda: get_json(base + "/kiosk/state")["preview"]["hint"] == "ok", 10)
         wait_for("the hint 'Ready!'", lambda: js("return document.getElementById('hint').textContent") == "Ready!", 5)
