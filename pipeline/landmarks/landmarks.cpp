@@ -6,6 +6,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <future>
+#include <vector>
 
 #include <dlib/image_processing.h>
 #include <dlib/image_processing/frontal_face_detector.h>
@@ -13,6 +15,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "pipeline/common/error.h"
+#include "pipeline/landmarks/resample.h"
 
 namespace facebooth {
 
@@ -42,7 +45,7 @@ dlib::rectangle to_dlib(const cv::Rect2f& r) {
 }
 
 // One predictor run on `gray` viewed through the map p_img = p_crop / k + origin:
-// the crop is resampled bilinearly (warpAffine: integer = pixel centre, the
+// the crop is resampled bilinearly (as warpAffine: integer = pixel centre, the
 // same convention as dlib's points), so the predictor's whole-pixel output is
 // 1/k px in the image.
 std::array<cv::Point2f, kNumLandmarks> fit_on_crop(const dlib::shape_predictor& sp,
@@ -54,11 +57,9 @@ std::array<cv::Point2f, kNumLandmarks> fit_on_crop(const dlib::shape_predictor& 
   const cv::Point2d origin(std::floor(box.x - mx) + shift.x, std::floor(box.y - my) + shift.y);
   const cv::Size size(static_cast<int>(std::ceil((box.width + 2 * mx + 2) * k)),
                       static_cast<int>(std::ceil((box.height + 2 * my + 2) * k)));
-  // crop = k * (img - origin)
-  const cv::Matx23d m(k, 0, -k * origin.x, 0, k, -k * origin.y);
-  cv::Mat crop;
-  // Outside the image dlib reads 0; keep that behaviour.
-  cv::warpAffine(gray, crop, m, size, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+  // crop = k * (img - origin), 0 outside the image (dlib reads 0 there too):
+  // warpAffine's bytes, without its cost (resample.h).
+  const cv::Mat crop = landmarks_detail::resample_crop(gray, origin, k, size);
   const cv::Rect2f cbox(static_cast<float>(k * (box.x - origin.x)),
                         static_cast<float>(k * (box.y - origin.y)),
                         static_cast<float>(k * box.width), static_cast<float>(k * box.height));
@@ -79,7 +80,14 @@ LandmarkDetector::LandmarkDetector(const std::string& predictor_path) : impl_(st
   std::error_code ec;
   if (!std::filesystem::is_regular_file(predictor_path, ec))
     throw Error(predictor_path, "dlib 68-point shape predictor not found (install libdlib-data)");
-  std::ifstream in(predictor_path, std::ios::binary);
+  // dlib decodes its HOG detector (~0.3 s) on a second thread while this one
+  // reads the predictor (~0.6 s): a CLI run starts that much sooner.
+  std::future<dlib::frontal_face_detector> hog =
+      std::async(std::launch::async, [] { return dlib::get_frontal_face_detector(); });
+  std::vector<char> buffer(1 << 20);  // the stream's reads in megabytes, not its default 8 KB
+  std::ifstream in;
+  in.rdbuf()->pubsetbuf(buffer.data(), static_cast<std::streamsize>(buffer.size()));
+  in.open(predictor_path, std::ios::binary);
   if (!in) throw Error(predictor_path, "cannot open the dlib shape predictor for reading");
   auto sp = std::make_shared<dlib::shape_predictor>();
   try {
@@ -92,7 +100,7 @@ LandmarkDetector::LandmarkDetector(const std::string& predictor_path) : impl_(st
     throw Error(predictor_path, "shape predictor has " + std::to_string(sp->num_parts()) +
                                     " parts, expected 68 (iBUG)");
   impl_->predictor = std::move(sp);
-  impl_->decoded = std::make_shared<const dlib::frontal_face_detector>(dlib::get_frontal_face_detector());
+  impl_->decoded = std::make_shared<const dlib::frontal_face_detector>(hog.get());
   impl_->detector = *impl_->decoded;
 }
 
