@@ -2,6 +2,7 @@
 // membrane is evaluated with MVC at the region's mesh vertices only, then
 // rasterised across the triangles, so the cost is O(region vertices × seam
 // vertices + region pixels), not O(pixels × seam vertices).
+#include <array>
 #include <algorithm>
 #include <cmath>
 #include <string>
@@ -353,6 +354,18 @@ BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
     }
   }
   const float ramp = options.feather_px + 1;
+  // The ratio membrane's range per source level, L·ln((255 + ε)/(S + ε)) and
+  // L·ln(ε/(S + ε)): the same floats as computing them per pixel, 256 logs
+  // instead of two a channel and pixel.
+  std::array<float, 256> ratio_hi{}, ratio_lo{};
+  if (options.membrane != MembraneKind::Additive) {
+    constexpr float eps = static_cast<float>(kRatioEpsilon), units = static_cast<float>(kRatioUnits);
+    for (int v = 0; v < 256; ++v) {
+      const float sc = static_cast<float>(v) + eps;
+      ratio_hi[static_cast<size_t>(v)] = units * std::log((255.0f + eps) / sc);
+      ratio_lo[static_cast<size_t>(v)] = units * std::log(eps / sc);
+    }
+  }
   for (int y = roi.y; y < roi.y + roi.height; ++y) {
     const auto* g = out.region.ptr<uint8_t>(y);
     // The region lies inside box: a row of roi outside it has no region pixel.
@@ -380,8 +393,8 @@ BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
         // holds for ε > 0 only when exp(r/L) ≥ ε/(S + ε).
         constexpr float eps = static_cast<float>(kRatioEpsilon), units = static_cast<float>(kRatioUnits);
         for (int c = 0; c < 3; ++c) {
-          const float sc = s[x][c] + eps, mc = m[x - box.x][c];
-          const float hi = units * std::log((255.0f + eps) / sc), lo = units * std::log(eps / sc);
+          const float mc = m[x - box.x][c];
+          const float hi = ratio_hi[s[x][c]], lo = ratio_lo[s[x][c]];
           if (mc > hi && mc > 0) scale = std::min(scale, hi / mc);
           if (mc < lo && mc < 0) scale = std::min(scale, lo / mc);
         }

@@ -196,6 +196,8 @@ GainField gain_field(const Topology& topo, const VertexColours& source, const Ve
   constexpr double kMaxShading = 1.6;               // the local (shading) part of the gain, at most ×/÷ this
   std::vector<double> w(data.size(), 1.0);
   Eigen::VectorXd l = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(k));
+  // The three passes share one sparsity pattern: ordered once, factorised each pass.
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
   for (int pass = 0; pass < 3; ++pass) {
     std::vector<Eigen::Triplet<double>> trip = base;
     Eigen::VectorXd diag = degree.array() + kRidge;
@@ -207,7 +209,8 @@ GainField gain_field(const Topology& topo, const VertexColours& source, const Ve
     for (Eigen::Index v = 0; v < diag.size(); ++v) trip.emplace_back(v, v, diag(v));
     Eigen::SparseMatrix<double> A(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(k));
     A.setFromTriplets(trip.begin(), trip.end());
-    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(A);
+    if (pass == 0) solver.analyzePattern(A);
+    solver.factorize(A);
     if (solver.info() != Eigen::Success) return out;
     l = solver.solve(rhs);
     for (size_t i = 0; i < data.size(); ++i) {
