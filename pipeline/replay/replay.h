@@ -109,7 +109,10 @@ struct ReplayOptions {
   // face box), up to this many bytes in all; frames past it are aligned and
   // their source frame decoded again. The bound keeps memory independent of
   // the clip's length; a larger one trades memory for that second alignment.
-  size_t keep_aligned_bytes = size_t{32} << 20;
+  // 128 MB holds every frame of a 10 s 720p take (~0.36 MB a frame; 640×480
+  // ~0.16 MB): bench_replay at 1280x720:10, 128 against 32 MB, replay 10.9
+  // against 12.3 s, peak RSS 521-540 against 416-464 MB (issue 13: ≤ 600).
+  size_t keep_aligned_bytes = size_t{128} << 20;
   bool quiet = false;         // no progress lines
   std::function<void(const std::string& stage, double fraction)> on_progress;  // e.g. the daemon's status
 };
