@@ -58,6 +58,36 @@ float far_depth(const raster::ZBuffer& z, cv::Size image, float x, float y, int 
   return far;
 }
 
+// far_depth(z, image, x, y, 1) for every pixel at once: the farthest of the
+// 2 × 2 z-buffer values from (cx, cy) = floor(x, y), a table over the box
+// grown by a pixel up and left (beyond it all four are +inf, and so is the
+// answer), made with four row-wise maxima instead of four bounds-checked
+// reads a covered pixel. The same floats as far_depth().
+class FarDepth2 {
+ public:
+  FarDepth2(const raster::ZBuffer& z, cv::Size image) : image_(image) {
+    if (z.box.empty()) return;
+    box_ = cv::Rect(z.box.x - 1, z.box.y - 1, z.box.width + 1, z.box.height + 1);
+    cv::Mat padded(z.box.height + 2, z.box.width + 2, CV_32F, cv::Scalar(std::numeric_limits<float>::infinity()));
+    z.depth.copyTo(padded(cv::Rect(1, 1, z.box.width, z.box.height)));
+    const int w = box_.width, h = box_.height;
+    cv::Mat across;
+    cv::max(padded(cv::Rect(0, 0, w, h + 1)), padded(cv::Rect(1, 0, w, h + 1)), across);
+    cv::max(across(cv::Rect(0, 0, w, h)), across(cv::Rect(0, 1, w, h)), far_);
+  }
+  float at(float x, float y) const {
+    const int cx = static_cast<int>(std::floor(x)), cy = static_cast<int>(std::floor(y));
+    if (cx < 0 || cy < 0 || cx + 1 >= image_.width || cy + 1 >= image_.height) return std::numeric_limits<float>::infinity();
+    if (!box_.contains({cx, cy})) return std::numeric_limits<float>::infinity();
+    return far_.at<float>(cy - box_.y, cx - box_.x);
+  }
+
+ private:
+  cv::Size image_;
+  cv::Rect box_;
+  cv::Mat far_;
+};
+
 // Bilinear sample at (x, y) ∈ [0, cols−1] × [0, rows−1]. Done here rather than
 // by cv::remap because only the covered pixels need it: remap's per-pixel
 // border handling of the uncovered rest cost more than the whole rasterisation.
@@ -91,6 +121,7 @@ AlignedFrame align_frame(const Topology& topo, const Eigen::VectorXf& source_fac
   const raster::ZBuffer zt = raster::rasterise(topo.triangles, tgt, target_size);
   const raster::ZBuffer zs = raster::rasterise(topo.triangles, src, source_image.size());
   const float tol_s = depth_tolerance(src), tol_t = depth_tolerance(tgt);
+  const FarDepth2 source_far(zs, source_image.size());
 
   std::vector<uint8_t> source_front(topo.triangles.size());
   for (size_t t = 0; t < topo.triangles.size(); ++t) {
@@ -115,7 +146,7 @@ AlignedFrame align_frame(const Topology& topo, const Eigen::VectorXf& source_fac
       const float b1 = bp[i][0], b2 = bp[i][1], b0 = 1 - b1 - b2;
       const Eigen::Vector3f s = b0 * src.col(tri[0]) + b1 * src.col(tri[1]) + b2 * src.col(tri[2]);
       if (!(s.x() >= 0 && s.y() >= 0 && s.x() <= max_u && s.y() <= max_v)) continue;
-      if (s.z() > far_depth(zs, source_image.size(), s.x(), s.y(), 1) + tol_s) continue;  // hidden in the source frame
+      if (s.z() > source_far.at(s.x(), s.y()) + tol_s) continue;  // hidden in the source frame
       ip[x] = bilinear(source_image, s.x(), s.y());
       cp[x] = 255;
     }
