@@ -169,10 +169,18 @@ AlignedFrame align_frame(const Topology& topo, const Eigen::VectorXf& source_fac
 cv::Mat valid_source(const AlignedFrame& aligned, int margin_px) {
   if (aligned.coverage.empty()) return cv::Mat();
   if (margin_px <= 0) return aligned.coverage.clone();
-  cv::Mat out;
   const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * margin_px + 1, 2 * margin_px + 1));
+  // Only over what can be covered (the box, when align_frame set one): an
+  // erosion only shrinks, so the rest is 0 either way, and cv::erode on a
+  // region of interest reads its neighbours from the whole frame, so the
+  // box's pixels come out as the whole frame's.
+  const cv::Rect frame(0, 0, aligned.coverage.cols, aligned.coverage.rows);
+  const cv::Rect roi = aligned.box.empty() ? frame : aligned.box & frame;
+  cv::Mat out = cv::Mat::zeros(aligned.coverage.size(), CV_8U);
+  if (roi.empty()) return out;
+  cv::Mat part = out(roi);
   // Beyond the frame edge counts as covered: the edge itself is no hole.
-  cv::erode(aligned.coverage, out, kernel, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(255));
+  cv::erode(aligned.coverage(roi), part, kernel, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(255));
   return out;
 }
 

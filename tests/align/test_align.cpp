@@ -249,3 +249,34 @@ TEST_CASE("visible vertices: inside the frame only, a face half off the frame ke
   const Drawn truth = draw(topo, face(), p);
   CHECK(psnr(a.image, truth.image, a.coverage & truth.mask) >= 30);
 }
+
+TEST_CASE("valid_source erodes only around the aligned box, with the whole frame's result, at the frame edges too") {
+  std::mt19937 rng(3);
+  int checked = 0, at_edge = 0;
+  for (int n = 0; n < 40; ++n) {
+    AlignedFrame a;
+    a.coverage = cv::Mat::zeros(120, 160, CV_8U);
+    std::uniform_int_distribution<int> x(-30, 150), y(-30, 110), side(5, 70);
+    const cv::Rect frame(0, 0, 160, 120);
+    a.box = cv::Rect(x(rng), y(rng), side(rng), side(rng)) & frame;
+    if (a.box.empty()) continue;
+    cv::Mat blob = a.coverage(a.box);
+    cv::randu(blob, 0, 2);
+    blob *= 255;  // holes inside, as a mouth or a hidden cheek leaves
+    cv::rectangle(blob, cv::Rect(blob.cols / 4, blob.rows / 4, blob.cols / 2 + 1, blob.rows / 2 + 1), 255, cv::FILLED);
+    for (const int margin : {1, 2, 4}) {
+      cv::Mat whole;
+      cv::erode(a.coverage, whole,
+                cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * margin + 1, 2 * margin + 1)), cv::Point(-1, -1),
+                1, cv::BORDER_CONSTANT, cv::Scalar(255));
+      const cv::Mat mine = valid_source(a, margin);
+      REQUIRE(mine.size() == whole.size());
+      CHECK(cv::countNonZero(mine != whole) == 0);
+      ++checked;
+    }
+    if (a.box.x == 0 || a.box.y == 0 || a.box.br().x == 160 || a.box.br().y == 120) ++at_edge;
+    CHECK(cv::countNonZero(valid_source(a, 0) != a.coverage) == 0);
+  }
+  CHECK(checked >= 90);
+  CHECK(at_edge >= 5);
+}
