@@ -415,6 +415,8 @@ void smooth_membrane_in_time(std::vector<VertexMembrane>& frames, double sigma) 
   if (frames.empty() || !(sigma > 0)) return;
   const int reach = static_cast<int>(std::ceil(3 * sigma));
   const long n = static_cast<long>(frames.size());
+  std::vector<double> weight(static_cast<size_t>(reach) + 1);  // by |u − t|: the same doubles as computing each
+  for (long d = 0; d <= reach; ++d) weight[static_cast<size_t>(d)] = std::exp(-0.5 * static_cast<double>(d * d) / (sigma * sigma));
   std::vector<std::vector<cv::Vec3f>> smoothed(frames.size());
   for (long t = 0; t < n; ++t) {
     const VertexMembrane& f = frames[static_cast<size_t>(t)];
@@ -426,7 +428,7 @@ void smooth_membrane_in_time(std::vector<VertexMembrane>& frames, double sigma) 
       for (long u = std::max(0L, t - reach); u <= std::min(n - 1, t + reach); ++u) {
         const VertexMembrane& g = frames[static_cast<size_t>(u)];
         if (v >= g.in_region.size() || !g.in_region[v]) continue;
-        const double w = std::exp(-0.5 * static_cast<double>((u - t) * (u - t)) / (sigma * sigma));
+        const double w = weight[static_cast<size_t>(std::abs(u - t))];
         sum += w * cv::Vec3d(g.r[v]);
         wsum += w;
       }

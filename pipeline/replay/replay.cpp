@@ -413,8 +413,9 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   // The membrane at the vertices of every frame, smoothed in time on the mesh.
   std::vector<VertexMembrane> membranes(T);
   if (o.method != BlendMethod::Classic) {
-    for (size_t k = 0; k < T; ++k) {
-      if (!tracked(pairs[k])) continue;
+    // Frames are independent here: this thread takes the even ones, a helper the odd.
+    auto membrane_of = [&](size_t k) {
+      if (!tracked(pairs[k])) return;
       BlendInput in;
       in.topology = &topo;
       in.xy = xy[k];
@@ -425,7 +426,23 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
       in.seam_difference = seam_differences(problem.target[k], problem.source[k], o.membrane);
       in.seam_trusted = trusted[k];
       membranes[k] = vertex_membrane(in, bo);
+    };
+    std::exception_ptr helper_error;
+    std::thread helper([&] {
+      try {
+        for (size_t k = 1; k < T; k += 2) membrane_of(k);
+      } catch (...) {
+        helper_error = std::current_exception();
+      }
+    });
+    try {
+      for (size_t k = 0; k < T; k += 2) membrane_of(k);
+    } catch (...) {
+      helper.join();
+      throw;
     }
+    helper.join();
+    if (helper_error) std::rethrow_exception(helper_error);
     smooth_membrane_in_time(membranes, kMembraneSigma);
   }
   if (o.method != BlendMethod::Classic) {
