@@ -59,7 +59,7 @@
 //   constructor, before any encoding, naming `audio_from`.
 // Cost: probe is ~10-30 ms (MP4: only the moov box is read; MPEG-PS: one
 // demux pass at disk speed). Decoding 640x480 H.264 runs at ~300-600 fps,
-// encoding (x264 superfast, crf 18) at ~100-150 fps on the 2-core build host
+// encoding (x264 veryfast, crf 18) at ~60-100 fps on the 2-core build host
 // under load; the audio mux re-reads the encoded video once (a fraction of
 // the encode time). Memory: the writer queues at most 4 raw frames; the audio
 // window is held as PCM (~11 MB a minute at 48 kHz stereo).
