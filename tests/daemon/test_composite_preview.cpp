@@ -203,9 +203,10 @@ TEST_CASE("kiosk composite routes: 503 without a model, and with one frames whil
   CHECK(comp["error"] == "");
   CHECK(comp["ms"]["align"].get<double>() > 0);
   CHECK(st["preview"]["hint"] == "ok");  // the hint from the idle tracker's face
-  // Frames keep coming: the composite follows the camera.
+  // Frames keep coming: the composite follows the camera (the window grows
+  // with test::time_scale() for the sanitized builds; the count does not).
   const int64_t f0 = comp["frames"];
-  std::this_thread::sleep_for(1s);
+  std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int64_t>(1000 * facebooth::test::time_scale())));
   s = c.Get("/kiosk/state");
   REQUIRE(s);
   CHECK(nlohmann::json::parse(s->body)["preview"]["composite"]["frames"].get<int64_t>() >= f0 + 5);
