@@ -40,7 +40,8 @@
 //   - Track files (save/load) are versioned JSON carrying the model hash:
 //     loading with another model is an Error naming the file and both hashes.
 // Cost (one core, 640×480, default model): ~8–12 ms a frame on the fly
-//   (landmark fit ~6 ms with SubPixel::kUpscale2, LK ~1 ms, model fits ~1 ms);
+//   (landmark fit ~1.5 ms with SubPixel::kUpscale2 (was ~6 ms + a 7 ms crop before
+//   landmarks.cpp evaluated the cascade itself), LK ~1 ms, model fits ~1 ms);
 //   detection ~40–160 ms when lost. Offline adds ~1 ms a frame.
 // Errors: facebooth::Error, one line naming the input.
 // Threads: an OnlineTracker is single-threaded; the model is shared read-only.
