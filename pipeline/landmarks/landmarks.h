@@ -25,10 +25,13 @@
 //   without re-detecting.
 // Threads: a LandmarkDetector is NOT thread-safe (dlib's HOG scanner keeps
 // scratch state). Use one per thread: clone() is cheap (it shares the loaded,
-// immutable predictor — ~100 MB, ~1 s to load — and builds a new detector).
+// immutable predictor — ~70 MB, ~0.6 s to read, the HOG detector decoded
+// beside it — and copies the decoded detector).
 // Cost (one core): detect_faces ~40 ms at 512x512, upsample 0 (x~4 per
-// upsample step); fit with an ~90 px box: kNone 5.6 ms, kUpscale2 6.2,
-// kUpscale4 8.4, kShift4 21 ms.
+// upsample step); fit ~1.5 ms with kUpscale2 in the tracker at 640x480
+// (perf of `facebooth track`, 300 frames), about the same for every k: the
+// cascade reads ~6000 pixels of the crop, computed on demand; kShift4 is four
+// fits. With dlib's own evaluator and a warpAffine crop it was ~6 ms + ~7 ms.
 #pragma once
 
 #include <array>
