@@ -41,6 +41,7 @@ struct ReplayArgs {
   std::string colour = "auto";
   std::string membrane = "ratio";
   int core_rings = 1;
+  int crf = 18;
   bool json = false, compare = false;
 };
 
@@ -74,6 +75,8 @@ void run_replay(const ReplayArgs& a) {
   o.membrane = parse_membrane_kind(a.membrane);
   if (a.core_rings < 0) throw Error("--core-rings " + std::to_string(a.core_rings), "must be 0 or more");
   o.core_rings = a.core_rings;
+  if (a.crf < 0 || a.crf > 50) throw Error("--crf " + std::to_string(a.crf), "must be 0..50");
+  o.crf = a.crf;
   o.debug_dir = a.debug;
   o.debug_frames = a.debug_frames;
   o.quiet = a.c.quiet;
@@ -290,6 +293,7 @@ void add_replay_commands(CLI::App& app) {
     cmd->add_option("--core-rings", a->core_rings,
                     "mask face: the source also keeps everything this many rings inside the outline (1; 0 = features only, "
                     "for two takes of one person)");
+    cmd->add_option("--crf", a->crf, "the result's x264 quality, 0..50 (18; lower is better, 0 lossless)");
     cmd->add_flag("--compare", a->compare, "run all four methods; the others go to OUTPUT.<method>.mp4");
     cmd->add_option("--debug", a->debug, "folder for debug PNGs (seam, aligned source, membrane, retime plot)");
     cmd->add_option("--debug-frames", a->debug_frames,

@@ -308,11 +308,18 @@ std::vector<cv::Vec3f> apply_gain(const std::vector<cv::Vec3f>& colours, const G
 cv::Mat apply_gain(const cv::Mat& aligned, const cv::Mat& coverage, const Topology& topo, const Eigen::Matrix2Xf& xy,
                    const GainField& gain) {
   if (aligned.empty() || aligned.type() != CV_8UC3) throw Error("colour", "aligned source is not 8-bit BGR");
+  cv::Mat out = aligned.clone();
+  apply_gain_in_place(out, coverage, topo, xy, gain);
+  return out;
+}
+
+void apply_gain_in_place(cv::Mat& aligned, const cv::Mat& coverage, const Topology& topo, const Eigen::Matrix2Xf& xy,
+                         const GainField& gain) {
+  if (aligned.empty() || aligned.type() != CV_8UC3) throw Error("colour", "aligned source is not 8-bit BGR");
   if (coverage.size() != aligned.size() || coverage.type() != CV_8U)
     throw Error("colour", "coverage is not CV_8U of the aligned source's size");
   const MeshField field = interpolate_on_mesh(topo.triangles, xy, gain.gain, aligned.size());
-  cv::Mat out = aligned.clone();
-  if (field.box.empty()) return out;
+  if (field.box.empty()) return;
   // Brightness per pixel in float, then the chroma turn over the whole box in Lab.
   cv::Mat box(field.box.size(), CV_32FC3);
   cv::Mat touched(field.box.size(), CV_8U, cv::Scalar(0));
@@ -342,8 +349,8 @@ cv::Mat apply_gain(const cv::Mat& aligned, const cv::Mat& coverage, const Topolo
   }
   cv::Mat box8;
   box.convertTo(box8, CV_8UC3);  // saturating
-  box8.copyTo(out(field.box), touched);
-  return out;
+  cv::Mat part = aligned(field.box);
+  box8.copyTo(part, touched);
 }
 
 cv::Mat draw_gain(const cv::Mat& target, const Topology& topo, const Eigen::Matrix2Xf& xy, const GainField& gain,

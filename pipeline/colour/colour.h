@@ -126,6 +126,10 @@ void smooth_gains_in_time(std::vector<GainField>& fields, double sigma_frames);
 // The colour-matched aligned source (CV_8UC3), uncovered pixels left black.
 cv::Mat apply_gain(const cv::Mat& aligned, const cv::Mat& coverage, const Topology& topology,
                    const Eigen::Matrix2Xf& xy, const GainField& gain);
+// The same, written into `aligned`'s own pixels (no frame-sized copy): for a
+// caller whose aligned source is its own (replay's blend pass).
+void apply_gain_in_place(cv::Mat& aligned, const cv::Mat& coverage, const Topology& topology,
+                         const Eigen::Matrix2Xf& xy, const GainField& gain);
 
 // For --debug: the target dimmed to 40 %, and over the mesh the gain field as
 // grey level, 128 + 128 log2 g (mid grey = no change, white = the source is

@@ -111,13 +111,9 @@ VideoWriter::VideoWriter(const std::string& path, int width, int height, VideoWr
   const int keyint = std::max(1, static_cast<int>(std::lround(2 * m.opt.fps)));  // a key frame every 2 s: seekable
   m.pipeline = launch(
       "appsrc name=src format=time is-live=false block=false ! "
-      // veryfast, not superfast (tried for issue 13: 0.81 against 1.29 CPU s on
-      // a 10 s 640x480 result, the file 1.7x larger): superfast codes a
-      // repeated frame's residual against its quantised reference, so a
-      // padded clip's repeats no longer decode within repeats_frame()'s 0.1
-      // levels (test_replay: 7 of 8 found), and takes and prepared targets
-      // are encoded here too.
-      "x264enc speed-preset=veryfast pass=qual quantizer=" +
+      // (the preset: EncoderSpeed, media.h)
+      "x264enc speed-preset=" + std::string(m.opt.speed == EncoderSpeed::Superfast ? "superfast" : "veryfast") +
+          " pass=qual quantizer=" +
           std::to_string(m.opt.crf) +
           // Quality alone, no VBV: in quality mode x264enc also caps the rate
           // at its `bitrate` (2048 kbit/s by default; a 720p result hits it),

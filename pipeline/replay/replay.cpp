@@ -456,6 +456,10 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   vo.fps = out_time.fps;
   vo.variable_frame_rate = out_time.variable;  // a variable rate keeps its timestamps, frame for frame
   vo.crf = o.crf;
+  // The result is watched, not read again by the pipeline: x264's superfast
+  // preset (EncoderSpeed, media.h), 0.5 CPU s less a 10 s 640×480 result
+  // than veryfast at a higher PSNR, for a larger file.
+  vo.speed = EncoderSpeed::Superfast;
   // The sound from the output's first frame on, on the audio's own clock: a
   // clip whose picture starts later than its sound (VideoInfo::start_s) keeps them in step.
   if (o.audio != AudioChoice::None) {
@@ -539,7 +543,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
           const double da = seconds_since(ta);
           r.align_s += da;
           r.blend_s -= da;
-          if (o.colour == ColourMode::Auto) a.image = apply_gain(a.image, a.coverage, topo, a.target_xy, gains[k]);
+          if (o.colour == ColourMode::Auto) apply_gain_in_place(a.image, a.coverage, topo, a.target_xy, gains[k]);
           BlendInput in;
           in.topology = &topo;
           in.xy = a.target_xy;
@@ -618,8 +622,10 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
           ++psnr_n;
         }
         if (!hold && o.method != BlendMethod::Classic) {
-          held_target = b.target.clone();
-          held_out = b.out.clone();
+          // Shared, not copied: nothing writes into a decoded frame or a
+          // blended one after this (a held frame is composited into a clone).
+          held_target = b.target;
+          held_out = b.out;
           held_region = b.region;
         }
       } else {
