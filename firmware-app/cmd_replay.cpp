@@ -293,7 +293,7 @@ void add_replay_commands(CLI::App& app) {
     cmd->add_option("--core-rings", a->core_rings,
                     "mask face: the source also keeps everything this many rings inside the outline (1; 0 = features only, "
                     "for two takes of one person)");
-    cmd->add_option("--crf", a->crf, "the result's x264 quality, 0..50 (18; lower is better, 0 lossless)");
+    cmd->add_option("--crf", a->crf, "the result's x264 quality, 0..50 (18; lower is better)");
     cmd->add_flag("--compare", a->compare, "run all four methods; the others go to OUTPUT.<method>.mp4");
     cmd->add_option("--debug", a->debug, "folder for debug PNGs (seam, aligned source, membrane, retime plot)");
     cmd->add_option("--debug-frames", a->debug_frames,

@@ -177,7 +177,7 @@ class Checker {
     parsed("colour", opt.colour, parse_colour_mode);
     parsed("membrane", opt.membrane, parse_membrane_kind);
     integer(o, "core_rings", where, 0, 20, opt.core_rings);
-    integer(o, "crf", where, 0, 51, opt.crf);
+    integer(o, "crf", where, 0, 50, opt.crf);  // x264enc's quantizer range
     integer(o, "quality_stride", where, 0, 1000, opt.quality_stride);
     if (o.contains("quality")) {
       if (o.at("quality").is_boolean()) opt.quality = o.at("quality").get<bool>();

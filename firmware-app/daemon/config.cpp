@@ -223,7 +223,7 @@ Config parse_config(const std::string& text, const std::string& name) {
   r.choice("replay", "colour", c.colour, parse_colour_mode);
   r.choice("replay", "membrane", c.membrane, parse_membrane_kind);
   r.integer("replay", "core_rings", c.core_rings, 0, 20);
-  r.integer("replay", "crf", c.crf, 0, 51);
+  r.integer("replay", "crf", c.crf, 0, 50);  // x264enc's quantizer range
 
   r.string("audio", "capture", c.audio_capture);
   if (!c.audio_capture.empty()) {

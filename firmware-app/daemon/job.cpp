@@ -98,7 +98,7 @@ Job load_job(const std::string& path) {
     j.colour = op.value("colour", "auto");
     j.membrane = op.value("membrane", "ratio");
     constexpr int64_t kMaxFrames = int64_t{1} << 40;
-    j.crf = static_cast<int>(bounded_integer(op, "crf", 18, 0, 51, path));
+    j.crf = static_cast<int>(bounded_integer(op, "crf", 18, 0, 50, path));
     j.core_rings = static_cast<int>(bounded_integer(op, "core_rings", 1, 0, 20, path));
     j.frames = bounded_integer(o, "frames", 0, 0, kMaxFrames, path);
     j.filled_frames = bounded_integer(o, "filled_frames", 0, 0, kMaxFrames, path);

@@ -136,7 +136,9 @@ TEST_CASE("config: one-line errors name the file, the line and the key", "[daemo
       {kMinimal + "[replay]\naudio = \"source\"\n", "replay.audio: 'source' (dubbing) needs a sound to take"},
       {kMinimal + "[replay]\nretime = \"sideways\"\n", "replay.retime: 'sideways' is not valid"},
       {kMinimal + "[replay]\nmask = \"nose\"\n", "replay.mask: 'nose' is none of"},
-      {kMinimal + "[replay]\ncrf = 99\n", "replay.crf: 99 is out of range [0, 51]"},
+      {kMinimal + "[replay]\ncrf = 99\n", "replay.crf: 99 is out of range [0, 50]"},
+      // x264enc takes 0..50: 51 was accepted here and failed only at the first replay.
+      {kMinimal + "[replay]\ncrf = 51\n", "replay.crf: 51 is out of range [0, 50]"},
       {kMinimal + "[replay]\ncore_rings = -1\n", "replay.core_rings: -1 is out of range [0, 20]"},
       {kMinimal + "[replay]\nmembrane = \"soft\"\n", "replay.membrane: 'soft' is not valid"},
       {kMinimal + "[audio]\ncapture = \"pulse:x\"\n", "audio.capture: 'pulse:x' is neither"},
