@@ -125,15 +125,6 @@ class VideoReader {
   std::unique_ptr<Impl> impl_;
 };
 
-// x264's speed preset. Veryfast for what is read again (takes, prepared
-// targets, fixtures): a repeated frame decodes within repeats_frame()'s 0.1
-// levels of its original. Superfast for a result only (replay()'s output):
-// 0.81 against 1.29 CPU s on a 10 s 640×480 result at crf 18, luma PSNR 47.8
-// against 46.9 dB, the file ~1.7× larger; but it codes a repeated frame's
-// residual against its quantised reference, so repeats no longer decode as
-// repeats (test_replay's padded target: 7 of 8 found).
-enum class EncoderSpeed { Veryfast, Superfast };
-
 struct VideoWriterOptions {
   double fps = 30;            // fixed rate; with variable_frame_rate the average (key-frame spacing)
   // Frames carry their own timestamps (write(bgr, pts_us)), kept as they are
@@ -142,7 +133,6 @@ struct VideoWriterOptions {
   std::string audio_from;     // file whose first audio stream becomes the output's (AAC); empty: none
   double audio_offset_s = 0;  // where in audio_from the output's audio starts
   int crf = 18;               // x264 quality, 0..50 (lower is better); 18: ~1.7 levels mean error
-  EncoderSpeed speed = EncoderSpeed::Veryfast;
 };
 
 class VideoWriter {

@@ -2,7 +2,6 @@
 // of odd files and gives BGR directly), probe() for the description and for
 // the frame count that truncation is judged against.
 #include <algorithm>
-#include <vector>
 #include <cmath>
 #include <opencv2/videoio.hpp>
 
@@ -18,16 +17,6 @@ namespace {
 // last GOP, an edit list); a file that stops short of more than this is cut.
 int64_t truncation_tolerance(int64_t frame_count) { return std::max<int64_t>(2, frame_count / 100); }
 
-// Frame buffers a reader decodes into again once no caller holds them (see read()).
-constexpr size_t kRecycled = 16;
-
-// True when `m`'s pixels are held by `m` alone. The acquire load pairs with the
-// release of the last other holder (cv::Mat's atomic decrement), so that
-// holder's reads of the pixels come before the decoder's next write.
-bool held_only_here(const cv::Mat& m) {
-  return m.u != nullptr && __atomic_load_n(&m.u->refcount, __ATOMIC_ACQUIRE) == 1;
-}
-
 }  // namespace
 
 struct VideoReader::Impl {
@@ -37,7 +26,6 @@ struct VideoReader::Impl {
   int64_t last_pts_us = -1;
   bool ended = false;
   std::vector<int64_t> container_pts_us;  // variable frame rate: the container's, display order
-  std::vector<cv::Mat> recycled;           // frames handed out, decoded into again when only this holds them
 };
 
 VideoReader::VideoReader(const std::string& path) : impl_(std::make_unique<Impl>()) {
@@ -75,21 +63,9 @@ VideoReader::~VideoReader() = default;
 const VideoInfo& VideoReader::info() const { return impl_->info; }
 
 bool VideoReader::read(Frame& out) {
-  // A caller's earlier Frame keeps its pixels: a buffer is decoded into again
-  // only once every Frame (and every Mat header) sharing it has gone. Reusing
-  // them spares the page faults of a fresh frame-sized allocation a frame
-  // (issue 13: 1200 decodes of 2.7 MB in a 10 s 720p replay), and holds no
-  // more than the callers held at once, up to kRecycled frames.
-  Impl& m = *impl_;
-  cv::Mat image;
-  size_t slot = m.recycled.size();
-  for (size_t i = 0; i < m.recycled.size() && slot == m.recycled.size(); ++i)
-    if (held_only_here(m.recycled[i])) image = m.recycled[slot = i];
+  cv::Mat image;  // fresh each time: a caller's earlier Frame keeps its pixels
   int64_t pts = 0;
   if (!next(&image, pts)) return false;
-  // (a stream whose frame size changes gets a new buffer: it takes the slot)
-  if (slot < m.recycled.size()) m.recycled[slot] = image;
-  else if (m.recycled.size() < kRecycled) m.recycled.push_back(image);
   out.image = std::move(image);
   out.pts_us = pts;
   out.index = impl_->next_index - 1;

@@ -111,9 +111,17 @@ VideoWriter::VideoWriter(const std::string& path, int width, int height, VideoWr
   const int keyint = std::max(1, static_cast<int>(std::lround(2 * m.opt.fps)));  // a key frame every 2 s: seekable
   m.pipeline = launch(
       "appsrc name=src format=time is-live=false block=false ! "
-      // (the preset: EncoderSpeed, media.h)
-      "x264enc speed-preset=" + std::string(m.opt.speed == EncoderSpeed::Superfast ? "superfast" : "veryfast") +
-          " pass=qual quantizer=" +
+      // veryfast, not superfast, for every encode (issue 13, tried twice).
+      // superfast codes a repeated frame's residual against its quantised
+      // reference, so a padded clip's repeats no longer decode within
+      // repeats_frame()'s 0.1 levels (test_replay: 7 of 8 found), and takes
+      // and prepared targets are encoded here too. For replay's result alone
+      // it saved about 0.2 s of a 10 s 640x480 replay, but bench_quality on the
+      // shared pairs came out worse on every pair: flicker +1-11 %, seam
+      // visibility +1-6 %, one artefact where there was none (vr_4 -> d10),
+      // against a 0.4-0.6 dB better background PSNR (superfast has no
+      // macroblock tree and a coarser sub-pixel search).
+      "x264enc speed-preset=veryfast pass=qual quantizer=" +
           std::to_string(m.opt.crf) +
           // Quality alone, no VBV: in quality mode x264enc also caps the rate
           // at its `bitrate` (2048 kbit/s by default; a 720p result hits it),

@@ -456,10 +456,6 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   vo.fps = out_time.fps;
   vo.variable_frame_rate = out_time.variable;  // a variable rate keeps its timestamps, frame for frame
   vo.crf = o.crf;
-  // The result is watched, not read again by the pipeline: x264's superfast
-  // preset (EncoderSpeed, media.h), 0.5 CPU s less a 10 s 640×480 result
-  // than veryfast at a higher PSNR, for a larger file.
-  vo.speed = EncoderSpeed::Superfast;
   // The sound from the output's first frame on, on the audio's own clock: a
   // clip whose picture starts later than its sound (VideoInfo::start_s) keeps them in step.
   if (o.audio != AudioChoice::None) {

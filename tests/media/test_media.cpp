@@ -363,32 +363,6 @@ TEST_CASE("a frame handed out stays intact after the next read") {
   REQUIRE(rd.read(b));
   CHECK(cv::norm(a.image, copy, cv::NORM_INF) == 0);
   CHECK(a.image.data != b.image.data);
-  // A buffer no caller holds is decoded into again; one held, even by a view
-  // of part of it, never is.
-  const cv::Mat view = a.image(cv::Rect(10, 10, 20, 20));
-  const cv::Mat view_copy = view.clone();
-  const uint8_t* const b_data = b.image.data;
-  a = Frame{};
-  b = Frame{};
-  Frame c, d;
-  REQUIRE(rd.read(c));
-  CHECK(c.image.data == b_data);  // b's, the one buffer free
-  CHECK(cv::norm(view, view_copy, cv::NORM_INF) == 0);
-  REQUIRE(rd.read(d));
-  CHECK(d.image.data != c.image.data);
-  CHECK(d.image.data != b_data);
-  CHECK(cv::norm(view, view_copy, cv::NORM_INF) == 0);
-  // Each frame decoded into a reused buffer is that frame: the same pixels
-  // as a reader that keeps every frame.
-  VideoReader all(out), reused(out);
-  std::vector<Frame> kept;
-  for (Frame f; all.read(f);) kept.push_back(f);
-  int n = 0;
-  for (Frame f; reused.read(f); ++n) {
-    REQUIRE(n < static_cast<int>(kept.size()));
-    CHECK(cv::norm(f.image, kept[static_cast<size_t>(n)].image, cv::NORM_INF) == 0);
-  }
-  CHECK(n == static_cast<int>(kept.size()));
 }
 
 TEST_CASE("quality mode has no rate cap, and the same frames encode the same whatever the timing") {
