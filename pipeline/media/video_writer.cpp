@@ -116,11 +116,12 @@ VideoWriter::VideoWriter(const std::string& path, int width, int height, VideoWr
       // reference, so a padded clip's repeats no longer decode within
       // repeats_frame()'s 0.1 levels (test_replay: 7 of 8 found), and takes
       // and prepared targets are encoded here too. For replay's result alone
-      // it saved about 0.2 s of a 10 s 640x480 replay, but bench_quality on the
-      // shared pairs came out worse on every pair: flicker +1-11 %, seam
-      // visibility +1-6 %, one artefact where there was none (vr_4 -> d10),
-      // against a 0.4-0.6 dB better background PSNR (superfast has no
-      // macroblock tree and a coarser sub-pixel search).
+      // it saved about 0.2 s of a 10 s 640x480 replay, but bench_quality came
+      // out worse on all 12 different-person pairs of the shared clips:
+      // flicker +1-11 %, seam visibility +0.3-5 %, artefacts 0.004 a frame
+      // on vr_4 -> d10 where there were none, against a 0.4-0.6 dB better
+      // background PSNR (superfast has no macroblock tree and a coarser
+      // sub-pixel search).
       "x264enc speed-preset=veryfast pass=qual quantizer=" +
           std::to_string(m.opt.crf) +
           // Quality alone, no VBV: in quality mode x264enc also caps the rate
