@@ -118,7 +118,7 @@ VideoWriter::VideoWriter(const std::string& path, int width, int height, VideoWr
       // and prepared targets are encoded here too. For replay's result alone
       // it saved about 0.2 s of a 10 s 640x480 replay, but bench_quality came
       // out worse on all 12 different-person pairs of the shared clips:
-      // flicker +1-11 %, seam visibility +0.3-5 %, artefacts 0.004 a frame
+      // flicker +1-12 %, seam visibility +0.3-5 %, artefacts 0.004 a frame
       // on vr_4 -> d10 where there were none, against a 0.4-0.6 dB better
       // background PSNR (superfast has no macroblock tree and a coarser
       // sub-pixel search).
