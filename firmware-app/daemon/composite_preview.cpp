@@ -134,7 +134,7 @@ struct CompositePreview::Impl {
     }
     std::vector<cv::Vec3f> source_colours = sc.colour;
     if (gain.valid) {
-      a.image = apply_gain(a.image, a.coverage, topo, a.target_xy, gain);
+      apply_gain_in_place(a.image, a.coverage, topo, a.target_xy, gain);  // a is this frame's own
       source_colours = apply_gain(sc.colour, gain);
     }
     if (timing) timing->colour_ms += ms_since(t0);

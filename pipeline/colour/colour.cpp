@@ -305,14 +305,6 @@ std::vector<cv::Vec3f> apply_gain(const std::vector<cv::Vec3f>& colours, const G
   return out;
 }
 
-cv::Mat apply_gain(const cv::Mat& aligned, const cv::Mat& coverage, const Topology& topo, const Eigen::Matrix2Xf& xy,
-                   const GainField& gain) {
-  if (aligned.empty() || aligned.type() != CV_8UC3) throw Error("colour", "aligned source is not 8-bit BGR");
-  cv::Mat out = aligned.clone();
-  apply_gain_in_place(out, coverage, topo, xy, gain);
-  return out;
-}
-
 void apply_gain_in_place(cv::Mat& aligned, const cv::Mat& coverage, const Topology& topo, const Eigen::Matrix2Xf& xy,
                          const GainField& gain) {
   if (aligned.empty() || aligned.type() != CV_8UC3) throw Error("colour", "aligned source is not 8-bit BGR");

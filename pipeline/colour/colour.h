@@ -43,7 +43,7 @@
 //   - smooth_gains_in_time(): a Gaussian (σ frames) over each vertex's log
 //     gain and over z across the valid frames — the field follows the face
 //     (it lives on the mesh), so this removes per-frame flicker, not motion.
-//   - apply_gain(): the brightness gain interpolated barycentrically across
+//   - apply_gain_in_place(): the brightness gain interpolated barycentrically across
 //     the triangles of the projected mesh, on covered pixels only, then the
 //     chroma turn; the result stays in range (a pixel that would pass 255
 //     gets a smaller gain in all three channels, not a clipped channel).
@@ -58,7 +58,7 @@
 //   time per vertex.
 // Cost: robust_vertex_colours ≈ K × (2r+1)² median samples (≈ 0.3 ms for 469
 //   vertices, r = 3); gain_field one sparse LDLT of K × K (≈ 0.3 ms);
-//   apply_gain O(face pixels) (≈ 1 ms at 640×480).
+//   apply_gain_in_place O(face pixels) (≈ 1 ms at 640×480).
 // Errors: facebooth::Error "colour: <problem>" for inconsistent sizes.
 // Thread-safety: pure functions.
 #pragma once
@@ -123,11 +123,10 @@ GainField gain_field(const Topology& topology, const VertexColours& source, cons
 
 void smooth_gains_in_time(std::vector<GainField>& fields, double sigma_frames);
 
-// The colour-matched aligned source (CV_8UC3), uncovered pixels left black.
-cv::Mat apply_gain(const cv::Mat& aligned, const cv::Mat& coverage, const Topology& topology,
-                   const Eigen::Matrix2Xf& xy, const GainField& gain);
-// The same, written into `aligned`'s own pixels (no frame-sized copy): for a
-// caller whose aligned source is its own (replay's blend pass).
+// The aligned source (CV_8UC3) colour-matched in place: its covered pixels
+// inside the mesh take the gain, the rest stay as they are (black where
+// align_frame drew nothing). No frame-sized copy: the caller's frame must be
+// its own (clone first to keep the original).
 void apply_gain_in_place(cv::Mat& aligned, const cv::Mat& coverage, const Topology& topology,
                          const Eigen::Matrix2Xf& xy, const GainField& gain);
 

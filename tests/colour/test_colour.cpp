@@ -161,7 +161,9 @@ TEST_CASE("colour: applying a gain keeps the hue where a channel would pass 255,
   cv::Mat img(size, CV_8UC3, cv::Scalar(50, 100, 200));
   cv::Mat cover(size, CV_8U, cv::Scalar(255));
   cover(cv::Rect(310, 230, 20, 20)).setTo(0);
-  const cv::Mat out = apply_gain(img, cover, m.topology(), xy, gain);
+  cv::Mat out = img.clone();
+  apply_gain_in_place(out, cover, m.topology(), xy, gain);
+  CHECK(img.at<cv::Vec3b>(200, 320) == cv::Vec3b(50, 100, 200));  // the clone took it, not the original
   const cv::Vec3b in_face = out.at<cv::Vec3b>(200, 320), hole = out.at<cv::Vec3b>(240, 320),
                   outside = out.at<cv::Vec3b>(5, 5);
   // 2 × (50, 100, 200) = (100, 200, 400): red rolled off to f(400) = 253.0
