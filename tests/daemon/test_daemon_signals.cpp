@@ -53,10 +53,6 @@ int index_of(const std::vector<std::string>& messages, const std::string& line) 
   return -1;
 }
 
-bool idle_after_takes(const json& j, int takes) {
-  return j["state"] == "idle" && j["takes_done"].get<int>() + j["takes_failed"].get<int>() >= takes;
-}
-
 }  // namespace
 
 // When a SIGTERM is the daemon's to take, faceboothd says itself: "STATUS=
@@ -144,11 +140,22 @@ TEST_CASE("faceboothd: SIGKILL at random points, the restart resumes and leaves 
       const auto before = daemon::load_jobs(b.state);
 
       write_text(b.script, "");  // nobody presses this time
-      DaemonProcess again(b.config, b.log);
-      const json s = wait_status(b.state, [&](const json& j) { return idle_after_takes(j, int(before.size())); }, 180,
-                                 &again);
+      // The killed daemon's status.json is still there, and one killed while
+      // idle says "idle" already: polled at once, it let the SIGTERM below
+      // reach the restart before main() had blocked the signal (CI: exit
+      // 143). The restart's own status counts only its own takes (0 here),
+      // so "idle after N takes" was true only of the stale file. READY=1 is
+      // sent once the restart has recovered every unfinished job and written
+      // its own "idle" (Daemon::run): the status is read after it.
+      NotifySocket notify(b.dir + "/notify-again.sock");
+      DaemonProcess again(b.config, b.log, notify.path());
+      const bool ready = notify.wait_for("READY=1", 180);
       INFO(read_text(b.log));
+      REQUIRE(ready);
+      const json s = json::parse(read_text(b.state + "/status.json"));
+      REQUIRE(s["pid"] == again.pid());  // the restart's own status, not the killed one's
       REQUIRE(s["state"] == "idle");
+      CHECK(s["takes_done"] == 0);  // this process's count; the jobs below say what the killed one did
       const auto jobs = daemon::load_jobs(b.state);
       CHECK(jobs.size() == before.size());
       for (const Job& job : jobs) {
