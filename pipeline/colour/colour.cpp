@@ -4,6 +4,7 @@
 #include <cmath>
 #include <complex>
 #include <cstdio>
+#include <memory>
 #include <set>
 
 #include <Eigen/Sparse>
@@ -159,10 +160,66 @@ double median(std::vector<double> v) {
 
 }  // namespace
 
+// The brightness fit's fixed part (colour.h): μ L + ε I over the mesh's
+// edges, compressed once; each fit writes only its diagonal.
+struct GainSolver::Impl {
+  size_t k = 0;
+  ColourOptions o;
+  Eigen::SparseMatrix<double> a;             // the pattern; off-diagonals −μ, fixed
+  std::vector<Eigen::Index> diag_at;         // a.valuePtr()[diag_at[v]] is entry (v, v)
+  Eigen::VectorXd degree;                    // μ · (edges at v)
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;  // ordered (AMD) and analysed once
+};
+
+GainSolver::GainSolver(const Topology& topo, size_t k, const ColourOptions& o) : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  m.k = k;
+  m.o = o;
+  std::set<std::pair<int, int>> edges;
+  for (const auto& t : topo.triangles)
+    for (int e = 0; e < 3; ++e) {
+      const int a = t[static_cast<size_t>(e)], b = t[static_cast<size_t>((e + 1) % 3)];
+      if (a < 0 || b < 0 || static_cast<size_t>(a) >= k || static_cast<size_t>(b) >= k)
+        throw Error("colour", "triangle vertex out of range");
+      edges.insert({std::min(a, b), std::max(a, b)});
+    }
+  std::vector<Eigen::Triplet<double>> trip;
+  m.degree = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(k));
+  for (const auto& [a, b] : edges) {
+    trip.emplace_back(a, b, -o.smoothness);
+    trip.emplace_back(b, a, -o.smoothness);
+    m.degree(a) += o.smoothness;
+    m.degree(b) += o.smoothness;
+  }
+  for (Eigen::Index v = 0; v < static_cast<Eigen::Index>(k); ++v) trip.emplace_back(v, v, 1.0);
+  m.a.resize(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(k));
+  m.a.setFromTriplets(trip.begin(), trip.end());
+  m.diag_at.assign(k, -1);
+  for (Eigen::Index c = 0; c < m.a.outerSize(); ++c)
+    for (Eigen::Index p = m.a.outerIndexPtr()[c]; p < m.a.outerIndexPtr()[c + 1]; ++p)
+      if (m.a.innerIndexPtr()[p] == c) m.diag_at[static_cast<size_t>(c)] = p;
+  m.solver.analyzePattern(m.a);
+}
+
+GainSolver::~GainSolver() = default;
+GainSolver::GainSolver(GainSolver&&) noexcept = default;
+GainSolver& GainSolver::operator=(GainSolver&&) noexcept = default;
+
 GainField gain_field(const Topology& topo, const VertexColours& source, const VertexColours& target,
                      const std::vector<uint8_t>& skin, const ColourOptions& o) {
   const size_t k = source.colour.size();
   if (target.colour.size() != k || skin.size() != k || source.valid.size() != k || target.valid.size() != k)
+    throw Error("colour", "source, target and skin sizes differ");
+  return GainSolver(topo, k, o)(source, target, skin);
+}
+
+GainField GainSolver::operator()(const VertexColours& source, const VertexColours& target,
+                                 const std::vector<uint8_t>& skin) {
+  Impl& m = *impl_;
+  const ColourOptions& o = m.o;
+  const size_t k = m.k;
+  if (source.colour.size() != k || target.colour.size() != k || skin.size() != k || source.valid.size() != k ||
+      target.valid.size() != k)
     throw Error("colour", "source, target and skin sizes differ");
   GainField out;
   out.gain.assign(k, cv::Vec3f(1, 1, 1));
@@ -175,44 +232,23 @@ GainField gain_field(const Topology& topo, const VertexColours& source, const Ve
   }
   if (static_cast<int>(data.size()) < o.min_skin_vertices) return out;
 
-  std::set<std::pair<int, int>> edges;
-  for (const auto& t : topo.triangles)
-    for (int e = 0; e < 3; ++e) {
-      const int a = t[static_cast<size_t>(e)], b = t[static_cast<size_t>((e + 1) % 3)];
-      if (a < 0 || b < 0 || static_cast<size_t>(a) >= k || static_cast<size_t>(b) >= k)
-        throw Error("colour", "triangle vertex out of range");
-      edges.insert({std::min(a, b), std::max(a, b)});
-    }
   // μ L + ε I is fixed; the data weights change with the reweighting.
-  std::vector<Eigen::Triplet<double>> base;
-  Eigen::VectorXd degree = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(k));
-  for (const auto& [a, b] : edges) {
-    base.emplace_back(a, b, -o.smoothness);
-    base.emplace_back(b, a, -o.smoothness);
-    degree(a) += o.smoothness;
-    degree(b) += o.smoothness;
-  }
   constexpr double kRidge = 1e-3, kHuber = 0.08;  // Huber knee in log units (≈ 8 %)
   constexpr double kMaxShading = 1.6;               // the local (shading) part of the gain, at most ×/÷ this
   std::vector<double> w(data.size(), 1.0);
   Eigen::VectorXd l = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(k));
-  // The three passes share one sparsity pattern: ordered once, factorised each pass.
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver;
+  double* values = m.a.valuePtr();
   for (int pass = 0; pass < 3; ++pass) {
-    std::vector<Eigen::Triplet<double>> trip = base;
-    Eigen::VectorXd diag = degree.array() + kRidge;
+    Eigen::VectorXd diag = m.degree.array() + kRidge;
     Eigen::VectorXd rhs = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(k));
     for (size_t i = 0; i < data.size(); ++i) {
       diag(data[i]) += w[i];
       rhs(data[i]) = w[i] * rho(data[i]);
     }
-    for (Eigen::Index v = 0; v < diag.size(); ++v) trip.emplace_back(v, v, diag(v));
-    Eigen::SparseMatrix<double> A(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(k));
-    A.setFromTriplets(trip.begin(), trip.end());
-    if (pass == 0) solver.analyzePattern(A);
-    solver.factorize(A);
-    if (solver.info() != Eigen::Success) return out;
-    l = solver.solve(rhs);
+    for (size_t v = 0; v < k; ++v) values[m.diag_at[v]] = diag(static_cast<Eigen::Index>(v));
+    m.solver.factorize(m.a);
+    if (m.solver.info() != Eigen::Success) return out;
+    l = m.solver.solve(rhs);
     for (size_t i = 0; i < data.size(); ++i) {
       const double r = std::abs(l(data[i]) - rho(data[i]));
       w[i] = r <= kHuber ? 1.0 : kHuber / r;
@@ -266,18 +302,35 @@ void smooth_gains_in_time(std::vector<GainField>& fields, double sigma) {
   const int reach = static_cast<int>(std::ceil(3 * sigma));
   std::vector<double> kernel(static_cast<size_t>(reach + 1));
   for (int i = 0; i <= reach; ++i) kernel[static_cast<size_t>(i)] = std::exp(-0.5 * i * i / (sigma * sigma));
+  // Each valid frame's log-gains taken once, when the window first reaches
+  // it, and kept while the window holds it (a ring of 2·reach + 1 frames), not
+  // once for every frame whose window holds it: 2·reach + 1 times fewer logs
+  // (91 at σ = 15; this was 0.15 s of a 10 s replay on one core), the same
+  // sums in the same order.
+  const size_t ring = static_cast<size_t>(2 * reach + 1);
+  std::vector<std::vector<double>> logs(std::min(ring, n));
+  auto take_logs = [&](size_t u) {
+    if (!fields[u].valid) return;
+    std::vector<double>& l = logs[u % logs.size()];
+    l.resize(3 * k);
+    for (size_t v = 0; v < k; ++v)
+      for (int c = 0; c < 3; ++c) l[3 * v + static_cast<size_t>(c)] = std::log(static_cast<double>(fields[u].gain[v][c]));
+  };
+  for (size_t u = 0; u < std::min(n, static_cast<size_t>(reach)); ++u) take_logs(u);
   std::vector<GainField> out(n);
+  std::vector<double> sum(3 * k);
   for (size_t t = 0; t < n; ++t) {
-    std::vector<Eigen::Vector3d> sum(k, Eigen::Vector3d::Zero());
+    if (t + static_cast<size_t>(reach) < n) take_logs(t + static_cast<size_t>(reach));  // the frame entering the window
+    std::fill(sum.begin(), sum.end(), 0.0);
     std::complex<double> z(0, 0);
     double wsum = 0;
     for (int d = -reach; d <= reach; ++d) {
       const long u = static_cast<long>(t) + d;
       if (u < 0 || u >= static_cast<long>(n) || !fields[static_cast<size_t>(u)].valid) continue;
       const double w = kernel[static_cast<size_t>(std::abs(d))];
+      const std::vector<double>& l = logs[static_cast<size_t>(u) % logs.size()];
+      for (size_t i = 0; i < 3 * k; ++i) sum[i] += w * l[i];
       const auto& f = fields[static_cast<size_t>(u)];
-      for (size_t v = 0; v < k; ++v)
-        for (int c = 0; c < 3; ++c) sum[v](c) += w * std::log(static_cast<double>(f.gain[v][c]));
       z += w * std::complex<double>(f.chroma[0], f.chroma[1]);
       wsum += w;
     }
@@ -285,7 +338,8 @@ void smooth_gains_in_time(std::vector<GainField>& fields, double sigma) {
     if (wsum <= 0) continue;  // no valid frame near: gains of 1
     out[t].valid = true;
     for (size_t v = 0; v < k; ++v)
-      for (int c = 0; c < 3; ++c) out[t].gain[v][c] = static_cast<float>(std::exp(sum[v](c) / wsum));
+      for (int c = 0; c < 3; ++c)
+        out[t].gain[v][c] = static_cast<float>(std::exp(sum[3 * v + static_cast<size_t>(c)] / wsum));
     z /= wsum;
     out[t].chroma = cv::Vec2f(static_cast<float>(z.real()), static_cast<float>(z.imag()));
   }

@@ -57,13 +57,15 @@
 //   face through pose changes, costs K samples a frame, and can be smoothed in
 //   time per vertex.
 // Cost: robust_vertex_colours ≈ K × (2r+1)² median samples (≈ 0.3 ms for 469
-//   vertices, r = 3); gain_field one sparse LDLT of K × K (≈ 0.3 ms);
+//   vertices, r = 3); gain_field one sparse LDLT of K × K (≈ 0.3 ms; a
+//   GainSolver orders and analyses it once, then factorises per frame);
 //   apply_gain_in_place O(face pixels) (≈ 1 ms at 640×480).
 // Errors: facebooth::Error "colour: <problem>" for inconsistent sizes.
-// Thread-safety: pure functions.
+// Thread-safety: pure functions, except a GainSolver (one a thread).
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -120,6 +122,23 @@ struct GainField {
 // source: robust colours of the aligned (uncorrected) source, target: of the target.
 GainField gain_field(const Topology& topology, const VertexColours& source, const VertexColours& target,
                      const std::vector<uint8_t>& skin, const ColourOptions& options = {});
+
+// gain_field() for frame after frame of one topology: the mesh's edges, the
+// sparse system's pattern and its fill-reducing (AMD) ordering are built once
+// here, so a fit only factorises (three times). The same field, bit for bit,
+// as gain_field(). Not thread-safe: one a thread (replay keeps one per worker).
+class GainSolver {
+ public:
+  GainSolver(const Topology& topology, size_t vertex_count, const ColourOptions& options = {});
+  ~GainSolver();
+  GainSolver(GainSolver&&) noexcept;
+  GainSolver& operator=(GainSolver&&) noexcept;
+  GainField operator()(const VertexColours& source, const VertexColours& target, const std::vector<uint8_t>& skin);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 void smooth_gains_in_time(std::vector<GainField>& fields, double sigma_frames);
 

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <iterator>
 #include <map>
 #include <mutex>
@@ -131,11 +132,16 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   // passes waited for frames.
   FrameCursor source_frames(source.video, source.track.frames.size());
   FrameCursor target_frames(target.video, target.track.frames.size());
-  const cv::Size size = target_frames.at(0).size();
-  double decode_s = seconds_since(t0);
-  if ((size.width & 1) || (size.height & 1))
-    throw Error(target.video, "odd frame size " + std::to_string(size.width) + "x" + std::to_string(size.height) +
-                                  " (H.264 4:2:0 needs even sizes)");
+  // Both files opened and their first frames decoded (the target's gives the
+  // output's size) on a second thread while this one retimes: the decoders'
+  // start took 0.05 s each, with the other core idle, at the start of a 10 s
+  // 640×480 replay (and, for the source, again at the first pass's start).
+  // Declared after the cursors, so that a throw here waits for it before they go.
+  auto opened = std::async(std::launch::async, [&] {
+    const cv::Size first = target_frames.at(0).size();
+    source_frames.at(0);  // the passes read on from here (the retime map is non-decreasing)
+    return first;
+  });
 
   // --- retime (Eq. 6) ----------------------------------------------------------
   t0 = Clock::now();
@@ -156,6 +162,12 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   } else {
     for (size_t t = 0; t < result.retime.map.size(); ++t) pairs.push_back({result.retime.map[t], static_cast<int>(t)});
   }
+  const Clock::time_point tw = Clock::now();
+  const cv::Size size = opened.get();
+  double decode_s = seconds_since(tw);
+  if ((size.width & 1) || (size.height & 1))
+    throw Error(target.video, "odd frame size " + std::to_string(size.width) + "x" + std::to_string(size.height) +
+                                  " (H.264 4:2:0 needs even sizes)");
   result.stage_seconds["retime"] = seconds_since(t0);
   // The output has the driving clip's frames at its times: the target's
   // (source->target, off) or the source's (target->source).
@@ -276,7 +288,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   size_t kept_total = 0;
   std::mutex kept_mutex;
   // One frame pair of the pass; frames are independent here, each writes only its own slot k.
-  auto align_one = [&](const FramePair& fp, double& align_seconds) {
+  auto align_one = [&](const FramePair& fp, double& align_seconds, GainSolver& fit_gain) {
     const size_t k = fp.k;
     const cv::Mat& timg = fp.target;
     std::vector<uint8_t>& act = problem.active[k];
@@ -324,9 +336,9 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
       std::vector<int32_t> guarded = features;
       guarded.insert(guarded.end(), source_features.begin(), source_features.end());
       occluded[k] =
-          judged ? occluded_from_outside(topo, source_skin, skin, guarded) : std::vector<uint8_t>(act.size(), 0);
+          judged ? occluded_from_outside(topo, problem.edges, source_skin, skin, guarded) : std::vector<uint8_t>(act.size(), 0);
       for (size_t v = 0; v < act.size(); ++v) act[v] = mask[v] && a.visible[v] && sc.valid[v] && tc.valid[v];
-      if (o.colour == ColourMode::Auto) gains[k] = gain_field(topo, sc, tc, skin);
+      if (o.colour == ColourMode::Auto) gains[k] = fit_gain(sc, tc, skin);
       problem.source[k] = sc.colour;
       problem.target[k] = tc.colour;
       trusted[k] = source_skin;
@@ -360,11 +372,14 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
     std::atomic<bool> stop{false};
     std::exception_ptr helper_error;
     double helper_s = 0;
+    // One colour solver a thread: the mesh's system ordered once, not once a frame.
+    const size_t vertex_count = static_cast<size_t>(problem.vertex_count);
     std::thread helper([&] {
       try {
+        GainSolver fit_gain(topo, vertex_count);
         FramePair fp;
         while (!stop && frames.next(fp)) {
-          align_one(fp, helper_s);
+          align_one(fp, helper_s, fit_gain);
           ++done;
         }
       } catch (...) {
@@ -372,12 +387,13 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
       }
     });
     try {
+      GainSolver fit_gain(topo, vertex_count);
       FramePair fp;
       for (;;) {
         const Clock::time_point tw = Clock::now();
         if (!frames.next(fp)) break;
         decode_s += seconds_since(tw);
-        align_one(fp, align_s);
+        align_one(fp, align_s, fit_gain);
         stage("align", static_cast<double>(++done) / static_cast<double>(T));
       }
     } catch (...) {

@@ -167,6 +167,11 @@ std::array<cv::Point2f, 10> brow_tops(const cv::Mat& image, const std::array<cv:
 std::vector<uint8_t> occluded_from_outside(const Topology& topology, const std::vector<uint8_t>& looks_like_skin,
                                            const std::vector<uint8_t>& skin,
                                            const std::vector<int32_t>& features = {});
+// The same with the mesh's edges given (mesh_edges(topology), made once for
+// frame after frame rather than sorted again for each).
+std::vector<uint8_t> occluded_from_outside(const Topology& topology, const std::vector<std::array<int32_t, 2>>& edges,
+                                           const std::vector<uint8_t>& looks_like_skin, const std::vector<uint8_t>& skin,
+                                           const std::vector<int32_t>& features = {});
 
 // Per-frame vertex flags held in time: flags[t][v] becomes 1 where more than
 // half of the frames t−reach … t+reach that have flags (non-empty) set it.

@@ -212,6 +212,12 @@ std::vector<int32_t> target_feature_core(const Eigen::Matrix2Xf& xy, const std::
 
 std::vector<uint8_t> occluded_from_outside(const Topology& topo, const std::vector<uint8_t>& looks_like_skin,
                                            const std::vector<uint8_t>& skin, const std::vector<int32_t>& features) {
+  return occluded_from_outside(topo, mesh_edges(topo), looks_like_skin, skin, features);
+}
+
+std::vector<uint8_t> occluded_from_outside(const Topology& topo, const std::vector<std::array<int32_t, 2>>& edges,
+                                           const std::vector<uint8_t>& looks_like_skin, const std::vector<uint8_t>& skin,
+                                           const std::vector<int32_t>& features) {
   const size_t k = looks_like_skin.size();
   if (skin.size() != k) throw Error("seam problem", "skin flags do not match the vertices");
   std::vector<uint8_t> walkable = skin;
@@ -226,7 +232,9 @@ std::vector<uint8_t> occluded_from_outside(const Topology& topo, const std::vect
       if (v >= 0 && static_cast<size_t>(v) < k) walkable[static_cast<size_t>(v)] = 0;
   }
   std::vector<std::vector<int32_t>> next(k);
-  for (const auto& e : mesh_edges(topo)) {
+  for (const auto& e : edges) {
+    if (e[0] < 0 || e[1] < 0 || static_cast<size_t>(e[0]) >= k || static_cast<size_t>(e[1]) >= k)
+      throw Error("seam problem", "an edge's vertex is out of range");
     next[static_cast<size_t>(e[0])].push_back(e[1]);
     next[static_cast<size_t>(e[1])].push_back(e[0]);
   }

@@ -152,6 +152,86 @@ TEST_CASE("colour: gains are smoothed per vertex in time, invalid frames filled 
   }
 }
 
+TEST_CASE("colour: smoothing in time is the window's weighted mean of log-gains, exactly, long clips and short") {
+  // The direct sum (each frame's window read afresh), against which the
+  // kept-logs ring must agree to the bit: at σ = 15 the window is 91 frames,
+  // so 200 frames wrap the ring twice; 30 frames are fewer than one window.
+  auto direct = [](const std::vector<GainField>& fields, double sigma) {
+    const int reach = static_cast<int>(std::ceil(3 * sigma));
+    std::vector<GainField> out(fields.size());
+    for (size_t t = 0; t < fields.size(); ++t) {
+      const size_t k = fields[0].gain.size();
+      std::vector<double> sum(3 * k, 0.0);
+      double wsum = 0;
+      for (int d = -reach; d <= reach; ++d) {
+        const long u = static_cast<long>(t) + d;
+        if (u < 0 || u >= static_cast<long>(fields.size()) || !fields[static_cast<size_t>(u)].valid) continue;
+        const double w = std::exp(-0.5 * d * d / (sigma * sigma));
+        for (size_t i = 0; i < 3 * k; ++i)
+          sum[i] += w * std::log(static_cast<double>(fields[static_cast<size_t>(u)].gain[i / 3][static_cast<int>(i % 3)]));
+        wsum += w;
+      }
+      out[t].gain.assign(k, cv::Vec3f(1, 1, 1));
+      out[t].valid = wsum > 0;
+      for (size_t i = 0; wsum > 0 && i < 3 * k; ++i)
+        out[t].gain[i / 3][static_cast<int>(i % 3)] = static_cast<float>(std::exp(sum[i] / wsum));
+    }
+    return out;
+  };
+  for (const size_t n : {size_t{200}, size_t{30}}) {
+    cv::RNG rng(static_cast<uint64_t>(n));
+    std::vector<GainField> f(n);
+    for (size_t i = 0; i < n; ++i) {
+      f[i].gain.resize(7);
+      for (auto& g : f[i].gain) g = cv::Vec3f(rng.uniform(0.5f, 2.0f), rng.uniform(0.5f, 2.0f), rng.uniform(0.5f, 2.0f));
+      f[i].valid = i % 13 != 5 && !(i >= 100 && i < 104);  // lone invalid frames and a run
+    }
+    const std::vector<GainField> want = direct(f, 15);
+    smooth_gains_in_time(f, 15);
+    size_t differ = 0, compared = 0;
+    for (size_t i = 0; i < n; ++i) {
+      REQUIRE(f[i].valid == want[i].valid);
+      for (size_t v = 0; v < 7; ++v, ++compared) differ += f[i].gain[v] != want[i].gain[v];
+    }
+    INFO(n << " frames: " << differ << " of " << compared << " smoothed gains differ from the direct sum");
+    CHECK(compared == 7 * n);
+    CHECK(differ == 0);
+  }
+}
+
+TEST_CASE("colour: a GainSolver reused frame after frame gives gain_field's field, bit for bit") {
+  const FaceModel& m = model();
+  const size_t k = static_cast<size_t>(m.vertex_count());
+  const Topology& topo = m.topology();
+  const std::vector<uint8_t> skin = skin_vertices(m);
+  GainSolver solve(topo, k);
+  cv::RNG rng(7);
+  int valid = 0;
+  for (int frame = 0; frame < 4; ++frame) {
+    // A different light and a different scatter of outliers every frame, so
+    // each fit reweights differently through the one analysed pattern.
+    VertexColours s = constant(k, cv::Vec3f(60, 90, 150)), t = s;
+    for (size_t v = 0; v < k; ++v) {
+      const float light = rng.uniform(0.7f, 1.4f);
+      t.colour[v] = cv::Vec3f(50 * light, 80 * light, 160 * light);
+      if (rng.uniform(0, 20) == 0) t.colour[v] = cv::Vec3f(250, 250, 250);
+      s.valid[v] = rng.uniform(0, 10) != 0;
+    }
+    const GainField once = gain_field(topo, s, t, skin);
+    const GainField reused = solve(s, t, skin);
+    REQUIRE(once.valid == reused.valid);
+    valid += once.valid;
+    CHECK(once.chroma == reused.chroma);
+    size_t differ = 0;
+    for (size_t v = 0; v < k; ++v) differ += once.gain[v] != reused.gain[v];
+    INFO("frame " << frame);
+    CHECK(differ == 0);
+  }
+  CHECK(valid == 4);
+  VertexColours short_one = constant(k - 1, cv::Vec3f(1, 1, 1));
+  CHECK_THROWS_AS(solve(short_one, short_one, std::vector<uint8_t>(k - 1, 1)), Error);
+}
+
 TEST_CASE("colour: applying a gain keeps the hue where a channel would pass 255, leaves uncovered pixels") {
   const FaceModel& m = model();
   const cv::Size size(640, 480);

@@ -208,6 +208,8 @@ TEST_CASE("occluded_from_outside: hair reaching in from the edge is taken, a dar
   for (int32_t v : patch) looks[static_cast<size_t>(v)] = 0;
   for (int l = 17; l <= 26; ++l) looks[static_cast<size_t>(t.landmarks[static_cast<size_t>(l)])] = 0;  // dark brows
   const std::vector<uint8_t> over = occluded_from_outside(t, looks, skin);
+  // The edges made once for many frames give the same flags.
+  CHECK(occluded_from_outside(t, mesh_edges(t), looks, skin) == over);
   int hair_taken = 0, patch_taken = 0, brows_taken = 0;
   for (int32_t v : hair) hair_taken += over[static_cast<size_t>(v)];
   for (int32_t v : patch) patch_taken += over[static_cast<size_t>(v)];
