@@ -34,6 +34,7 @@
 #include <sstream>
 
 #include "pipeline/common/error.h"
+#include "pipeline/common/malloc_arenas.h"
 #include "pipeline/media/media.h"
 #include "pipeline/replay/replay.h"
 
@@ -190,6 +191,7 @@ bool in_child(const std::string& what, F f) {
 }  // namespace
 
 int main(int argc, char** argv) try {
+  limit_malloc_arenas();  // as facebooth's main() does, before any thread (the children inherit it)
   const std::string shared = FACEBOOTH_BENCH_SHARED;
   std::vector<Variant> variants;
   std::vector<std::string> clips;

@@ -4,8 +4,10 @@
 
 #include "firmware-app/commands.h"
 #include "pipeline/common/error.h"
+#include "pipeline/common/malloc_arenas.h"
 
 int main(int argc, char** argv) {
+  facebooth::limit_malloc_arenas();  // before any thread: a replay's RSS (malloc_arenas.h)
   CLI::App app{"facebooth: video face replacement (Dale et al. 2011)"};
   app.require_subcommand(1);
   facebooth::cli::add_probe_command(app);

@@ -25,6 +25,7 @@
 #include "firmware-app/daemon/status.h"
 #include "firmware-app/daemon/status_server.h"
 #include "pipeline/common/error.h"
+#include "pipeline/common/malloc_arenas.h"
 #include "pipeline/identity/identity.h"
 #include "pipeline/quality/quality.h"
 #include "pipeline/replay/replay.h"
@@ -96,9 +97,7 @@ class Watchdog {
 // RSS between takes (+7.6 %); returning what a take freed (malloc_trim, a
 // few ms) held the RSS (+2.3 %) but not the peak (+3.3 %). Both: peak +0.0 %
 // (317 MB), RSS between takes 235 -> 179 MB.
-void limit_malloc_arenas() {
-  if (!std::getenv("MALLOC_ARENA_MAX")) mallopt(M_ARENA_MAX, 2);
-}
+// (limit_malloc_arenas: pipeline/common/malloc_arenas.h.)
 struct TrimAfterTake {
   ~TrimAfterTake() { malloc_trim(0); }
 };
