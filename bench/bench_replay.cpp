@@ -13,7 +13,7 @@
 //   peak_rss_mb: the measured process's (the inputs and the prepared target
 //              are made in another child before it)
 //   bench_replay [--variants 640x480:10,1280x720:10,...] [--keep] [--keep-aligned-mb N] [SOURCE_CLIP TARGET_CLIP]
-//   (--keep-aligned-mb: ReplayOptions::keep_aligned_bytes, default 128)
+//   (--keep-aligned-mb: ReplayOptions::keep_aligned_bytes, default 160)
 //   (--keep: leave each variant's folder — source.mp4, target.mp4, prepared/,
 //   out.mp4 — in the temporary directory and print its path, for profiling)
 //   (default: 640x480:5, 640x480:10, 640x480:20, 1280x720:5, 1280x720:10, 1280x720:20)
@@ -157,6 +157,8 @@ int run_variant(const Variant& v, const fs::path& dir, size_t keep_aligned_bytes
                             {"peak_rss_mb", peak_rss_mb()},
                             {"rss_before_mb", rss_before},
                             {"keep_aligned_mb", static_cast<double>(keep_aligned_bytes) / (1 << 20)},
+                            {"kept_aligned_frames", r.metrics.count("kept_aligned_frames") ? r.metrics.at("kept_aligned_frames") : 0.0},
+                            {"kept_aligned_mb", r.metrics.count("kept_aligned_mb") ? r.metrics.at("kept_aligned_mb") : 0.0},
                             {"width", v.width},
                             {"height", v.height},
                             {"seconds", v.seconds},

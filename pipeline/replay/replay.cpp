@@ -1,5 +1,6 @@
 // The whole pipeline (replay.h): retime, align, seam, blend, encode.
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -54,35 +55,65 @@ struct Pairing {
 };
 
 // The first alignment's pixels, kept for the blend pass (issue 13, item 2):
-// the bounding box of what align_frame() drew, image and coverage. Kept while
-// their total stays under ReplayOptions::keep_aligned_bytes (bounded whatever
-// the clip's length); the frames past it are aligned again.
+// what align_frame() drew, as runs — per row of its bounding box, the spans
+// where coverage is 255, and those spans' pixels. The rest of the box is 0
+// in both (align_frame draws nothing there) and is not stored: the whole box
+// took 4 bytes a pixel, 0.56 MB a frame of bench_replay's 720p take; its
+// drawn pixels take 3. Kept while their total stays under
+// ReplayOptions::keep_aligned_bytes (bounded whatever the clip's length); the
+// frames past it are aligned again.
 struct KeptAligned {
-  cv::Rect box;
-  cv::Mat image, coverage;  // the box's pixels; outside it both are 0
+  cv::Rect box;                              // the drawn pixels' bounding box; empty: not kept
+  std::vector<std::array<int32_t, 3>> runs;  // (row in box, first column in box, length)
+  std::vector<cv::Vec3b> pixels;             // the runs' pixels, run after run
+  bool empty() const { return box.area() == 0; }
 };
 KeptAligned keep_aligned(const AlignedFrame& a) {
-  // Drawn pixels have coverage 255 (the image is 0 wherever coverage is), all inside a.box.
   const cv::Rect in_box = a.box & cv::Rect(0, 0, a.coverage.cols, a.coverage.rows);
   KeptAligned k;
   if (in_box.area() == 0) return k;
   const cv::Rect drawn = cv::boundingRect(a.coverage(in_box));
+  if (drawn.area() == 0) return k;
   k.box = drawn + in_box.tl();
-  if (k.box.area() > 0) {
-    k.image = a.image(k.box).clone();
-    k.coverage = a.coverage(k.box).clone();
+  size_t count = 0;  // sized exactly first: the vectors are kept, many at once
+  size_t run_count = 0;
+  for (int y = 0; y < k.box.height; ++y) {
+    const uint8_t* c = a.coverage.ptr<uint8_t>(k.box.y + y) + k.box.x;
+    for (int x = 0; x < k.box.width; ++x) {
+      count += c[x] != 0;
+      run_count += c[x] != 0 && (x == 0 || c[x - 1] == 0);
+    }
+  }
+  k.runs.reserve(run_count);
+  k.pixels.reserve(count);
+  for (int y = 0; y < k.box.height; ++y) {
+    const uint8_t* c = a.coverage.ptr<uint8_t>(k.box.y + y) + k.box.x;
+    const cv::Vec3b* p = a.image.ptr<cv::Vec3b>(k.box.y + y) + k.box.x;
+    for (int x = 0; x < k.box.width;) {
+      if (!c[x]) {
+        ++x;
+        continue;
+      }
+      const int x0 = x;
+      while (x < k.box.width && c[x]) k.pixels.push_back(p[x++]);
+      k.runs.push_back({y, x0, x - x0});
+    }
   }
   return k;
 }
-size_t kept_bytes(const KeptAligned& k) { return k.image.total() * k.image.elemSize() + k.coverage.total(); }
+size_t kept_bytes(const KeptAligned& k) {
+  return k.runs.capacity() * sizeof(k.runs[0]) + k.pixels.capacity() * sizeof(cv::Vec3b);
+}
 AlignedFrame restore_aligned(const KeptAligned& k, cv::Size size, const Eigen::Matrix2Xf& xy,
                              const std::vector<uint8_t>& visible) {
   AlignedFrame a;
   a.image = cv::Mat::zeros(size, CV_8UC3);
   a.coverage = cv::Mat::zeros(size, CV_8U);
-  if (k.box.area() > 0) {
-    k.image.copyTo(a.image(k.box));
-    k.coverage.copyTo(a.coverage(k.box));
+  size_t at = 0;
+  for (const auto& [y, x0, n] : k.runs) {
+    std::copy_n(k.pixels.begin() + static_cast<std::ptrdiff_t>(at), n, a.image.ptr<cv::Vec3b>(k.box.y + y) + k.box.x + x0);
+    std::fill_n(a.coverage.ptr<uint8_t>(k.box.y + y) + k.box.x + x0, n, uint8_t{255});
+    at += static_cast<size_t>(n);
   }
   a.box = k.box;
   a.target_xy = xy;
@@ -285,7 +316,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   std::vector<uint8_t> want_source(T);
   for (size_t k = 0; k < T; ++k) want_source[k] = tracked(pairs[k]) && seam_method;
   std::vector<KeptAligned> kept(T);
-  size_t kept_total = 0;
+  size_t kept_total = 0, kept_frames = 0;
   std::mutex kept_mutex;
   // One frame pair of the pass; frames are independent here, each writes only its own slot k.
   auto align_one = [&](const FramePair& fp, double& align_seconds, GainSolver& fit_gain) {
@@ -302,6 +333,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
         std::lock_guard<std::mutex> lock(kept_mutex);
         if (kept_total + kept_bytes(keep) <= o.keep_aligned_bytes) {
           kept_total += kept_bytes(keep);
+          ++kept_frames;
           kept[k] = std::move(keep);
         }
       }
@@ -504,7 +536,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   };
   // The source frame is decoded again where the alignment was not kept, and for a debug frame (seam_source_N.png).
   for (size_t k = 0; k < T; ++k)
-    blend_source[k] = tracked(pairs[k]) && (!seam_method || kept[k].image.empty() || debug_drawn(k));
+    blend_source[k] = tracked(pairs[k]) && (!seam_method || kept[k].empty() || debug_drawn(k));
   // Only frames past the kept alignments' budget (and the classic swap) need their source frame again.
   double psnr_sum = 0;
   int psnr_n = 0;
@@ -549,7 +581,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
         } else {
           const Clock::time_point ta = Clock::now();
           // (a debug frame is aligned again: a kept alignment has no source_xy for seam_source_N.png)
-          AlignedFrame a = kept[k].image.empty() || debug_drawn(k) ? align_pair(pairs[k], fp.source)
+          AlignedFrame a = kept[k].empty() || debug_drawn(k) ? align_pair(pairs[k], fp.source)
                                                  : restore_aligned(kept[k], size, xy[k], visible[k]);
           kept[k] = KeptAligned{};  // used once
           const double da = seconds_since(ta);
@@ -752,6 +784,10 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   result.metrics["cover_scale"] = scale;
   if (o.method != BlendMethod::Classic) result.metrics["uncovered_composited"] = static_cast<double>(uncovered);
   if (o.method != BlendMethod::Classic) result.metrics["held_frames"] = static_cast<double>(held);
+  if (seam_method) {  // how much of the first pass's alignment the blend pass reused (keep_aligned_bytes)
+    result.metrics["kept_aligned_frames"] = static_cast<double>(kept_frames);
+    result.metrics["kept_aligned_mb"] = static_cast<double>(kept_total) / (1 << 20);
+  }
   return result;
 }
 

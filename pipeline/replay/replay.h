@@ -105,14 +105,16 @@ struct ReplayOptions {
   std::string debug_dir;      // empty: no debug PNGs
   std::vector<int> debug_frames;  // output frames drawn into debug_dir; empty: six evenly spaced
   int crf = 18;
-  // The first pass's aligned pixels kept for the blend pass (each frame's
-  // face box), up to this many bytes in all; frames past it are aligned and
+  // The first pass's aligned pixels kept for the blend pass (the pixels
+  // each frame's alignment drew), up to this many bytes in all; frames past it are aligned and
   // their source frame decoded again. The bound keeps memory independent of
   // the clip's length; a larger one trades memory for that second alignment.
-  // 128 MB holds every frame of a 10 s 720p take (~0.36 MB a frame; 640×480
-  // ~0.16 MB): bench_replay at 1280x720:10, 128 against 32 MB, replay 10.9
-  // against 12.3 s, peak RSS 521-540 against 416-464 MB (issue 13: ≤ 600).
-  size_t keep_aligned_bytes = size_t{128} << 20;
+  // Kept as runs of drawn pixels (3 bytes each): bench_replay's 10 s 720p
+  // take needs 108 MB for all 300 frames (0.36 MB a frame; a whole box of
+  // image and coverage took 0.56 MB, so 128 MB kept 230 frames), its 20 s
+  // take 444 of 600 frames under 160 MB. 1280x720:20 peaked at 575-588 MB
+  // with 192 MB (issue 13: ≤ 600 at 720p); see the README's bench figures.
+  size_t keep_aligned_bytes = size_t{160} << 20;
   bool quiet = false;         // no progress lines
   std::function<void(const std::string& stage, double fraction)> on_progress;  // e.g. the daemon's status
 };
@@ -180,6 +182,7 @@ struct ReplayResult {
   // frames decoded on the second thread), flicker (when asked for); track is the caller's
   std::map<std::string, double> stage_seconds;
   std::map<std::string, double> metrics;        // seam_colour_difference, label_change_rate, flicker, psnr_face
+                                                // kept_aligned_frames / _mb (the first pass's pixels the blend reused)
   RetimeMap retime;
 };
 
