@@ -125,6 +125,45 @@ TEST_CASE("a second take: the temporal seam against mask-boundary and per-frame 
   CHECK(seam.at("label_change_rate") <= r[BlendMethod::FrameSeam].metrics.at("label_change_rate"));
 }
 
+TEST_CASE("the blend pass's kept alignments give the frames a second alignment gives, whatever the budget") {
+  // ReplayOptions::keep_aligned_bytes: all kept (the default), none (every
+  // frame aligned again in the blend pass) and about half: the same pixels.
+  const auto pair = facebooth::fixtures::generate_pair(spec("messi5.jpg", 41, 24), 0.1, fbtest::detector());
+  const std::string sv = write_video(pair.source, "kept_source.mp4"), tv = write_video(pair.target, "kept_target.mp4");
+  TrackedClip src = load_source(sv, model(), fbtest::detector(), nullptr, true);
+  TrackedClip tgt = load_target(tv, model(), fbtest::detector(), true);
+  auto frames_of = [](const std::string& video) {
+    std::vector<cv::Mat> out;
+    VideoReader reader(video);
+    for (Frame f; reader.read(f);) out.push_back(f.image.clone());
+    return out;
+  };
+  auto run = [&](size_t budget, const std::string& name) {
+    ReplayOptions o;
+    o.quiet = true;
+    o.audio = AudioChoice::None;
+    o.keep_aligned_bytes = budget;
+    return replay(src, tgt, tmp(name), o, model());
+  };
+  const ReplayResult all = run(ReplayOptions{}.keep_aligned_bytes, "kept_all.mp4");
+  const ReplayResult none = run(0, "kept_none.mp4");
+  const ReplayResult half = run(static_cast<size_t>(all.metrics.at("kept_aligned_mb") * (1 << 20) / 2), "kept_half.mp4");
+  const double frames = static_cast<double>(all.frames);
+  INFO("kept frames: all " << all.metrics.at("kept_aligned_frames") << ", half " << half.metrics.at("kept_aligned_frames")
+                           << ", none " << none.metrics.at("kept_aligned_frames") << " of " << frames);
+  CHECK(all.metrics.at("kept_aligned_frames") >= frames - 2);  // every tracked pair
+  CHECK(none.metrics.at("kept_aligned_frames") == 0);
+  CHECK(half.metrics.at("kept_aligned_frames") > 0.3 * frames);
+  CHECK(half.metrics.at("kept_aligned_frames") < 0.7 * frames);
+  const std::vector<cv::Mat> a = frames_of(all.output), n = frames_of(none.output), h = frames_of(half.output);
+  REQUIRE(a.size() == static_cast<size_t>(frames));
+  REQUIRE(n.size() == a.size());
+  REQUIRE(h.size() == a.size());
+  int differ = 0;
+  for (size_t k = 0; k < a.size(); ++k) differ += cv::norm(a[k], n[k], cv::NORM_INF) > 0 || cv::norm(a[k], h[k], cv::NORM_INF) > 0;
+  CHECK(differ == 0);
+}
+
 TEST_CASE("a target that repeats frames (a lower rate padded) gets the same composite on each repeat") {
   // A 25 fps film taken up to 30 by repeating frames holds still every few
   // frames; the new face must hold with it, not move on where the film does not.
