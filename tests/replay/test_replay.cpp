@@ -143,6 +143,7 @@ TEST_CASE("the blend pass's kept alignments give the frames a second alignment g
     o.quiet = true;
     o.audio = AudioChoice::None;
     o.keep_aligned_bytes = budget;
+    o.crf = 0;  // lossless: a frame that differs is seen as itself, not spread by the encoder
     return replay(src, tgt, tmp(name), o, model());
   };
   const ReplayResult all = run(ReplayOptions{}.keep_aligned_bytes, "kept_all.mp4");
