@@ -132,7 +132,8 @@ struct VideoWriterOptions {
   bool variable_frame_rate = false;
   std::string audio_from;     // file whose first audio stream becomes the output's (AAC); empty: none
   double audio_offset_s = 0;  // where in audio_from the output's audio starts
-  int crf = 18;               // x264 quality, 0..50 (lower is better); 18: ~1.7 levels mean error
+  int crf = 18;               // x264 quality, 0..50 (lower is better); 18: ~1.7 levels mean error;
+                              // 0: lossless (High 4:4:4 Predictive profile, not High)
 };
 
 class VideoWriter {

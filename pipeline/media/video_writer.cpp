@@ -6,7 +6,7 @@
 //
 //   cv::cvtColor BGR->I420 (BT.601 limited range, SIMD; ~3x faster than
 //   videoconvert) ! appsrc (I420, tagged bt601) ! x264enc (CRF)
-//     ! High profile ! h264parse ! mp4mux ! filesink <temporary>
+//     ! High profile (crf 0, lossless: High 4:4:4 Predictive) ! h264parse ! mp4mux ! filesink <temporary>
 //
 // With audio the encode goes to a scratch file and finish() remuxes it with
 // the AAC track into the output's temporary (audio_track.cpp).
@@ -136,7 +136,11 @@ VideoWriter::VideoWriter(const std::string& path, int width, int height, VideoWr
           // (with reordering, x264 re-derives decode times and the track comes
           // out a frame short).
           std::string(m.opt.variable_frame_rate ? " bframes=0" : "") +
-          " ! video/x-h264,profile=high ! h264parse ! mp4mux" +
+          // crf 0 is lossless, which High profile does not allow: x264 then
+          // takes High 4:4:4 Predictive (still 4:2:0), which fewer players
+          // decode. Refused with "high profile doesn't support lossless"
+          // before, although 0 was accepted.
+          std::string(m.opt.crf == 0 ? "" : " ! video/x-h264,profile=high") + " ! h264parse ! mp4mux" +
           // 90 kHz (MPEG's clock) for timestamps that follow no fixed rate: 11 µs steps.
           std::string(m.opt.variable_frame_rate ? " trak-timescale=" + std::to_string(kTimestampClock) : "") +
           " ! filesink name=sink",

@@ -124,6 +124,45 @@ TEST_CASE("round trip: count, rate, size exact, pixels within 3 levels at crf 18
   CHECK(worst < 4.0);
 }
 
+TEST_CASE("crf 0 is lossless: High 4:4:4 Predictive, 4:2:0, only the colour conversion's error left") {
+  // x264 refuses lossless in High profile ("high profile doesn't support
+  // lossless"), so crf 0, accepted everywhere, failed at the first frame.
+  TempDir dir;
+  const int n = 12, w = 320, h = 240;
+  std::vector<cv::Mat> frames;
+  for (int i = 0; i < n; ++i) frames.push_back(synthetic_frame(i, w, h));
+  auto mean_error = [&](int crf) {
+    const std::string out = dir.file("crf" + std::to_string(crf) + ".mp4");
+    VideoWriterOptions opt;
+    opt.fps = 30;
+    opt.crf = crf;
+    {
+      VideoWriter wr(out, w, h, opt);
+      for (const cv::Mat& fr : frames) wr.write(fr);
+      REQUIRE(wr.finish() == n);
+    }
+    CHECK(ffprobe_entry(out, "v:0", "stream=pix_fmt") == "yuv420p");
+    CHECK(ffprobe_entry(out, "v:0", "stream=profile") == (crf == 0 ? "High 4:4:4 Predictive" : "High"));
+    VideoReader rd(out);
+    Frame f;
+    int got = 0;
+    double sum = 0;
+    while (rd.read(f)) {
+      cv::Mat diff;
+      cv::absdiff(f.image, frames[static_cast<size_t>(got++)], diff);
+      const cv::Scalar m = cv::mean(diff);
+      sum += (m[0] + m[1] + m[2]) / 3;
+    }
+    CHECK(got == n);
+    return sum / std::max(got, 1);
+  };
+  const double lossless = mean_error(0), crf18 = mean_error(18);
+  std::printf("[measured] 320x240 x%d: mean abs error crf 0 %.3f, crf 18 %.3f levels\n", n, lossless, crf18);
+  // Measured 1.35 against 1.73: nearly all of the error is the BGR <-> 4:2:0
+  // conversion's, which crf 0 keeps; the encoder adds none of its own.
+  CHECK(lossless < crf18 - 0.2);
+}
+
 TEST_CASE("fractional and PAL rates are exact: 30000/1001 and 25") {
   TempDir dir;
   for (const auto& [fps, expect] : {std::pair{30000.0 / 1001.0, std::string("30000/1001")}, {25.0, std::string("25/1")}}) {
