@@ -13,7 +13,7 @@
 //   peak_rss_mb: the measured process's (the inputs and the prepared target
 //              are made in another child before it)
 //   bench_replay [--variants 640x480:10,1280x720:10,...] [--keep] [--keep-aligned-mb N] [SOURCE_CLIP TARGET_CLIP]
-//   (--keep-aligned-mb: ReplayOptions::keep_aligned_bytes, default 160)
+//   (--keep-aligned-mb: ReplayOptions::keep_aligned_bytes, default 192)
 //   (--keep: leave each variant's folder — source.mp4, target.mp4, prepared/,
 //   out.mp4 — in the temporary directory and print its path, for profiling)
 //   (default: 640x480:5, 640x480:10, 640x480:20, 1280x720:5, 1280x720:10, 1280x720:20)

@@ -111,10 +111,12 @@ struct ReplayOptions {
   // the clip's length; a larger one trades memory for that second alignment.
   // Kept as runs of drawn pixels (3 bytes each): bench_replay's 10 s 720p
   // take needs 108 MB for all 300 frames (0.36 MB a frame; a whole box of
-  // image and coverage took 0.56 MB, so 128 MB kept 230 frames), its 20 s
-  // take 444 of 600 frames under 160 MB. 1280x720:20 peaked at 575-588 MB
-  // with 192 MB (issue 13: ≤ 600 at 720p); see the README's bench figures.
-  size_t keep_aligned_bytes = size_t{160} << 20;
+  // image and coverage took 0.56 MB, so 128 MB kept 230 frames). Its 20 s
+  // take, against the budget (2 cores, two malloc arenas): 160 MB kept 439
+  // of 600 frames, 18.5-18.8 s, 543-550 MB peak; 176 MB 481, 18.3 s, 549 MB;
+  // 192 MB 527, 17.7 s, 563-588 MB. 192 keeps 20 s within 2.1x the 10 s
+  // run's 8.8 s and under 600 MB (issue 13); 256 MB of whole boxes peaked at 628.
+  size_t keep_aligned_bytes = size_t{192} << 20;
   bool quiet = false;         // no progress lines
   std::function<void(const std::string& stage, double fraction)> on_progress;  // e.g. the daemon's status
 };
