@@ -16,6 +16,7 @@
 #include <cmath>
 #include <cstring>
 #include <optional>
+#include <string>
 #include <opencv2/imgproc.hpp>
 #include <thread>
 
@@ -34,6 +35,25 @@ namespace {
 constexpr int kQueuedFrames = 4;
 // The track clock of timestamped (variable-rate) video: MPEG's 90 kHz.
 constexpr unsigned kTimestampClock = 90000;
+
+// x264's instruction sets. Debian 12's libx264 (0.164), where it uses
+// AVX-512, reads memory it never wrote in its macroblock-tree look-ahead at
+// some frame sizes (320x240 and 360x288 of those tried: grid, a shared clip,
+// is 360x288), so the lossy encode followed whatever the heap held and two
+// runs gave different files (test_media; with asm off, or MMX2 to AVX2, or
+// no mbtree, one file). Where AVX-512 is present x264 gets everything up to
+// AVX2 ("AVX2" in x264's names: with FMA3, BMI1/2, LZCNT and all before),
+// which every AVX-512 CPU has: the same speed within noise (a 720p encode,
+// ffmpeg's libx264: 1.01-1.02 s against 0.99-1.05 s). Elsewhere, and off
+// x86, x264 detects as usual.
+std::string x264_instruction_sets() {
+#if defined(__x86_64__) || defined(__i386__)
+  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") &&
+      __builtin_cpu_supports("bmi") && __builtin_cpu_supports("bmi2"))
+    return " option-string=\"asm=AVX2\"";
+#endif
+  return "";
+}
 
 }  // namespace
 
@@ -129,7 +149,7 @@ VideoWriter::VideoWriter(const std::string& path, int width, int height, VideoWr
           // and x264's VBV with frame threads plans from the other threads'
           // progress, so a capped encode depended on timing (issue 13: two
           // runs gave different files). A zero buffer turns the cap off.
-          " vbv-buf-capacity=0" +
+          " vbv-buf-capacity=0" + x264_instruction_sets() +
           " key-int-max=" + std::to_string(keyint) +
           // Timestamped frames without B-frames: decode order is display order,
           // so the muxer's sample durations are exactly the frames' intervals

@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <malloc.h>
 #include <fstream>
 #include <random>
 #include <thread>
@@ -442,5 +443,46 @@ TEST_CASE("quality mode has no rate cap, and the same frames encode the same wha
     REQUIRE(b.read(fb));
     if (cv::norm(fa.image, fb.image, cv::NORM_INF) == 0) ++same;
   }
+  CHECK(same == n);
+}
+
+TEST_CASE("the same frames encode the same whatever the heap held before (x264's AVX-512 code at 360x288)") {
+  // Debian 12's libx264 (0.164), where it uses AVX-512, reads memory it never
+  // wrote in its macroblock-tree look-ahead at some sizes (320x240 and 360x288
+  // of those tried; 352x288, 640x480, 720p, 1080p not): the lossy encode of
+  // grid's 360x288 followed whatever the heap held. The heap's leftovers
+  // are made to differ with glibc's M_PERTURB (allocations filled with a
+  // pattern); on a machine without AVX-512 the encode never depended on it.
+  constexpr int n = 50, w = 360, h = 288;
+  cv::Mat texture(h + n * 3, w + n * 2, CV_8UC3);
+  cv::RNG rng(29);
+  rng.fill(texture, cv::RNG::UNIFORM, 0, 256);
+  cv::GaussianBlur(texture, texture, cv::Size(0, 0), 2.5);
+  std::vector<cv::Mat> frames;
+  for (int i = 0; i < n; ++i) frames.push_back(texture(cv::Rect(2 * i, 3 * i, w, h)).clone());
+  TempDir dir;
+  auto encode = [&](const std::string& path, int perturb) {
+    REQUIRE(mallopt(M_PERTURB, perturb) == 1);
+    VideoWriter wr(path, w, h, {});
+    for (const cv::Mat& f : frames) wr.write(f);
+    const int written = wr.finish();
+    mallopt(M_PERTURB, 0);
+    return written;
+  };
+  const std::string plain = dir.file("plain.mp4"), perturbed = dir.file("perturbed.mp4");
+  REQUIRE(encode(plain, 0) == n);
+  REQUIRE(encode(perturbed, 165) == n);
+  VideoReader a(plain), b(perturbed);
+  Frame fa, fb;
+  int same = 0;
+  double worst = 0;
+  for (int i = 0; i < n; ++i) {
+    REQUIRE(a.read(fa));
+    REQUIRE(b.read(fb));
+    const double d = cv::norm(fa.image, fb.image, cv::NORM_INF);
+    worst = std::max(worst, d);
+    if (d == 0) ++same;
+  }
+  INFO("largest difference " << worst << " levels");
   CHECK(same == n);
 }
