@@ -43,8 +43,10 @@ constexpr unsigned kTimestampClock = 90000;
 // runs gave different files (test_media; with asm off, or MMX2 to AVX2, or
 // no mbtree, one file). Where AVX-512 is present x264 gets everything up to
 // AVX2 ("AVX2" in x264's names: with FMA3, BMI1/2, LZCNT and all before),
-// which every AVX-512 CPU has: the same speed within noise (a 720p encode,
-// ffmpeg's libx264: 1.01-1.02 s against 0.99-1.05 s). Elsewhere, and off
+// which every AVX-512 CPU has. It costs 1-3 % of a replay (bench_replay,
+// alternating, 2 cores: 640x480 10 s 3.96-4.03 against 3.81-3.99 s, 720p
+// 10 s 9.24-9.26 against 9.14-9.21 s; bench_daemon 2.82-2.89 against
+// 2.76-2.84 s), the price of one file for one input. Elsewhere, and off
 // x86, x264 detects as usual.
 std::string x264_instruction_sets() {
 #if defined(__x86_64__) || defined(__i386__)
