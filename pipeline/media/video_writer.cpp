@@ -38,8 +38,9 @@ constexpr unsigned kTimestampClock = 90000;
 
 // x264's instruction sets. Debian 12's libx264 (0.164), where it uses
 // AVX-512, reads memory it never wrote in its macroblock-tree look-ahead at
-// some frame sizes (320x240 and 360x288 of those tried: grid, a shared clip,
-// is 360x288), so the lossy encode followed whatever the heap held and two
+// some frame sizes (of those tried 320x240, 360x288 (grid, a shared clip),
+// 480x480 (d18), 700x700 (vr_4), 854x480; not 352x288, 512x512, 640x360,
+// 640x480, 720p, 1080p), with some content, so the lossy encode followed whatever the heap held and two
 // runs gave different files (test_media; with asm off, or MMX2 to AVX2, or
 // no mbtree, one file). Where AVX-512 is present x264 gets everything up to
 // AVX2 ("AVX2" in x264's names: with FMA3, BMI1/2, LZCNT and all before),

@@ -448,8 +448,9 @@ TEST_CASE("quality mode has no rate cap, and the same frames encode the same wha
 
 TEST_CASE("the same frames encode the same whatever the heap held before (x264's AVX-512 code at 360x288)") {
   // Debian 12's libx264 (0.164), where it uses AVX-512, reads memory it never
-  // wrote in its macroblock-tree look-ahead at some sizes (320x240 and 360x288
-  // of those tried; 352x288, 640x480, 720p, 1080p not): the lossy encode of
+  // wrote in its macroblock-tree look-ahead at some sizes (320x240, 360x288,
+  // 480x480, 700x700, 854x480 of those tried; 352x288, 512x512, 640x480,
+  // 720p, 1080p not): the lossy encode of
   // grid's 360x288 followed whatever the heap held. The heap's leftovers
   // are made to differ with glibc's M_PERTURB (allocations filled with a
   // pattern); on a machine without AVX-512 the encode never depended on it.
