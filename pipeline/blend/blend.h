@@ -37,11 +37,14 @@
 //     out = S + r (or the ratio form) composited into T with an inward feather: α = min(1,
 //     dist/(feather_px + 1)) with dist the chessboard distance to the nearest
 //     pixel outside the region (1 on its edge; the frame edge does not
-//     count), so pixels outside `region` are the target's bit for bit. Where
-//     S + r would leave [0, 255] in a channel, r is shortened (the same factor
-//     in all three) so the pixel stays in range with S's hue, never clipped
-//     per channel (the ratio form: r shortened alike so that no channel passes
-//     255). The region is the union of the triangles whose three
+//     count), so pixels outside `region` are the target's bit for bit. Never
+//     clipped per channel: where S + r would pass 255 in a channel, the
+//     corrected pixel is scaled down whole (all three by 255 / its largest),
+//     so it keeps the corrected hue — shortening r instead gave a highlight
+//     back the source's own hue, a pink patch with a hard edge on the chin
+//     (vr_4 → d10: red at 255 kept the source's colour while the skin around
+//     it took +29 green) —; where S + r would go below 0, r is shortened (the
+//     same factor in all three: S's hue). The region is the union of the triangles whose three
 //     vertices are source-labelled and visible (pixel centres at integer
 //     coordinates), AND BlendInput::valid: no pixel the aligned source does
 //     not cover is composited. Where S ≡ T the output is T exactly; where

@@ -354,17 +354,12 @@ BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
     }
   }
   const float ramp = options.feather_px + 1;
-  // The ratio membrane's range per source level, L·ln((255 + ε)/(S + ε)) and
-  // L·ln(ε/(S + ε)): the same floats as computing them per pixel, 256 logs
-  // instead of two a channel and pixel.
-  std::array<float, 256> ratio_hi{}, ratio_lo{};
+  // The ratio membrane's floor per source level, L·ln(ε/(S + ε)): the same
+  // floats as computing it per pixel, 256 logs instead of one a channel and pixel.
+  std::array<float, 256> ratio_lo{};
   if (options.membrane != MembraneKind::Additive) {
     constexpr float eps = static_cast<float>(kRatioEpsilon), units = static_cast<float>(kRatioUnits);
-    for (int v = 0; v < 256; ++v) {
-      const float sc = static_cast<float>(v) + eps;
-      ratio_hi[static_cast<size_t>(v)] = units * std::log((255.0f + eps) / sc);
-      ratio_lo[static_cast<size_t>(v)] = units * std::log(eps / sc);
-    }
+    for (int v = 0; v < 256; ++v) ratio_lo[static_cast<size_t>(v)] = units * std::log(eps / (static_cast<float>(v) + eps));
   }
   for (int y = roi.y; y < roi.y + roi.height; ++y) {
     const auto* g = out.region.ptr<uint8_t>(y);
@@ -377,30 +372,28 @@ BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
     for (int x = roi.x; x < roi.x + roi.width; ++x) {
       if (!g[x]) continue;
       const float alpha = dr ? std::min(1.0f, static_cast<float>(dr[x - roi.x]) / ramp) : 1.0f;
-      // The corrected source kept in range with S's hue: shorten r alike in
-      // all channels.
+      // Below 0: r shortened alike in all channels (S's hue). Past 255: the
+      // corrected pixel scaled down whole, keeping its own hue (blend.h).
       float scale = 1;
       cv::Vec3f blended;
       if (options.membrane == MembraneKind::Additive) {
         for (int c = 0; c < 3; ++c) {
           const float sc = s[x][c], mc = m[x - box.x][c];
-          if (sc + mc > 255.0f && mc > 0) scale = std::min(scale, (255.0f - sc) / mc);
           if (sc + mc < 0.0f && mc < 0) scale = std::min(scale, -sc / mc);
         }
         for (int c = 0; c < 3; ++c) blended[c] = static_cast<float>(s[x][c]) + scale * m[x - box.x][c];
       } else {
-        // (S + ε)·exp(r/L) − ε ≤ 255 ⇔ r ≤ L·ln((255 + ε)/(S + ε)); ≥ 0 always
-        // holds for ε > 0 only when exp(r/L) ≥ ε/(S + ε).
+        // (S + ε)·exp(r/L) − ε ≥ 0 ⇔ r ≥ L·ln(ε/(S + ε)).
         constexpr float eps = static_cast<float>(kRatioEpsilon), units = static_cast<float>(kRatioUnits);
         for (int c = 0; c < 3; ++c) {
-          const float mc = m[x - box.x][c];
-          const float hi = ratio_hi[s[x][c]], lo = ratio_lo[s[x][c]];
-          if (mc > hi && mc > 0) scale = std::min(scale, hi / mc);
+          const float mc = m[x - box.x][c], lo = ratio_lo[s[x][c]];
           if (mc < lo && mc < 0) scale = std::min(scale, lo / mc);
         }
         for (int c = 0; c < 3; ++c)
           blended[c] = (static_cast<float>(s[x][c]) + eps) * std::exp(scale * m[x - box.x][c] / units) - eps;
       }
+      const float top = std::max({blended[0], blended[1], blended[2]});
+      if (top > 255.0f) blended *= 255.0f / top;
       for (int c = 0; c < 3; ++c) o[x][c] = cv::saturate_cast<uint8_t>(o[x][c] + alpha * (blended[c] - o[x][c]));
     }
   }

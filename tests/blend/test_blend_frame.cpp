@@ -161,17 +161,20 @@ TEST_CASE("blend: pixels outside the region are never changed, the region is the
       if (!out.region.at<uint8_t>(y, x)) continue;
       const double alpha = std::min(1.0, d.at<float>(y, x) / 3.0);
       ring1 += d.at<float>(y, x) == 1;
-      // S + r kept in range by one factor on r for all three channels (the hue of S).
+      // S + r kept in range: below 0 by one factor on r for all three channels
+      // (the hue of S), past 255 by one factor on the corrected pixel (its hue).
       const cv::Vec3f r = out.membrane_at(x, y);
       const cv::Vec3b sv = noise.at<cv::Vec3b>(y, x);
       double scale = 1;
-      for (int c = 0; c < 3; ++c) {
-        if (sv[c] + r[c] > 255 && r[c] > 0) scale = std::min(scale, (255.0 - sv[c]) / r[c]);
+      for (int c = 0; c < 3; ++c)
         if (sv[c] + r[c] < 0 && r[c] < 0) scale = std::min(scale, -sv[c] / static_cast<double>(r[c]));
-      }
+      cv::Vec3d corrected;
+      for (int c = 0; c < 3; ++c) corrected[c] = sv[c] + scale * r[c];
+      const double top = std::max({corrected[0], corrected[1], corrected[2]});
+      if (top > 255) corrected *= 255 / top;
       for (int c = 0; c < 3; ++c) {
         const double t = target.at<cv::Vec3b>(y, x)[c];
-        const double want = cv::saturate_cast<uint8_t>(t + alpha * (sv[c] + scale * r[c] - t));
+        const double want = cv::saturate_cast<uint8_t>(t + alpha * (corrected[c] - t));
         worst_feather = std::max(worst_feather, std::abs(out.image.at<cv::Vec3b>(y, x)[c] - want));
       }
     }
@@ -412,7 +415,8 @@ TEST_CASE("blend: an outlier seam difference cannot blow the membrane, and the r
   cv::minMaxLoc(ch[0], &lo, &hi, nullptr, nullptr, raw.region(raw.box));
   CHECK(hi <= 200 + 1e-3);
   CHECK(hi > 30);
-  // Hue: a bright source pushed past 255 is shortened alike in all channels.
+  // Hue: a bright source pushed past 255 is scaled down whole (here r is a
+  // fifth of S, so the corrected pixel has S's hue too).
   cv::Mat bright(kSize, CV_8UC3, cv::Scalar(100, 150, 240));
   BlendInput b = face_input(bright, cv::Mat(kSize, CV_8UC3, cv::Scalar(100, 150, 240)));
   b.seam_difference.assign(k, cv::Vec3f(20, 30, 48));  // r = (20, 30, 48): red would reach 288
@@ -420,7 +424,7 @@ TEST_CASE("blend: an outlier seam difference cannot blow the membrane, and the r
   const cv::Point c(320, 240);
   REQUIRE(bo.region.at<uint8_t>(c) == 255);
   const cv::Vec3b px = bo.image.at<cv::Vec3b>(c);
-  // scale = 15/48: (100 + 6.25, 150 + 9.4, 255)
+  // (120, 180, 288) · 255/288: (106.25, 159.4, 255)
   CHECK(px[2] == 255);
   CHECK(std::abs(px[0] - 106) <= 1);
   CHECK(std::abs(px[1] - 159) <= 1);
@@ -495,7 +499,7 @@ TEST_CASE("blend, ratio membrane: a dark feature keeps its contrast under a brig
   CHECK(std::abs(a[0] - 90) <= 1);
 }
 
-TEST_CASE("blend, ratio membrane: a brightening past 255 is shortened alike in all channels") {
+TEST_CASE("blend, ratio membrane: a brightening past 255 is scaled down whole, keeping its hue") {
   const cv::Mat bright(kSize, CV_8UC3, cv::Scalar(100, 150, 240));
   BlendInput b = face_input(bright, bright.clone());
   const size_t k = static_cast<size_t>(b.xy.cols());
@@ -508,11 +512,63 @@ TEST_CASE("blend, ratio membrane: a brightening past 255 is shortened alike in a
   const cv::Point c(320, 240);
   REQUIRE(out.region.at<uint8_t>(c) == 255);
   const cv::Vec3b px = out.image.at<cv::Vec3b>(c);
-  // The factor that takes red to exactly 255: f = (255 + ε)/(240 + ε); blue and green get the same.
-  const double f = (255 + kRatioEpsilon) / (240 + kRatioEpsilon);
+  // The corrected pixel ((100 + ε)·1.25 − ε, (150 + ε)·1.25 − ε, 304) times 255/304.
+  const double f = 255 / ((240 + kRatioEpsilon) * 1.25 - kRatioEpsilon);
   CHECK(px[2] >= 254);
-  CHECK(std::abs(px[0] - ((100 + kRatioEpsilon) * f - kRatioEpsilon)) <= 1);
-  CHECK(std::abs(px[1] - ((150 + kRatioEpsilon) * f - kRatioEpsilon)) <= 1);
+  CHECK(std::abs(px[0] - ((100 + kRatioEpsilon) * 1.25 - kRatioEpsilon) * f) <= 1);
+  CHECK(std::abs(px[1] - ((150 + kRatioEpsilon) * 1.25 - kRatioEpsilon) * f) <= 1);
+}
+
+TEST_CASE("blend: a highlight takes the skin's colour correction, with no edge where a channel reaches 255") {
+  // vr_4 -> d10's chin: the source's red at 254-255 on a highlight, the membrane
+  // +27 blue, +29 green, +5 red there. Shortening r to keep red in range gave
+  // the highlight back the source's own pink with a hard edge; scaling the
+  // corrected pixel keeps the correction. Source red rises from 235 to 255
+  // across the face; green and blue are the chin's.
+  cv::Mat source(kSize, CV_8UC3);
+  for (int y = 0; y < kSize.height; ++y)
+    for (int x = 0; x < kSize.width; ++x)
+      source.at<cv::Vec3b>(y, x) = cv::Vec3b(180, 170, cv::saturate_cast<uint8_t>(235 + (x - 220) / 10));
+  for (const MembraneKind kind : {MembraneKind::Additive, MembraneKind::Ratio}) {
+    BlendInput b = face_input(source, source.clone());
+    const size_t k = static_cast<size_t>(b.xy.cols());
+    const cv::Vec3f bgr(27, 29, 5);  // levels; as L·ln of the same brightening at the chin for the ratio form
+    const cv::Vec3f d = kind == MembraneKind::Additive
+                            ? bgr
+                            : cv::Vec3f(static_cast<float>(kRatioUnits * std::log((180 + 27 + kRatioEpsilon) / (180 + kRatioEpsilon))),
+                                        static_cast<float>(kRatioUnits * std::log((170 + 29 + kRatioEpsilon) / (170 + kRatioEpsilon))),
+                                        static_cast<float>(kRatioUnits * std::log((250 + 5 + kRatioEpsilon) / (250 + kRatioEpsilon))));
+    b.seam_difference.assign(k, d);
+    BlendOptions o;
+    o.membrane = kind;
+    o.feather_px = 0;
+    const BlendOutput out = blend_frame(b, o);
+    // Along the row through the middle, where source red crosses 250 → 255:
+    // green and blue never fall back towards the source's, and step by at
+    // most a level from one column to the next.
+    int inside = 0, corrected = 0;
+    double worst_step = 0;
+    cv::Vec3b prev;
+    bool have_prev = false;
+    for (int x = 260; x < 420; ++x) {
+      if (!out.region.at<uint8_t>(240, x)) {
+        have_prev = false;
+        continue;
+      }
+      ++inside;
+      const cv::Vec3b px = out.image.at<cv::Vec3b>(240, x);
+      if (px[0] >= 180 + 20 && px[1] >= 170 + 22) ++corrected;
+      if (have_prev)
+        for (int c = 0; c < 2; ++c) worst_step = std::max(worst_step, std::abs(double(px[c]) - prev[c]));
+      prev = px;
+      have_prev = true;
+    }
+    INFO((kind == MembraneKind::Additive ? "additive" : "ratio") << ": " << corrected << " of " << inside
+                                                                    << " px corrected, largest step " << worst_step);
+    REQUIRE(inside > 100);
+    CHECK(corrected == inside);
+    CHECK(worst_step <= 1);
+  }
 }
 
 TEST_CASE("blend: untrusted seam differences are bridged from their trusted neighbours on the loop") {
