@@ -38,17 +38,13 @@ constexpr unsigned kTimestampClock = 90000;
 
 // x264's instruction sets. Debian 12's libx264 (0.164), where it uses
 // AVX-512, reads memory it never wrote in its macroblock-tree look-ahead at
-// some frame sizes (of those tried 320x240, 360x288 (grid, a shared clip),
+// some frame sizes and content (of those tried: 320x240, 360x288 (grid),
 // 480x480 (d18), 700x700 (vr_4), 854x480; not 352x288, 512x512, 640x360,
-// 640x480, 720p, 1080p), with some content, so the lossy encode followed whatever the heap held and two
-// runs gave different files (test_media; with asm off, or MMX2 to AVX2, or
-// no mbtree, one file). Where AVX-512 is present x264 gets everything up to
-// AVX2 ("AVX2" in x264's names: with FMA3, BMI1/2, LZCNT and all before),
-// which every AVX-512 CPU has. It costs 1-3 % of a replay (bench_replay,
-// alternating, 2 cores: 640x480 10 s 3.96-4.03 against 3.81-3.99 s, 720p
-// 10 s 9.24-9.26 against 9.14-9.21 s; bench_daemon 2.82-2.89 against
-// 2.76-2.84 s), the price of one file for one input. Elsewhere, and off
-// x86, x264 detects as usual.
+// 640x480, 720p, 1080p), so a lossy encode followed whatever the heap held
+// (test_media). asm=0, sets up to AVX2, or no mbtree each give one file.
+// Where AVX-512 is present x264 gets "AVX2" (x264's name for AVX2 with FMA3,
+// BMI1/2, LZCNT and all before), which every AVX-512 CPU has: 1-3 % of a
+// replay (README, Benchmarks). Elsewhere, and off x86, x264 detects as usual.
 std::string x264_instruction_sets() {
 #if defined(__x86_64__) || defined(__i386__)
   if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") &&

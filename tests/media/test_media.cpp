@@ -4,8 +4,8 @@
 
 #include <chrono>
 #include <filesystem>
-#include <malloc.h>
 #include <fstream>
+#include <malloc.h>
 #include <random>
 #include <thread>
 #include <opencv2/imgcodecs.hpp>
@@ -405,6 +405,26 @@ TEST_CASE("a frame handed out stays intact after the next read") {
   CHECK(a.image.data != b.image.data);
 }
 
+// Two encodes of the same n frames, decoded: how many frames are equal, and
+// the largest difference in levels.
+struct DecodedAgreement {
+  int same = 0;
+  double worst = 0;
+};
+DecodedAgreement decoded_agreement(const std::string& first, const std::string& second, int n) {
+  VideoReader a(first), b(second);
+  Frame fa, fb;
+  DecodedAgreement r;
+  for (int i = 0; i < n; ++i) {
+    REQUIRE(a.read(fa));
+    REQUIRE(b.read(fb));
+    const double d = cv::norm(fa.image, fb.image, cv::NORM_INF);
+    r.worst = std::max(r.worst, d);
+    r.same += d == 0;
+  }
+  return r;
+}
+
 TEST_CASE("quality mode has no rate cap, and the same frames encode the same whatever the timing") {
   // Noise does not compress: at crf 18 it needs far more than x264enc's
   // default cap in quality mode (2048 kbit/s with a 600 ms buffer), which
@@ -435,27 +455,18 @@ TEST_CASE("quality mode has no rate cap, and the same frames encode the same wha
   const double bytes = static_cast<double>(std::filesystem::file_size(steady));
   INFO("steady encode " << bytes << " bytes; a 2048 kbit/s cap allows about " << capped_bytes);
   CHECK(bytes > 4 * capped_bytes);
-  VideoReader a(steady), b(jittered);
-  Frame fa, fb;
-  int same = 0;
-  for (int i = 0; i < n; ++i) {
-    REQUIRE(a.read(fa));
-    REQUIRE(b.read(fb));
-    if (cv::norm(fa.image, fb.image, cv::NORM_INF) == 0) ++same;
-  }
-  CHECK(same == n);
+  const DecodedAgreement agree = decoded_agreement(steady, jittered, n);
+  INFO("largest difference " << agree.worst << " levels");
+  CHECK(agree.same == n);
 }
 
 TEST_CASE("the same frames encode the same whatever the heap held before (x264's AVX-512 code at 360x288)") {
-  // Debian 12's libx264 (0.164), where it uses AVX-512, reads memory it never
-  // wrote in its macroblock-tree look-ahead at some sizes (320x240, 360x288,
-  // 480x480, 700x700, 854x480 of those tried; 352x288, 512x512, 640x480,
-  // 720p, 1080p not): the lossy encode of
-  // grid's 360x288 followed whatever the heap held. The heap's leftovers
-  // are made to differ with glibc's M_PERTURB (allocations filled with a
-  // pattern); on a machine without AVX-512 the encode never depended on it.
-  // A sanitizer's allocator ignores M_PERTURB (mallopt returns 0): the two
-  // encodes are then compared as their heaps come.
+  // Debian 12's libx264 with AVX-512 reads memory it never wrote at some
+  // sizes (video_writer.cpp), so grid's 360x288 encode followed whatever the
+  // heap held. Here the heap's leftovers are made to differ with glibc's
+  // M_PERTURB (allocations filled with a pattern). Without AVX-512 the encode
+  // never depended on them; a sanitizer's allocator ignores M_PERTURB
+  // (mallopt returns 0) and the two encodes are compared as their heaps come.
   constexpr int n = 50, w = 360, h = 288;
   cv::Mat texture(h + n * 3, w + n * 2, CV_8UC3);
   cv::RNG rng(29);
@@ -476,18 +487,8 @@ TEST_CASE("the same frames encode the same whatever the heap held before (x264's
   const std::string plain = dir.file("plain.mp4"), perturbed = dir.file("perturbed.mp4");
   REQUIRE(encode(plain, 0) == n);
   REQUIRE(encode(perturbed, 165) == n);
-  VideoReader a(plain), b(perturbed);
-  Frame fa, fb;
-  int same = 0;
-  double worst = 0;
-  for (int i = 0; i < n; ++i) {
-    REQUIRE(a.read(fa));
-    REQUIRE(b.read(fb));
-    const double d = cv::norm(fa.image, fb.image, cv::NORM_INF);
-    worst = std::max(worst, d);
-    if (d == 0) ++same;
-  }
   if (!heaps_differ) WARN("this allocator ignores M_PERTURB: the two heaps were not made to differ");
-  INFO("largest difference " << worst << " levels");
-  CHECK(same == n);
+  const DecodedAgreement agree = decoded_agreement(plain, perturbed, n);
+  INFO("largest difference " << agree.worst << " levels");
+  CHECK(agree.same == n);
 }
