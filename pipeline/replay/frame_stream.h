@@ -1,4 +1,4 @@
-// replay's frame streams (issue 13): neither clip is held decoded whole.
+// replay's frame streams: neither clip is held decoded whole.
 //
 // - FrameCursor: a clip's frames decoded in order, one held at a time. at(k)
 //   reads forward to frame k; a k before the one held reopens the file and

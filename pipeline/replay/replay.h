@@ -1,6 +1,8 @@
 // facebooth replay: the whole pipeline, source take → composited target video
 // (paper Fig. 2: track, retime, align, seam, blend), shared by the CLI
 // (`facebooth replay`, `prepare`, `align`) and the daemon — one path, not two.
+// replay() is a chain of stages (stages.h); docs/composite.md says how the
+// seam, colour transfer and membrane work together.
 //
 // Takes: a source (a video file, optionally already tracked — the daemon
 //   tracks while recording), a target (a video file, or a folder made by
@@ -12,46 +14,43 @@
 //     time, TargetToSource one per source frame at its time: the driving
 //     clip's duration and frame timing (a variable frame rate keeps its
 //     timestamps, a constant one its rate; ClipTiming), the retime on both
-//     clips' real frame times. Audio as asked (target's, source's — for dubbing, cut
-//     to the source frames the retime map shows first —, or none). Written to
-//     a temporary name and renamed: a failed replay leaves no output and an
-//     existing file untouched.
+//     clips' real frame times. Audio as asked (target's, source's — for
+//     dubbing, cut to the source frames the retime map shows first —, or
+//     none). Written to a temporary name and renamed: a failed replay leaves
+//     no output and an existing file untouched.
 //   - Frames where either face is not tracked are the target frame unchanged.
 //   - Method::Seam is the paper (§6: graph cut over vertices × frames with
-//     spatial and temporal edges, MVC blending), made to hold on two different
-//     people (issue 11): the aligned source is colour- and light-matched to the
-//     target first (ColourMode::Auto, pipeline/colour); only pixels the aligned
-//     source covers (less 2 px) are composited and only vertices with a valid
-//     patch take part, less what covers the source's face from outside it
-//     (its hair across a forehead corner or a cheek: occluded_from_outside on
-//     skin_like samples), which stays the target's; seam colours are patch
-//     medians; the membrane is robust, trusts only seam vertices where both
-//     faces show skin, is a brightness ratio by default (MembraneKind),
-//     bounded and smoothed in time on the mesh; the face mask's core is the
-//     brows, eyes, nose and mouth (default_core), the target's own features in
-//     each frame (target_feature_core, with its brows' upper edges read from
-//     the frame: brow_tops) and everything core_rings rings inside
-//     the outline; a target frame that repeats the one before it gets the
-//     same composite (hold_repeated_frames; metrics "held_frames"); MaskSeam, FrameSeam and
-//     Classic are the issue's comparators (a) mask boundary as the seam, (b)
+//     spatial and temporal edges, MVC blending), made to hold on two
+//     different people: the aligned source is colour- and light-matched to
+//     the target first (ColourMode::Auto); only pixels the aligned source
+//     covers (less 2 px) are composited, only vertices with a valid patch take
+//     part, less what covers the source's face from outside it (its hair
+//     across a forehead corner), which stays the target's; the membrane trusts
+//     only seam vertices where both faces show skin, is a brightness ratio by
+//     default (MembraneKind) and is smoothed in time on the mesh; the core is
+//     the features and everything core_rings rings inside the outline, plus
+//     each frame's own brows, eyes, nose and mouth of both faces. A target
+//     frame that repeats the one before it gets the same composite
+//     (hold_repeated_frames; metrics "held_frames"). MaskSeam, FrameSeam and
+//     Classic are comparators: (a) the mask boundary as the seam, (b)
 //     per-frame seams without temporal edges, (c) 68-landmark Delaunay warp +
 //     cv::seamlessClone.
 //   - ReplayResult: per-stage wall times and the eval metrics (seam colour
 //     difference, label change rate, temporal flicker when
 //     ReplayOptions::flicker, PSNR inside the face when source == target).
-//   - Memory does not grow with the clips' length beyond per-vertex samples
-//     (issue 13): each clip is streamed (frame_stream.h: one frame held, a
-//     few decoded ahead on a second thread), the seam works on per-vertex
-//     colours; the first alignment's pixels (their bounding box) are kept for
-//     the blend pass up to 32 MB in all, the frames past that aligned again.
+//   - Memory does not grow with the clips' length beyond per-vertex samples:
+//     each clip is streamed (frame_stream.h: one frame held, a few decoded
+//     ahead on a second thread), the seam works on per-vertex colours; the
+//     first alignment's pixels are kept for the blend pass up to
+//     keep_aligned_bytes, the frames past that aligned again.
 //   - debug_dir: PNGs of mask boundary / seam / source region (Fig. 5), the
-//     aligned source, the membrane, and the retime plot (Fig. 4).
+//     aligned source, the membrane, the colour gains, and the retime plot (Fig. 4).
 // Errors: facebooth::Error naming the input ("<source.mp4>: no face found in
 //   any frame", "<dir>: not a prepared target (no target.json)", …).
 // Cost: dominated by tracking (~10 ms a frame) unless the tracks are given;
 //   then align + seam + blend + encode ≈ 10–15 ms a frame at 640×480.
-// Threads: replay() runs a decoding thread of its own (joined before it
-//   returns, also on an Error) besides the encoder's.
+// Threads: replay() runs a decoding thread of its own and a helper for each
+//   pass (all joined before it returns, also on an Error) besides the encoder's.
 #pragma once
 
 #include <cstdint>
@@ -106,16 +105,12 @@ struct ReplayOptions {
   std::vector<int> debug_frames;  // output frames drawn into debug_dir; empty: six evenly spaced
   int crf = 18;
   // The first pass's aligned pixels kept for the blend pass (the pixels
-  // each frame's alignment drew), up to this many bytes in all; frames past it are aligned and
-  // their source frame decoded again. The bound keeps memory independent of
-  // the clip's length; a larger one trades memory for that second alignment.
-  // Kept as runs of drawn pixels (3 bytes each): bench_replay's 10 s 720p
-  // take needs 108 MB for all 300 frames (0.36 MB a frame; a whole box of
-  // image and coverage took 0.56 MB, so 128 MB kept 230 frames). Its 20 s
-  // take, against the budget (2 cores, two malloc arenas): 160 MB kept 439
-  // of 600 frames, 18.5-18.8 s, 543-550 MB peak; 176 MB 481, 18.3 s, 549 MB;
-  // 192 MB 527, 17.7 s, 563-588 MB. 192 keeps 20 s within 2.1x the 10 s
-  // run's 8.8 s and under 600 MB (issue 13); 256 MB of whole boxes peaked at 628.
+  // each frame's alignment drew, as runs: 0.36 MB a 720p frame), up to this
+  // many bytes in all; frames past it are aligned and their source frame
+  // decoded again. The bound keeps memory independent of the clip's length;
+  // a larger one trades memory for that second alignment. 192 MB keeps 527
+  // of a 20 s 720p take's 600 frames, within 2.1x the time of a 10 s one and
+  // under 600 MB peak on 2 cores.
   size_t keep_aligned_bytes = size_t{192} << 20;
   bool quiet = false;         // no progress lines
   std::function<void(const std::string& stage, double fraction)> on_progress;  // e.g. the daemon's status
@@ -132,7 +127,7 @@ struct TrackedClip {
   void load_frames();         // decodes `video` (throws Error on a bad file)
 };
 
-// A clip's own timing (issue 12): its decoded frames' presentation times and
+// A clip's own timing: its decoded frames' presentation times and
 // the file's duration. Variable-frame-rate clips (probe: variable_frame_rate) keep
 // their timestamps in every output that follows their frames; constant ones
 // are written at their container's rate. Decodes nothing where it can: the

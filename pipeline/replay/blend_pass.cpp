@@ -1,0 +1,204 @@
+// Blend pass (stages.h): each frame pair composited (§6) on two threads,
+// written in output order.
+#include <algorithm>
+#include <chrono>
+#include <condition_variable>
+#include <map>
+#include <mutex>
+
+#include "pipeline/replay/stages.h"
+#include "pipeline/replay/two_threads.h"
+
+namespace facebooth {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+}  // namespace
+
+FrameCompositor::FrameCompositor(const TrackedClip& source, const TrackedClip& target, const FaceModel& model,
+                                 const ReplayOptions& options, const RetimedPairs& pairs, const PairAligner& aligner,
+                                 const FaceRegion& region, const SeamProblem& problem, const SeamLabels& labels,
+                                 VertexSamples& samples, const Membranes& membranes, const ReplayDebug& debug)
+    : source_(source),
+      target_(target),
+      topology_(model.topology()),
+      options_(options),
+      pairs_(pairs),
+      aligner_(aligner),
+      region_(region),
+      problem_(problem),
+      labels_(labels),
+      samples_(samples),
+      membranes_(membranes),
+      debug_(debug),
+      skin_(skin_vertices(model)) {}
+
+bool FrameCompositor::needs_source(size_t k) const {
+  // (a debug frame is aligned again: a kept alignment has no source_xy for seam_source_N.png)
+  return both_tracked(source_, target_, pairs_.pairs[k]) &&
+         (options_.method == BlendMethod::Classic || samples_.kept[k].empty() || debug_.drawn(k));
+}
+
+Composite FrameCompositor::composite(const FramePair& fp) const {
+  const Pairing& p = pairs_.pairs[fp.k];
+  Composite r;
+  r.out = fp.target;
+  r.region = cv::Mat::zeros(aligner_.size(), CV_8U);
+  const Clock::time_point tb = Clock::now();
+  if (both_tracked(source_, target_, p)) {
+    if (options_.method == BlendMethod::Classic) {
+      const auto& sl = source_.track.frames[static_cast<size_t>(p.source)].landmarks.pt;
+      const auto& tl = target_.track.frames[static_cast<size_t>(p.target)].landmarks.pt;
+      r.out = classic_swap(fp.source, sl, fp.target, tl);
+      r.region = landmark_hull_mask(aligner_.size(), tl);
+    } else {
+      seam_blend(fp, p, r);
+    }
+  }
+  r.blend_s += seconds_since(tb);
+  r.target = fp.target;
+  return r;
+}
+
+// The seam's region of the aligned, colour-matched source over the target,
+// with the frame's membrane.
+void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composite& r) const {
+  const size_t k = fp.k;
+  const FrameSamples& s = samples_.frames[k];
+  KeptAligned& kept = samples_.kept[k];
+  const Clock::time_point ta = Clock::now();
+  AlignedFrame a = kept.empty() || debug_.drawn(k) ? aligner_.align(p, fp.source)
+                                                   : restore_aligned(kept, aligner_.size(), s.xy, s.visible);
+  kept = KeptAligned{};  // used once
+  const double da = seconds_since(ta);
+  r.align_s += da;
+  r.blend_s -= da;
+  if (options_.colour == ColourMode::Auto) apply_gain_in_place(a.image, a.coverage, topology_, a.target_xy, s.gain);
+  BlendInput in;
+  in.topology = &topology_;
+  in.xy = a.target_xy;
+  in.visible = a.visible;
+  in.source_label = labels_.source[k];
+  in.aligned_source = a.image;
+  in.target = fp.target;
+  in.valid = valid_source(a, kValidMargin);
+  in.vertex_membrane = membranes_.frames[k].r;
+  BlendOptions bo;  // the feather grows with the face: a residual step is spread, not shown
+  bo.membrane = options_.membrane;
+  bo.feather_px = static_cast<float>(
+      std::clamp(0.06 * inter_ocular(target_.track.frames[static_cast<size_t>(p.target)]), 2.0, 10.0));
+  const BlendOutput b = blend_frame(in, bo);
+  r.out = b.image;
+  r.region = b.region;
+  r.uncovered = cv::countNonZero(r.region & (a.coverage == 0));
+  if (debug_.drawn(k)) {
+    ReplayDebug::FrameView view;
+    view.k = k;
+    view.target = &fp.target;
+    view.source = &fp.source;
+    view.aligned = &a;
+    view.input = &in;
+    view.output = &b;
+    view.active = &problem_.active[k];
+    view.labels = &labels_.source[k];
+    view.hard = &problem_.source_hard[k];
+    view.mask = &region_.mask;
+    view.gain = options_.colour == ColourMode::Auto ? &s.gain : nullptr;
+    view.source_landmarks = &source_.track.frames[static_cast<size_t>(p.source)].landmarks.pt;
+    debug_.composite(view, topology_, skin_);
+  }
+}
+
+double blend_pass(const FrameCompositor& compositor, OutputWriter& out, const RetimedPairs& rp,
+                  FrameCursor& source_frames, FrameCursor& target_frames) {
+  const size_t T = rp.pairs.size();
+  std::vector<uint8_t> want_source(T);
+  for (size_t k = 0; k < T; ++k) want_source[k] = compositor.needs_source(k);
+  // Decoding on its own thread, the encoder on GStreamer's; this thread and a
+  // helper composite, frames taken as they come; this thread measures and
+  // writes them in order (at most kBlendWindow frames apart), so the figures
+  // and the file are as one thread makes them.
+  PairPrefetcher frames(source_frames, target_frames, rp.frame_pairs(), want_source);
+  constexpr size_t kBlendWindow = 6;
+  std::mutex done_mutex;
+  std::condition_variable done_changed;
+  std::map<size_t, Composite> done;  // composited, not yet written
+  size_t next_write = 0;
+  bool stop = false;
+  std::exception_ptr helper_error;
+  double decode_wait = 0;
+  // Writes every frame ready in order; with `wait`, until frame `until` is written.
+  auto write_ready = [&](size_t until, bool wait) {
+    for (;;) {
+      Composite c;
+      {
+        std::unique_lock<std::mutex> lock(done_mutex);
+        if (next_write >= until) return;
+        if (wait) done_changed.wait(lock, [&] { return done.count(next_write) || helper_error || stop; });
+        if (helper_error) std::rethrow_exception(helper_error);
+        const auto it = done.find(next_write);
+        if (it == done.end()) return;
+        c = std::move(it->second);
+        done.erase(it);
+      }
+      out.write(next_write, c);
+      {
+        std::lock_guard<std::mutex> lock(done_mutex);
+        ++next_write;
+      }
+      done_changed.notify_all();
+    }
+  };
+  auto helper = [&] {
+    try {
+      FramePair fp;
+      for (;;) {
+        {
+          std::lock_guard<std::mutex> lock(done_mutex);
+          if (stop) return;
+        }
+        if (!frames.next(fp)) return;
+        Composite c = compositor.composite(fp);
+        std::unique_lock<std::mutex> lock(done_mutex);
+        done_changed.wait(lock, [&] { return stop || fp.k < next_write + kBlendWindow; });
+        if (stop) return;
+        done.emplace(fp.k, std::move(c));
+        lock.unlock();
+        done_changed.notify_all();
+      }
+    } catch (...) {  // kept for this thread's writer, which may be waiting for the frame that failed
+      std::lock_guard<std::mutex> lock(done_mutex);
+      helper_error = std::current_exception();
+    }
+    done_changed.notify_all();
+  };
+  auto main = [&] {
+    FramePair fp;
+    for (;;) {
+      const Clock::time_point tw = Clock::now();
+      if (!frames.next(fp)) break;
+      decode_wait += seconds_since(tw);
+      Composite c = compositor.composite(fp);
+      {
+        std::lock_guard<std::mutex> lock(done_mutex);
+        done.emplace(fp.k, std::move(c));
+      }
+      write_ready(T, false);
+    }
+    write_ready(T, true);
+  };
+  auto stop_helper = [&] {
+    {
+      std::lock_guard<std::mutex> lock(done_mutex);
+      stop = true;
+    }
+    done_changed.notify_all();
+  };
+  on_two_threads(helper, main, stop_helper);
+  return decode_wait;
+}
+
+}  // namespace facebooth

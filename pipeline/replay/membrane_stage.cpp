@@ -1,0 +1,41 @@
+// Membrane stage (stages.h): the mean-value-coordinate membrane at the
+// vertices of every frame (§6), then smoothed in time on the mesh.
+#include "pipeline/replay/stages.h"
+#include "pipeline/replay/two_threads.h"
+
+namespace facebooth {
+
+namespace {
+
+// σ (frames) of the membrane's smoothing in time on the mesh.
+constexpr double kMembraneSigma = 8.0;
+
+}  // namespace
+
+Membranes membranes(const SeamProblem& problem, const SeamLabels& labels, const VertexSamples& samples,
+                    const Topology& topology, const std::vector<uint8_t>& tracked, MembraneKind kind) {
+  const size_t T = problem.source.size();
+  Membranes m;
+  m.frames.resize(T);
+  // One frame's membrane from its seam's robust differences; frames are independent.
+  auto membrane_of = [&](size_t k) {
+    if (!tracked[k]) return;
+    BlendInput in;
+    in.topology = &topology;
+    in.xy = samples.frames[k].xy;
+    in.visible = samples.frames[k].visible;
+    in.source_label = labels.source[k];
+    BlendOptions bo;
+    bo.membrane = kind;
+    in.seam_difference = seam_differences(problem.target[k], problem.source[k], kind);
+    in.seam_trusted = samples.frames[k].trusted;
+    m.frames[k] = vertex_membrane(in, bo);
+  };
+  // This thread takes the even frames, a helper the odd.
+  on_two_threads([&] { for (size_t k = 1; k < T; k += 2) membrane_of(k); },
+                 [&] { for (size_t k = 0; k < T; k += 2) membrane_of(k); }, [] {});
+  smooth_membrane_in_time(m.frames, kMembraneSigma);
+  return m;
+}
+
+}  // namespace facebooth
