@@ -13,15 +13,16 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
-#include <random>
 #include <set>
 #include <sstream>
 
 #include "pipeline/common/error.h"
 #include "pipeline/model/decimate.h"
 #include "pipeline/model/model.h"
+#include "pipeline/model/scan_columns.h"
 
 namespace facebooth {
 
@@ -154,19 +155,13 @@ ScanSet build_ict_scan_set(const std::string& dir, const IctOptions& opt) {
     }
     return out;
   };
-  std::mt19937 rng(opt.seed);
   const int modes = std::min<int>(opt.identity_modes, static_cast<int>(id_names.size()));
-  std::vector<Eigen::VectorXf> id_off(static_cast<size_t>(s.n_id), Eigen::VectorXf::Zero(3 * K));
+  std::vector<Eigen::VectorXf> id_modes;
+  for (int m = 0; m < modes; ++m) id_modes.push_back(gather(ids, static_cast<size_t>(m)));
+  const std::vector<Eigen::VectorXf> id_off =
+      sample_identity_offsets(id_modes, s.n_id, opt.seed, std::numeric_limits<double>::infinity());
   s.identity_names.push_back("ict-neutral");
-  for (int i = 1; i < s.n_id; ++i) {
-    s.identity_names.push_back("ict-sample" + std::to_string(i));
-    for (int m = 0; m < modes; ++m) {
-      // Box–Muller on mt19937's exactly specified output: the same draws on every platform.
-      const double u1 = (static_cast<double>(rng()) + 1.0) / 4294967297.0, u2 = static_cast<double>(rng()) / 4294967296.0;
-      const double z = std::sqrt(-2 * std::log(u1)) * std::cos(2 * M_PI * u2);
-      id_off[static_cast<size_t>(i)] += static_cast<float>(z) * gather(ids, static_cast<size_t>(m));
-    }
-  }
+  for (int i = 1; i < s.n_id; ++i) s.identity_names.push_back("ict-sample" + std::to_string(i));
   std::vector<Eigen::VectorXf> ex_off, vi_off;
   for (const auto& [name, m] : kExpressions) {
     s.expression_names.push_back(name);
@@ -176,12 +171,7 @@ ScanSet build_ict_scan_set(const std::string& dir, const IctOptions& opt) {
     s.viseme_names.push_back(name);
     vi_off.push_back(mix(m));
   }
-  s.data.resize(3 * K, s.n_id * s.n_expr * s.n_vis);
-  for (int i = 0; i < s.n_id; ++i)
-    for (int e = 0; e < s.n_expr; ++e)
-      for (int v = 0; v < s.n_vis; ++v)
-        s.data.col(s.column(i, e, v)) = base + id_off[static_cast<size_t>(i)] + ex_off[static_cast<size_t>(e)] +
-                                        vi_off[static_cast<size_t>(v)];
+  s.data = scan_columns(s, base, id_off, ex_off, vi_off);
   annotate(s, {});
   return s;
 }
