@@ -1,4 +1,4 @@
-// Benchmark of `facebooth batch` (issue 15): a 6-shot manifest over the
+// Benchmark of `facebooth batch`: a 6-shot manifest over the
 // ../shared/media clips (three targets, each shared by two shots) rendered
 // with `--jobs N` against the same six shots as six sequential
 // `facebooth replay`s (each tracking its target clip, as by hand), then the

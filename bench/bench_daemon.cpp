@@ -3,7 +3,7 @@
 // tracked on the fly by the daemon's recorder) into a prepared 10 s target,
 // through Daemon::take_now() — the same path a button press takes.
 // Prints JSON lines with the load average (1 min) before and after the take;
-// the target is <= 3 s (issue 13; issue 7 asked for <= 5 s).
+// the goal is <= 3 s.
 //   bench_daemon [--frames N] [--width W] [--height H]
 #include <chrono>
 #include <cstdio>
@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
                               {"metric", "take_end_to_result_s"},
                               {"value", job.processing_s},
                               {"unit", "s"},
-                              {"target_s", 3.0},  // issue 13
+                              {"target_s", 3.0},  // the goal
                               {"load_1min_before", load_before},
                               {"load_1min_after", load_after},
                               {"take_frames", job.frames},

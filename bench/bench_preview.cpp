@@ -1,4 +1,4 @@
-// bench_preview: the kiosk's live composite preview (issue 14) on real
+// bench_preview: the kiosk's live composite preview on real
 // footage while tracking runs. A /work/shared/media clip, scaled and cropped
 // to 640x480, is the fake camera (real-time pace, looped); another clip,
 // likewise 640x480, is the prepared target. faceboothd's daemon (its kiosk,

@@ -1,4 +1,4 @@
-// Benchmark of how believable the composites are (issue 11 item 6): every
+// Benchmark of how believable the composites are: every
 // ordered different-person pair of the talking clips in ../shared/media plus
 // one same-person dubbing pair (d10 into itself), for the methods seam and
 // classic: replay() with the defaults, then the quality evaluator

@@ -1,8 +1,8 @@
 // Benchmark of `replay` (§4–6 end to end): a source into a prepared target of
 // the same size and length, split by stage, with peak RSS. Inputs are made
 // from ../shared/media clips (d10 as source, vr_4 looped back and forth as
-// target), centre-cropped to the variant's aspect and scaled. Variants
-// (issue 13): 640×480 and 1280×720, 5 / 10 / 20 s at 30 fps; each runs in a
+// target), centre-cropped to the variant's aspect and scaled. Variants:
+// 640×480 and 1280×720, 5 / 10 / 20 s at 30 fps; each runs in a
 // child process of its own, so its peak RSS is that replay's, not the
 // earlier variants'. One JSON object per variant, with the load average
 // (1 min) before and after.

@@ -1,6 +1,6 @@
 // Benchmark of the seam solve (§6, Eq. 7–8 + min-cut): 300 frames on the
 // default model's mesh and on a ~2000-vertex grid, temporal and per-frame.
-// One JSON object per line. Target (issue 6 item 7): ≤ 1 s for 300 frames at
+// One JSON object per line. Goal: ≤ 1 s for 300 frames at
 // 469 vertices on one core.
 //   bench_seam [MODEL_FILE]   (default: the installed default model)
 #include <algorithm>

@@ -1,11 +1,11 @@
-// bench_soak: many consecutive takes through the daemon, looking for leaks
-// (issue 12, part 7). A small generated fixture (320x320, short) is the fake
+// bench_soak: many consecutive takes through the daemon, looking for leaks.
+// A small generated fixture (320x320, short) is the fake
 // camera and the prepared target; every take goes through Daemon::take_now()
 // — the path a button press takes: record (tracked on the fly), replay into
 // the target, quality report, job record. After each take it reads
 // /proc/self/status (VmRSS, VmHWM = peak RSS, Threads) and counts
 // /proc/self/fd, and malloc's own figures (mallinfo2: in use, held free).
-// The pass criteria (issue 12): no failed take, peak RSS growth from take 10
+// The pass criteria: no failed take, peak RSS growth from take 10
 // to the last under 5 %, no fd or thread growth.
 // Prints JSON lines: one every --every takes, then the summary metrics; exit
 // 1 if a criterion fails.

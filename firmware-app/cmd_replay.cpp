@@ -99,7 +99,7 @@ void run_replay(const ReplayArgs& a) {
     source = load_source(a.source, model, detector, nullptr, a.c.quiet);
   }
   // replay() needs no landmark detector: dlib's predictor (~95 MB) goes back
-  // to the system before it, not after (issue 13: peak RSS).
+  // to the system before it, not after, which lowers replay's peak RSS.
   malloc_trim(0);
   const double track_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tt).count();
   json out;

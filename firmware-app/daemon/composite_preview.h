@@ -1,5 +1,5 @@
 // faceboothd: the kiosk's live composite preview — a fast per-frame
-// approximation of the result (issue 14), the camera's face put into the
+// approximation of the result, the camera's face put into the
 // active prepared target while the visitor waits and while the take records.
 //
 // Contract: CompositePreview(model) holds nothing of a target until

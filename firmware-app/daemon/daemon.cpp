@@ -87,7 +87,7 @@ class Watchdog {
   std::thread thread_;
 };
 
-// Memory over thousands of takes (bench_soak, issue 12: peak RSS growth
+// Memory over thousands of takes (bench_soak's criterion: peak RSS growth
 // under 5 % from take 10 to 100). Every take makes short-lived threads (the
 // tracker, GStreamer's and FFmpeg's, OpenCV's pool) and glibc gives threads
 // arenas of their own, up to 8 a core; each keeps what a take freed and
@@ -126,7 +126,7 @@ struct Daemon::Impl {
   std::optional<FaceDescriptorNet> descriptor_net;  // for the take's quality report; none: no identity figures
   std::string no_descriptor_net;                    // why not
   std::map<std::string, std::optional<FaceDescriptor>> target_references;  // per target folder: described once
-  // The active prepared target kept ready between takes (issue 13): its track
+  // The active prepared target kept ready between takes: its track
   // is read again only when its target.json changes (a re-prepare).
   std::optional<TrackedClip> ready_target;
   std::string ready_target_dir;

@@ -1,6 +1,7 @@
 // facebooth blend: mesh-centric gradient-domain compositing (Dale et al. 2011,
-// §6 "Compositing", after Farbman et al. 2009), comparator (c) of issue 6 (the
-// classic landmark face swap), and the image metrics of `facebooth eval`.
+// §6 "Compositing", after Farbman et al. 2009), comparator (c) (the
+// classic landmark face swap, `--method classic`), and the image metrics of
+// `facebooth eval`.
 //
 // Takes (per frame): the face mesh projected into the target frame, the
 // vertices' source/target labels from the seam stage and its closed seam

@@ -1,4 +1,4 @@
-// Comparator (c) of issue 6: the classic image-space face swap — a
+// Comparator (c) (`--method classic`): the classic image-space face swap — a
 // piecewise-affine warp on the Delaunay triangles of the 68 landmarks, then
 // Poisson cloning (Pérez et al. 2003, cv::seamlessClone) inside the hull.
 #include <algorithm>

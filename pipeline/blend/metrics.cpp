@@ -1,4 +1,4 @@
-// Image metrics of `facebooth eval` (issue 6, item 5): PSNR inside a mask and
+// Image metrics of `facebooth eval`: PSNR inside a mask and
 // motion-compensated temporal flicker relative to the target.
 #include <cmath>
 #include <limits>

@@ -1,6 +1,6 @@
 // facebooth colour: robust colour samples on the mesh and the colour and
 // lighting transfer that matches the aligned source to the target before the
-// seam (issue 11 item 3 — the paper's stated limitation: it has none).
+// seam (the paper has none and names this as its limitation).
 //
 // Takes (per frame): the aligned source (align_frame's image and coverage),
 //   the target frame, the projected mesh (xy, 2 × K pixels) and which

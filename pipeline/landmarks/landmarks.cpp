@@ -28,7 +28,7 @@ namespace {
 // leaves added in the same order, so the same points as
 // dlib::shape_predictor::operator() bit for bit — but laid out flat:
 // dlib keeps every tree's splits and each of its leaves in heap blocks of
-// their own, and a fit spent its ~6 ms waiting on memory (issue 13). Here a
+// their own, so a fit by dlib's evaluator waits ~6 ms on memory. Here a
 // level's splits are one array (~90 KB), every leaf index of a level is found
 // first, then the leaves (544 B each) are added with the next ones prefetched.
 class Cascade {

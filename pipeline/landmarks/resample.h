@@ -13,7 +13,7 @@
 // warpAffine itself and reads that, so at() is always warpAffine's byte.
 // Cost: ~10 ns a pixel read; nothing up front on quarter pixels. The 68-point
 // predictor reads ~6000 pixels a fit where a 2x crop of a 640×480 face is
-// ~0.65 Mpixel (warpAffine spent ~7 ms a frame making it, issue 13).
+// ~0.65 Mpixel (warpAffine takes ~7 ms a frame to make it).
 #pragma once
 
 #include <cstdint>

@@ -44,7 +44,7 @@ constexpr unsigned kTimestampClock = 90000;
 // (test_media). asm=0, sets up to AVX2, or no mbtree each give one file.
 // Where AVX-512 is present x264 gets "AVX2" (x264's name for AVX2 with FMA3,
 // BMI1/2, LZCNT and all before), which every AVX-512 CPU has: 1-3 % of a
-// replay (README, Benchmarks). Elsewhere, and off x86, x264 detects as usual.
+// replay (docs/benchmarks.md). Elsewhere, and off x86, x264 detects as usual.
 std::string x264_instruction_sets() {
 #if defined(__x86_64__) || defined(__i386__)
   if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") &&
@@ -130,7 +130,7 @@ VideoWriter::VideoWriter(const std::string& path, int width, int height, VideoWr
   const int keyint = std::max(1, static_cast<int>(std::lround(2 * m.opt.fps)));  // a key frame every 2 s: seekable
   m.pipeline = launch(
       "appsrc name=src format=time is-live=false block=false ! "
-      // veryfast, not superfast, for every encode (issue 13, tried twice).
+      // veryfast, not superfast, for every encode.
       // superfast codes a repeated frame's residual against its quantised
       // reference, so a padded clip's repeats no longer decode within
       // repeats_frame()'s 0.1 levels (test_replay: 7 of 8 found), and takes
@@ -146,8 +146,8 @@ VideoWriter::VideoWriter(const std::string& path, int width, int height, VideoWr
           // Quality alone, no VBV: in quality mode x264enc also caps the rate
           // at its `bitrate` (2048 kbit/s by default; a 720p result hits it),
           // and x264's VBV with frame threads plans from the other threads'
-          // progress, so a capped encode depended on timing (issue 13: two
-          // runs gave different files). A zero buffer turns the cap off.
+          // progress, so a capped encode depends on timing (two runs of one
+          // replay can give different files). A zero buffer turns the cap off.
           " vbv-buf-capacity=0" + x264_instruction_sets() +
           " key-int-max=" + std::to_string(keyint) +
           // Timestamped frames without B-frames: decode order is display order,

@@ -1,5 +1,5 @@
 # fb_quality: how believable a composite is — identity, artefacts, seam
-# visibility, flicker, PSNR (issue 11 item 5). See quality.h.
+# visibility, flicker, PSNR. See quality.h.
 add_library(fb_quality STATIC quality.cpp evaluate.cpp)
 target_include_directories(fb_quality PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fb_quality PUBLIC fb_identity fb_blend fb_track fb_model fb_common

@@ -1,6 +1,6 @@
 // facebooth quality: how believable a composite is — identity, colour
 // artefacts, uncovered holes, seam visibility, flicker, face and background
-// PSNR (issue 11 item 5). One evaluator for `facebooth eval`, the daemon's
+// PSNR. One evaluator for `facebooth eval`, the daemon's
 // per-take report and bench_quality; replay() could feed it the same way.
 //
 // Takes: result frames one at a time (QualityMeter::add_result), each with the

@@ -24,7 +24,7 @@
 //   - The source REGION of a frame is the union of the triangles whose three
 //     vertices are source-labelled (seam_mask draws it, seam_loops bounds it,
 //     the blend stage composites it).
-//   - Metrics (issue 6 item 5): seam_colour_difference(), label_change_rate().
+//   - Metrics of `facebooth eval`: seam_colour_difference(), label_change_rate().
 // Cost: one graph whose nodes are the free vertex-frames (active, not hard),
 //   built and cut in one call; peak memory ≈ 300 bytes a vertex-frame with the
 //   problem itself (47 MB for 300 × 469). bench_seam, CPU time on one core:

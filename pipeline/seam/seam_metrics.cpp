@@ -1,5 +1,5 @@
 // Comparator (a), the cost of a labelling, the seam metrics of `facebooth
-// eval` (issue 6 item 5), colour sampling and the default core.
+// eval`, colour sampling and the default core.
 #include <algorithm>
 #include <cmath>
 #include <limits>

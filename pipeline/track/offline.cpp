@@ -245,7 +245,7 @@ Track track_video(const std::string& video, const FaceModel& model, const Landma
   };
   if (frames_out) frames_out->clear();
   const std::map<int, const Keyframe*> keys = key_map(keyframes);
-  // Both cores (issue 13): the second half is tracked at the same time by a
+  // Both cores: the second half is tracked at the same time by a
   // tracker of its own, on a second reader that steps over the first half
   // (decoded, not converted). The halves' trackers are independent; the
   // identity, the refits and the smoothing below run over the whole joined

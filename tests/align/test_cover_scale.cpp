@@ -1,4 +1,4 @@
-// Issue 11 item 4: features at the right scale. The same face seen by a
+// Features at the right scale. The same face seen by a
 // close-up wide-angle camera (a selfie) and by a long lens, each fitted under
 // the scaled-orthographic camera; transferring the close-up onto the long-lens
 // shot must keep the features (eye spacing, eye width, nose-to-mouth) at the
@@ -56,7 +56,7 @@ Features features(const Eigen::VectorXf& f, const Topology& t) {
           dist(f, lm(33), lm(51))};
 }
 
-// The alternative the issue suggested: the extent of the inner features (17–67).
+// The alternative measure: the extent of the inner features (17–67).
 double feature_scale(const Topology& topo, const Eigen::VectorXf& s, const Eigen::VectorXf& t) {
   const std::vector<int32_t> vs(topo.landmarks.begin() + 17, topo.landmarks.end());
   auto extent = [&](const Eigen::VectorXf& f) {

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# facebooth batch against real Slurm (issue 15): a one-node cluster on this
+# facebooth batch against real Slurm: a one-node cluster on this
 # machine from Debian's slurm-wlm and munge — munged, slurmctld and slurmd in
 # the foreground with a generated slurm.conf in a temporary folder (own ports,
 # own munge socket and key, state and spool there too: nothing under /etc is

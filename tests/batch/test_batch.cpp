@@ -1,4 +1,4 @@
-// facebooth batch (issue 15): the manifest's checks, the results file and
+// facebooth batch: the manifest's checks, the results file and
 // what makes a shot current, the Slurm array script, and the local workers
 // end to end on short generated clips.
 #include <catch2/catch.hpp>

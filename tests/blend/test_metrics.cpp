@@ -1,4 +1,4 @@
-// PSNR, temporal flicker (issue 6, item 5) and repeated frames (issue 11).
+// PSNR, temporal flicker and repeated frames.
 #include <catch2/catch.hpp>
 
 #include <cmath>

@@ -1,4 +1,4 @@
-// faceboothd faults, in process (issue 12, part 6): the tracker queue's
+// faceboothd faults, in process: the tracker queue's
 // catch-up path, a take with no face, camera stalls, trigger bounce, a stuck
 // button, and a full disk while the take or the result is written. The
 // recorder (record_take) and the Daemon class run here with fakes from

@@ -1,4 +1,4 @@
-// faceboothd security (issue 12, part 8): the GET /status routes and their
+// faceboothd security: the GET /status routes and their
 // cpp-httplib server (in memory and over real sockets), the unix socket's
 // mode, safe names, and job records that try to reach outside the daemon's
 // folders.

@@ -1,4 +1,4 @@
-// faceboothd and signals (issue 12, part 6), the real binary: SIGTERM in
+// faceboothd and signals, the real binary: SIGTERM in
 // every state is a clean stop (exit 0, state "stopped", the take in progress
 // finished, nothing half-written left); SIGKILL at random points loses
 // nothing that was complete: the restart finishes the job or marks it

@@ -64,7 +64,7 @@ TEST_CASE("systemd: faceboothd.service passes systemd-analyze verify", "[daemon]
     return;
   }
   const std::string unit_text = read_text(std::string(FACEBOOTH_SOURCE_DIR) + "/systemd/faceboothd.service");
-  // What the issue asks of the unit.
+  // The keys the booth relies on: notify and watchdog, restart, its user and groups, the sandbox, devices.
   for (const char* key : {"Type=notify", "WatchdogSec=", "Restart=on-failure", "User=facebooth",
                           "SupplementaryGroups=video gpio", "ProtectSystem=strict", "StateDirectory=facebooth",
                           "DeviceAllow=char-video4linux", "DeviceAllow=char-gpiochip"}) {

@@ -1,4 +1,4 @@
-// Variable frame rate (issue 12, part 1): probe tells it and gives the
+// Variable frame rate: probe tells it and gives the
 // average rate, the reader gives the container's timestamps, the writer keeps
 // given timestamps. ffmpeg makes the VFR clips (every 4th frame dropped,
 // timestamps kept) and ffprobe measures.

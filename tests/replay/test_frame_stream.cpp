@@ -1,4 +1,4 @@
-// replay's frame streams (issue 13, frame_stream.h): a cursor gives exactly the
+// replay's frame streams (frame_stream.h): a cursor gives exactly the
 // frames a plain decode gives, seeks back by reopening, and says when a file is
 // shorter than its track; the prefetcher hands the pairs over in order from its
 // own thread; clip_timing() without decoded frames gives the decoded times.

@@ -1,4 +1,4 @@
-// No input is ever lost (issue 12, part 2): a prepared target keeps its own
+// No input is ever lost: a prepared target keeps its own
 // copy of the clip, and no command writes over an input — same path, another
 // path to it, a hard link, a symlink, or the clip a prepared folder points at.
 #include <catch2/catch.hpp>

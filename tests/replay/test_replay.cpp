@@ -116,7 +116,7 @@ TEST_CASE("a second take: the temporal seam against mask-boundary and per-frame 
   // which take the pixel noise out of the mask boundary's figure too, and the
   // brows are in the default core, so the seam has a ring less to choose
   // from. Measured 0.83–0.88. ≤ 0.95 since the source's hair reaching in from
-  // the edge is kept on the target side for every method (issue 11): that
+  // the edge is kept on the target side for every method: that
   // takes out the worst stretch of the mask boundary, so the comparator got
   // better — 5.97 → 5.56 — while the seam's own figure improved too, 5.28 →
   // 5.23; measured 0.94.)

@@ -49,7 +49,6 @@ TEST_CASE("real pair d10 -> vr_4: nothing uncovered composited, and the colour t
   CHECK(on.metrics.at("seam_colour_difference") < 0.9 * off.metrics.at("seam_colour_difference"));
   // Features at the target's scale: the two faces' model-space extents are
   // within 5 %, so the selfie's fit is not magnified into the target (measured
-  // 1.022: the retuned fit of session 4 gives vr_4 a slightly larger face;
-  // the old "< 1" held for the fit of its day only).
+  // 1.022: the tracker's fit gives vr_4 a slightly larger face).
   CHECK(on.metrics.at("cover_scale") == Approx(1.0).margin(0.05));
 }

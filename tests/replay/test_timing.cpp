@@ -1,9 +1,9 @@
-// Time is the clips' own (issue 12, part 1): a variable-frame-rate target, a
+// Time is the clips' own: a variable-frame-rate target, a
 // 25 fps source into a 30 fps target, and a variable-rate source. The result
 // has the target's duration and frame times, its sound the target's length,
 // and a flash (a white frame) in the target is still at its time in the
 // result. ffmpeg makes the variable-rate clips (every 4th frame dropped,
-// timestamps kept, as the issue's phone clip); ffprobe measures.
+// timestamps kept, as a phone's clip has them); ffprobe measures.
 #include <catch2/catch.hpp>
 
 #include <unistd.h>

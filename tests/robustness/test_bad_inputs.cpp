@@ -1,4 +1,4 @@
-// The bad-input suite (issue 12, part 3): every kind of input facebooth and
+// The bad-input suite: every kind of input facebooth and
 // faceboothd read, malformed, fed to the real binaries. Each case must end
 // with exit status 1 and exactly one line on stderr that names the file (or
 // spec) and says what is wrong -- never a signal, a hang (each run has a
