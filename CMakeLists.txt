@@ -93,7 +93,7 @@ add_subdirectory(capture)
 add_subdirectory(fixtures)
 # Every fb_* library that exists; the programs and benches link them all.
 set(FACEBOOTH_LIBS)
-foreach(lib fb_media fb_landmarks fb_identity fb_model fb_track fb_align fb_colour fb_retime fb_seam fb_blend fb_replay fb_quality fb_capture fb_fixtures)
+foreach(lib fb_media fb_landmarks fb_identity fb_model fb_track fb_align fb_colour fb_retime fb_seam fb_blend fb_replay fb_quality fb_parse fb_capture fb_fixtures)
   if(TARGET ${lib})
     list(APPEND FACEBOOTH_LIBS ${lib})
   endif()

@@ -1,0 +1,236 @@
+// The face-attached canvas (canvas.h): one similarity from the eye centres,
+// a pyramid step per halving when the face is larger than the canvas, and
+// the geometric zones drawn from the landmarks and the mesh.
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "pipeline/common/error.h"
+#include "pipeline/common/lab_tables.h"
+#include "pipeline/parse/canvas.h"
+
+namespace facebooth::parse_detail {
+
+namespace {
+
+cv::Point2f mean_of(const std::array<cv::Point2f, 68>& lm, int from, int to) {
+  cv::Point2f s(0, 0);
+  for (int i = from; i <= to; ++i) s += lm[static_cast<size_t>(i)];
+  return s * (1.0f / static_cast<float>(to - from + 1));
+}
+
+cv::Point2f apply(const cv::Matx23d& m, const cv::Point2f& p) {
+  return {static_cast<float>(m(0, 0) * p.x + m(0, 1) * p.y + m(0, 2)),
+          static_cast<float>(m(1, 0) * p.x + m(1, 1) * p.y + m(1, 2))};
+}
+
+std::vector<cv::Point> poly(const std::array<cv::Point2f, 68>& lm, int from, int to) {
+  std::vector<cv::Point> p;
+  for (int i = from; i <= to; ++i) p.emplace_back(cvRound(lm[static_cast<size_t>(i)].x), cvRound(lm[static_cast<size_t>(i)].y));
+  return p;
+}
+
+std::array<cv::Point2f, 68> input_landmarks(const FaceInput& face, const Topology* topology) {
+  if (face.landmarks) return *face.landmarks;
+  if (face.xy.cols() == 0) throw Error("parse", "neither landmarks nor a mesh were given");
+  std::array<cv::Point2f, 68> lm{};
+  for (size_t i = 0; i < 68; ++i) {
+    const Eigen::Index v = topology->landmarks[i];
+    lm[i] = {face.xy(0, v), face.xy(1, v)};
+  }
+  return lm;
+}
+
+void check(const FaceInput& face, const Topology* topology) {
+  if (face.image.empty() || face.image.type() != CV_8UC3) throw Error("parse", "the frame is not 8-bit BGR");
+  if (face.xy.cols() == 0) return;
+  if (!topology) throw Error("parse", "a mesh was given without its topology");
+  size_t k = 0;
+  for (const auto& t : topology->triangles)
+    for (int32_t v : t) k = std::max(k, static_cast<size_t>(v) + 1);
+  if (static_cast<size_t>(face.xy.cols()) < k) throw Error("parse", "the mesh has fewer vertices than its topology");
+  if (!face.visible.empty() && face.visible.size() != static_cast<size_t>(face.xy.cols()))
+    throw Error("parse", "visible flags do not match the mesh's vertex count");
+}
+
+// The frame's face box resampled onto the canvas, pyramid-reduced first.
+void resample(Canvas& c, const cv::Mat& image) {
+  std::vector<cv::Point2f> corners;
+  cv::Matx23d inv;
+  cv::invertAffineTransform(c.to_canvas, inv);
+  for (cv::Point2f q : {cv::Point2f(0, 0), cv::Point2f(static_cast<float>(c.size.width), 0),
+                        cv::Point2f(0, static_cast<float>(c.size.height)),
+                        cv::Point2f(static_cast<float>(c.size.width), static_cast<float>(c.size.height))})
+    corners.push_back(apply(inv, q));
+  cv::Rect roi = cv::boundingRect(corners);
+  roi.x -= 4, roi.y -= 4, roi.width += 8, roi.height += 8;
+  roi &= cv::Rect(0, 0, image.cols, image.rows);
+  c.bgr = cv::Mat::zeros(c.size, CV_8UC3);
+  c.in_frame = cv::Mat::zeros(c.size, CV_8U);
+  if (roi.empty()) return;
+  cv::Mat src = image(roi);
+  double scale = 1;
+  while (c.iod_px / (2 * scale) >= 1.5 * c.ppi && src.cols > 8 && src.rows > 8) {
+    cv::Mat half;
+    cv::pyrDown(src, half);
+    src = half;
+    scale *= 2;
+  }
+  // canvas = A (scale · q + roi.tl) + b for a pixel q of the reduced box.
+  cv::Matx23d m = c.to_canvas;
+  m(0, 2) += m(0, 0) * roi.x + m(0, 1) * roi.y;
+  m(1, 2) += m(1, 0) * roi.x + m(1, 1) * roi.y;
+  for (int r = 0; r < 2; ++r) m(r, 0) *= scale, m(r, 1) *= scale;
+  cv::warpAffine(src, c.bgr, m, c.size, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+  cv::Mat ones(src.size(), CV_8U, cv::Scalar(255));
+  cv::warpAffine(ones, c.in_frame, m, c.size, cv::INTER_NEAREST, cv::BORDER_CONSTANT);
+  cv::erode(c.in_frame, c.in_frame, cv::Mat());
+}
+
+void draw_zones(Canvas& c, const Topology* topology) {
+  const auto& lm = c.lm;
+  c.face = cv::Mat::zeros(c.size, CV_8U);
+  if (!c.vertices.empty()) {
+    // Front-facing triangles keep the mesh's winding on the canvas; those of
+    // the other sign are the far side of a turned head, folded over.
+    auto area = [&](const std::array<int32_t, 3>& t) {
+      const cv::Point2f a = c.vertices[static_cast<size_t>(t[0])], b = c.vertices[static_cast<size_t>(t[1])],
+                        d = c.vertices[static_cast<size_t>(t[2])];
+      return (b - a).cross(d - a);
+    };
+    double sum = 0;
+    for (const auto& t : topology->triangles) sum += area(t);
+    for (const auto& t : topology->triangles) {
+      if (!c.visible.empty() && !(c.visible[static_cast<size_t>(t[0])] && c.visible[static_cast<size_t>(t[1])] &&
+                                  c.visible[static_cast<size_t>(t[2])]))
+        continue;
+      if (area(t) * sum < 0) continue;
+      const cv::Point p[3] = {c.vertices[static_cast<size_t>(t[0])], c.vertices[static_cast<size_t>(t[1])],
+                              c.vertices[static_cast<size_t>(t[2])]};
+      cv::fillConvexPoly(c.face, p, 3, 255);
+    }
+  } else {
+    std::vector<cv::Point> outline = poly(lm, 0, 16);
+    for (int i = 26; i >= 17; --i) {
+      const cv::Point2f& p = lm[static_cast<size_t>(i)];
+      outline.emplace_back(cvRound(p.x), cvRound(p.y - 0.5 * c.ppi));
+    }
+    cv::fillPoly(c.face, std::vector<std::vector<cv::Point>>{outline}, 255);
+  }
+  c.eyes = cv::Mat::zeros(c.size, CV_8U);
+  c.lips = cv::Mat::zeros(c.size, CV_8U);
+  c.mouth = cv::Mat::zeros(c.size, CV_8U);
+  cv::fillPoly(c.eyes, std::vector<std::vector<cv::Point>>{poly(lm, 36, 41), poly(lm, 42, 47)}, 255);
+  cv::fillPoly(c.lips, std::vector<std::vector<cv::Point>>{poly(lm, 48, 59)}, 255);
+  cv::fillPoly(c.mouth, std::vector<std::vector<cv::Point>>{poly(lm, 60, 67)}, 255);
+  c.lips.setTo(0, c.mouth);
+  // Brows: dlib's points run along the brow's middle; the band is ±0.1 IOD
+  // about them, a little more below (the brow's lower edge).
+  c.brow_band = cv::Mat::zeros(c.size, CV_8U);
+  for (int from : {17, 22}) {
+    std::vector<cv::Point> line = poly(lm, from, from + 4);
+    for (auto& p : line) p.y += c.len(0.03);
+    cv::polylines(c.brow_band, line, false, 255, 2 * c.len(0.09) + 1);
+  }
+  c.brow_band.setTo(0, c.eyes);
+}
+
+}  // namespace
+
+Canvas make_canvas(const FaceInput& face, const Topology* topology, const ParseOptions& options) {
+  check(face, topology);
+  if (!(options.pixels_per_iod >= 8 && options.pixels_per_iod <= 512))
+    throw Error("parse", "pixels_per_iod must be within 8 … 512");
+  Canvas c;
+  c.ppi = options.pixels_per_iod;
+  c.size = cv::Size(static_cast<int>(std::lround((kU1 - kU0) * c.ppi)), static_cast<int>(std::lround((kV1 - kV0) * c.ppi)));
+  const std::array<cv::Point2f, 68> lm = input_landmarks(face, topology);
+  const cv::Point2f le = mean_of(lm, 36, 41), re = mean_of(lm, 42, 47);
+  const cv::Point2f d = re - le;
+  c.iod_px = std::hypot(d.x, d.y);
+  if (!(c.iod_px >= 4)) throw Error("parse", "the eyes are less than 4 px apart");
+  const double ex = d.x / c.iod_px, ey = d.y / c.iod_px, k = c.ppi / c.iod_px;
+  const cv::Point2f o = (le + re) * 0.5f;
+  // Rows: canvas x along the eye line, canvas y along its normal (down for an upright face).
+  c.to_canvas = cv::Matx23d(k * ex, k * ey, 0, -k * ey, k * ex, 0);
+  c.to_canvas(0, 2) = -kU0 * c.ppi - (c.to_canvas(0, 0) * o.x + c.to_canvas(0, 1) * o.y);
+  c.to_canvas(1, 2) = -kV0 * c.ppi - (c.to_canvas(1, 0) * o.x + c.to_canvas(1, 1) * o.y);
+  for (size_t i = 0; i < 68; ++i) c.lm[i] = apply(c.to_canvas, lm[i]);
+  if (face.xy.cols() > 0) {
+    c.vertices.resize(static_cast<size_t>(face.xy.cols()));
+    for (Eigen::Index v = 0; v < face.xy.cols(); ++v)
+      c.vertices[static_cast<size_t>(v)] = apply(c.to_canvas, cv::Point2f(face.xy(0, v), face.xy(1, v)));
+    c.visible = face.visible;
+  }
+  resample(c, face.image);
+  prepare_lab_tables();
+  cv::cvtColor(c.bgr, c.lab, cv::COLOR_BGR2Lab);
+  draw_zones(c, topology);
+  c.face &= c.in_frame;
+  return c;
+}
+
+cv::Mat rect_mask(const Canvas& c, double u0, double u1, double v0, double v1) {
+  cv::Mat m = cv::Mat::zeros(c.size, CV_8U);
+  const cv::Point2f a = c.px(u0, v0), b = c.px(u1, v1);
+  cv::rectangle(m, cv::Point(cvRound(a.x), cvRound(a.y)), cv::Point(cvRound(b.x), cvRound(b.y)), 255, cv::FILLED);
+  return m;
+}
+
+cv::Mat ridge_map(const Canvas& c) {
+  cv::Mat l;
+  cv::extractChannel(c.lab, l, 0);
+  const int k = 2 * (c.len(0.08) / 2) + 1;
+  const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, {std::max(3, k), std::max(3, k)});
+  cv::Mat black, top;
+  cv::morphologyEx(l, black, cv::MORPH_BLACKHAT, kernel);
+  cv::morphologyEx(l, top, cv::MORPH_TOPHAT, kernel);
+  cv::Mat r;
+  cv::addWeighted(black, 1.0, top, 0.5, 0, r, CV_32F);
+  return r;
+}
+
+cv::Mat glasses_zone(const Canvas& c) {
+  cv::Mat z = cv::Mat::zeros(c.size, CV_8U);
+  for (double s : {-1.0, 1.0}) {
+    const cv::Point2f e = c.px(0.5 * s, 0.03);
+    cv::ellipse(z, cv::Point(cvRound(e.x), cvRound(e.y)), cv::Size(c.len(0.56), c.len(0.42)), 0, 0, 360, 255, cv::FILLED);
+  }
+  z |= rect_mask(c, -0.2, 0.2, -0.2, 0.2);    // the bridge
+  z |= rect_mask(c, -1.3, -0.9, -0.25, 0.12);  // the temples
+  z |= rect_mask(c, 0.9, 1.3, -0.25, 0.12);
+  cv::Mat eyes;
+  cv::dilate(c.eyes, eyes, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * c.len(0.03) + 1, 2 * c.len(0.03) + 1}));
+  z.setTo(0, eyes);
+  z &= c.in_frame;
+  return z;
+}
+
+double column_max_mean(const Canvas& c, const cv::Mat& ridge, double u0, double u1, double v0, double v1) {
+  const int y0 = std::clamp(cvRound(c.px(0, v0).y), 0, c.size.height - 1);
+  const int y1 = std::clamp(cvRound(c.px(0, v1).y), 0, c.size.height - 1);
+  double sum = 0;
+  int n = 0;
+  for (double s : {-1.0, 1.0}) {
+    int x0 = cvRound(c.px(s * u0, 0).x), x1 = cvRound(c.px(s * u1, 0).x);
+    if (x0 > x1) std::swap(x0, x1);
+    for (int x = std::max(0, x0); x <= std::min(c.size.width - 1, x1); ++x) {
+      float best = 0;
+      bool any = false;
+      for (int y = y0; y <= y1; ++y)
+        if (c.in_frame.at<uint8_t>(y, x)) best = std::max(best, ridge.at<float>(y, x)), any = true;
+      if (any) sum += best, ++n;
+    }
+  }
+  return n ? sum / n : 0;
+}
+
+double glasses_score(const Canvas& c, const cv::Mat& ridge) {
+  const double bridge = column_max_mean(c, ridge, 0.0, 0.08, -0.2, 0.2);
+  const double under = column_max_mean(c, ridge, 0.3, 0.7, 0.2, 0.48);
+  const double cheek = column_max_mean(c, ridge, 0.3, 0.7, 0.55, 0.8);
+  return (bridge + under) / (2 * cheek + 2);
+}
+
+}  // namespace facebooth::parse_detail

@@ -1,0 +1,176 @@
+// facebooth parse: what each pixel of a face's neighbourhood is — skin,
+// brows, eyes, lips, mouth interior, hair, facial hair, glasses, another
+// occluder (a hand) or background — in a source take or a target clip, so
+// the seam and the composite keep hair, glasses and hands where they belong.
+//
+// Takes: per frame a FaceInput — the BGR frame, its 68 landmarks and/or the
+//   tracked mesh's projected vertices (align's target_xy / Track::vertices_2d
+//   with `visible`) — and ONE ParseModel per clip, made first by
+//   build_parse_model() from a few frames of that clip (~5–10 spread over it:
+//   it learns this person's colours and whether they wear glasses).
+// Guarantees:
+//   - Everything happens on a face-attached canvas: the frame resampled by the
+//     similarity that puts the eye centres at (∓0.5, 0) in units of the
+//     inter-ocular distance (IOD), u to the image's right, v down, covering
+//     u ∈ [−2, 2], v ∈ [−2.3, 2.2] at `pixels_per_iod` (pyramid-reduced first
+//     when the face is larger, so thin rims are not aliased away). So the cost
+//     is the same at any frame size and a label keeps its place on the face
+//     from one frame to the next.
+//   - Geometry from the landmarks: eyes (36–41, 42–47), lips (48–59 less
+//     60–67), mouth interior (60–67, where open); brows = the non-skin pixels
+//     of a band along 17–26; the face region = the visible mesh triangles (or,
+//     landmarks only, the jaw line closed half an IOD above the brows).
+//   - Colour from the clip's model: smoothed 3-D CIE Lab histograms of its
+//     skin (cheeks and nose, robustly trimmed), hair (the non-skin pixels of a
+//     band above the face region), facial hair (the non-skin pixels between
+//     nose and upper lip and on the chin, when they are a good part of them),
+//     brows (the darker non-skin pixels of the brow band) and background
+//     (the canvas' far corners, less what looks like hair). A
+//     pixel takes the likeliest class its place allows (hair anywhere above
+//     the mouth or outside the face, facial hair below the nose, skin inside
+//     the face or on the neck); inside the face, one that none of the clip's
+//     colours explains is an occluder if it is part of a sizeable blob.
+//   - Glasses: thin dark or bright lines (morphological black/top-hat of
+//     lightness) around the eyes, over the nose bridge and along the temples.
+//     The model averages that ridge map over its frames on the canvas; a clip
+//     has glasses when the bridge and temples ridge clearly above the cheeks;
+//     then a pixel is glasses where both this frame's ridge and the clip's
+//     average ridge are strong. Frames of one clip then agree on the rims.
+//   - Hands: skin-coloured pixels outside the jaw line below the ears and
+//     beside the chin (not the neck under it) that touch the face are an
+//     occluder, grown into the face along colour edges (watershed, against
+//     the face's own skin as the other marker).
+//   - In time: FaceParser keeps the previous frame's canvas labels and gives
+//     the label a pixel had there a bonus (`stickiness`) — hysteresis in face
+//     coordinates. reset() (face lost) forgets them.
+//   - FaceParse::labels is frame-sized CV_8U of FacePart values, Background
+//     outside `box` (the canvas' footprint). vertex_labels (mesh given): per
+//     vertex the majority label over a patch of ±0.03 IOD around it,
+//     Background for an invisible vertex or one off the canvas.
+// Cost (canvas 256 × 288 at the default 64 px/IOD): see README's table and
+//   bench — O(canvas) per frame, independent of the frame's size plus one warp
+//   of the frame's face box; build_parse_model is a few frames' worth.
+//   `pixels_per_iod` = 32 quarters it (the live preview's setting).
+// Errors: facebooth::Error "parse: <problem>" for an empty or non-BGR frame,
+//   a mesh without its topology or of another vertex count, no landmarks and
+//   no mesh, or a model built at another pixels_per_iod.
+// Thread-safety: functions are pure; a FaceParser is one clip's state (one a
+//   thread); a ParseModel is immutable once built and may be shared.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "pipeline/model/model.h"
+
+namespace facebooth {
+
+enum class FacePart : uint8_t {
+  Background = 0,
+  Skin = 1,
+  Brows = 2,
+  Eyes = 3,
+  Lips = 4,
+  Mouth = 5,  // mouth interior: teeth, tongue, the dark of an open mouth
+  Hair = 6,
+  FacialHair = 7,
+  Glasses = 8,
+  Occluder = 9,  // anything else in front of the face (a hand, a phone)
+};
+inline constexpr int kFacePartCount = 10;
+const char* part_name(FacePart p);
+// BGR colour of each part in draw_parse().
+cv::Vec3b part_colour(FacePart p);
+
+// One face in one frame.
+struct FaceInput {
+  cv::Mat image;  // CV_8UC3 BGR
+  std::optional<std::array<cv::Point2f, 68>> landmarks;  // nullopt: taken from the mesh (topology.landmarks)
+  Eigen::Matrix2Xf xy;           // 2 × K projected mesh vertices, pixels; empty = no mesh
+  std::vector<uint8_t> visible;  // K flags (align_frame's); empty = all visible
+};
+
+struct ParseOptions {
+  double pixels_per_iod = 64;  // canvas resolution; 32 for a live preview
+  double stickiness = 1.0;     // log-likelihood bonus for the label a pixel had in the previous frame
+  double glasses_min_score = 2.0;  // bridge + temples ridge over the cheeks' for "wears glasses"
+  double occluder_min_area = 0.02;  // IOD², the smallest blob of unexplained colour that is an occluder
+  bool hands = true;                // look for skin-coloured occluders (hands) reaching in from outside
+};
+
+// A smoothed histogram of CIE Lab colours (8-bit Lab, 16 × 32 × 32 bins),
+// stored as log densities.
+struct ColourModel {
+  static constexpr int kL = 16, kA = 32, kB = 32;
+  std::vector<float> log_density;  // kL·kA·kB; empty = no model
+  float floor = 0;                 // log density below which a colour is "not this class" (1st percentile of its samples)
+  float typical = 0;               // median log density of its samples
+  int samples = 0;
+  cv::Vec3f median{0, 0, 0};  // Lab median of the samples
+  bool empty() const { return log_density.empty(); }
+  float operator()(const cv::Vec3b& lab) const {
+    return log_density[(lab[0] >> 4) * kA * kB + (lab[1] >> 3) * kB + (lab[2] >> 3)];
+  }
+};
+
+// What a clip's face looks like.
+struct ParseModel {
+  double pixels_per_iod = 0;  // of the canvas it was made on
+  int frames = 0;             // frames it was made from
+  ColourModel skin, hair, facial_hair, brows, background;
+  bool glasses = false;
+  double glasses_score = 0;  // (bridge + temples) ridge / cheeks ridge, averaged over the frames
+  cv::Mat glasses_ridge;     // CV_32F canvas-sized mean ridge (lightness levels)
+  bool empty() const { return frames == 0; }
+};
+
+struct FaceParse {
+  cv::Mat labels;  // CV_8U frame-sized FacePart values (Background outside box)
+  cv::Rect box;    // the parsed neighbourhood (the canvas' footprint in the frame)
+  std::vector<uint8_t> vertex_labels;  // K FacePart values (mesh given), else empty
+  double iod_px = 0;                   // the face's inter-ocular distance in the frame
+  bool valid = false;                  // false: no face (labels all Background)
+};
+
+// The model of a clip from some of its faces (at least one). topology: the
+// mesh's, when the inputs carry a mesh (nullptr otherwise).
+ParseModel build_parse_model(const std::vector<FaceInput>& faces, const Topology* topology,
+                             const ParseOptions& options = {});
+
+// One clip's parser, frame after frame, in order.
+class FaceParser {
+ public:
+  // topology: must outlive the parser; nullptr when inputs carry no mesh.
+  FaceParser(ParseModel model, const Topology* topology, ParseOptions options = {});
+  FaceParse parse(const FaceInput& face);  // throws Error "parse: …"
+  FaceParse no_face(cv::Size frame_size);  // a frame without a face: all Background, and reset()
+  void reset();                            // the face was lost: forget the previous frame's labels
+  const ParseModel& model() const { return model_; }
+
+ private:
+  ParseModel model_;
+  const Topology* topology_;
+  ParseOptions options_;
+  cv::Mat previous_;  // canvas labels of the previous frame, empty after reset()
+};
+
+// One frame on its own (no temporal bonus): FaceParser(model, topology, options).parse(face).
+FaceParse parse_face(const ParseModel& model, const Topology* topology, const FaceInput& face,
+                     const ParseOptions& options = {});
+
+// For people (--debug): the frame with each labelled pixel tinted by
+// part_colour (50 %), skin left as it is, and a legend.
+cv::Mat draw_parse(const cv::Mat& frame, const FaceParse& parse);
+// draw_parse written as PNG (Error "parse: <path>: …" when it cannot be written).
+void write_parse_png(const std::string& path, const cv::Mat& frame, const FaceParse& parse);
+
+// Share of the pixels of `region` (CV_8U, frame-sized, ≠ 0) that carry one of `parts`.
+double part_fraction(const FaceParse& parse, const cv::Mat& region, const std::vector<FacePart>& parts);
+
+}  // namespace facebooth

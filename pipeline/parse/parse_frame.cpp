@@ -1,0 +1,299 @@
+// One frame's parse (parse.h): per-pixel classes on the canvas from the
+// clip's colours and the face's geometry, then occluder blobs, glasses,
+// hands, the temporal bonus, and the labels back in the frame and on the mesh.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <opencv2/imgproc.hpp>
+
+#include "pipeline/common/error.h"
+#include "pipeline/parse/canvas.h"
+#include "pipeline/parse/internal.h"
+
+namespace facebooth {
+namespace parse_detail {
+
+namespace {
+
+constexpr float kNone = -std::numeric_limits<float>::infinity();
+constexpr uint8_t L(FacePart p) { return static_cast<uint8_t>(p); }
+
+cv::Mat ellipse_kernel(int r) { return cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * r + 1, 2 * r + 1}); }
+
+// Distance (IOD) of every canvas pixel from the face region.
+cv::Mat distance_from_face(const Canvas& c) {
+  cv::Mat outside = c.face == 0, d;
+  cv::distanceTransform(outside, d, cv::DIST_L2, 3);
+  return d / c.ppi;
+}
+
+struct Zones {
+  int upper_y, lower_y;       // above the upper lip: hair may lie on the face; below the nose: facial hair
+  cv::Mat neck;               // under the chin: skin that is not the face
+  cv::Mat distance;           // from the face region, IOD
+};
+
+Zones zones(const Canvas& c) {
+  Zones z;
+  z.upper_y = cvRound(c.lm[51].y);
+  z.lower_y = cvRound(c.lm[33].y);
+  z.neck = cv::Mat::zeros(c.size, CV_8U);
+  const cv::Point2f chin = c.lm[8];
+  cv::rectangle(z.neck, cv::Point(cvRound(chin.x - 0.55 * c.ppi), cvRound(chin.y - 0.2 * c.ppi)),
+                cv::Point(cvRound(chin.x + 0.55 * c.ppi), c.size.height), 255, cv::FILLED);
+  z.distance = distance_from_face(c);
+  return z;
+}
+
+// The likeliest class of one pixel that its place allows (see parse.h).
+struct PixelScores {
+  float skin, hair, facial, brows, background;
+};
+
+uint8_t best_of(const PixelScores& s, bool band) {
+  uint8_t best = L(FacePart::Skin);
+  float v = s.skin;
+  auto take = [&](float x, FacePart p) {
+    if (x > v) v = x, best = L(p);
+  };
+  take(s.hair, FacePart::Hair);
+  take(s.facial, FacePart::FacialHair);
+  take(s.background, FacePart::Background);
+  if (band) take(s.brows, FacePart::Brows);
+  return best;
+}
+
+void add_bonus(PixelScores& s, uint8_t previous, float bonus) {
+  switch (static_cast<FacePart>(previous)) {
+    case FacePart::Skin: s.skin += bonus; break;
+    case FacePart::Hair: s.hair += bonus; break;
+    case FacePart::FacialHair: s.facial += bonus; break;
+    case FacePart::Brows: s.brows += bonus; break;
+    case FacePart::Background: s.background += bonus; break;
+    default: break;
+  }
+}
+
+}  // namespace
+
+// Per-pixel classes; `unexplained` marks face pixels none of the clip's colours explains.
+void classify(const Canvas& c, const ParseModel& m, const cv::Mat& previous, float stickiness, cv::Mat& labels,
+              cv::Mat& unexplained) {
+  const Zones z = zones(c);
+  labels = cv::Mat::zeros(c.size, CV_8U);
+  unexplained = cv::Mat::zeros(c.size, CV_8U);
+  const bool brow_model = !m.brows.empty();
+  for (int y = 0; y < c.size.height; ++y) {
+    const cv::Vec3b* lab = c.lab.ptr<cv::Vec3b>(y);
+    const uint8_t *in = c.in_frame.ptr<uint8_t>(y), *face = c.face.ptr<uint8_t>(y), *eye = c.eyes.ptr<uint8_t>(y),
+                  *lip = c.lips.ptr<uint8_t>(y), *mouth = c.mouth.ptr<uint8_t>(y), *band = c.brow_band.ptr<uint8_t>(y),
+                  *neck = z.neck.ptr<uint8_t>(y);
+    const uint8_t* prev = previous.empty() ? nullptr : previous.ptr<uint8_t>(y);
+    const float* dist = z.distance.ptr<float>(y);
+    uint8_t* out = labels.ptr<uint8_t>(y);
+    uint8_t* un = unexplained.ptr<uint8_t>(y);
+    const bool upper = y < z.upper_y, lower = y > z.lower_y;
+    for (int x = 0; x < c.size.width; ++x) {
+      if (!in[x]) continue;
+      if (eye[x]) { out[x] = L(FacePart::Eyes); continue; }
+      if (mouth[x]) { out[x] = L(FacePart::Mouth); continue; }
+      if (lip[x]) { out[x] = L(FacePart::Lips); continue; }
+      const cv::Vec3b p = lab[x];
+      const float ls = m.skin(p);
+      const float lh = m.hair.empty() ? kNone : m.hair(p);
+      const float lf = m.facial_hair.empty() || !lower ? kNone : m.facial_hair(p);
+      const float lb = m.background.empty() ? kNone : m.background(p);
+      PixelScores s{};
+      const bool in_band = face[x] && band[x];
+      if (face[x]) {
+        s.skin = ls;
+        s.hair = lh + (upper ? -1.2f : -4.0f);
+        s.facial = lf - 0.7f;
+        s.background = lb - 5.0f;
+        s.brows = brow_model ? m.brows(p) : (ls < m.skin.floor ? 0.0f : kNone);
+      } else {
+        const float d = dist[x];
+        s.skin = ls + (neck[x] ? -0.5f : -1.5f);
+        s.hair = lh - d;
+        s.facial = lf - 0.7f - 2 * d;
+        s.background = m.background.empty() ? -8.0f : lb - 2.0f * std::max(0.0f, 0.3f - d) / 0.3f;
+        s.brows = kNone;
+      }
+      if (prev) add_bonus(s, prev[x], stickiness);
+      out[x] = best_of(s, in_band);
+      if (face[x] && !in_band && ls < m.skin.floor - 1.0f && (lh == kNone || lh < m.hair.floor) &&
+          (lf == kNone || lf < m.facial_hair.floor))
+        un[x] = 255;
+    }
+  }
+}
+
+// Unexplained blobs of at least `min_area` IOD² inside the face: occluders.
+void add_occluders(const Canvas& c, const cv::Mat& unexplained, double min_area, cv::Mat& labels) {
+  cv::Mat open;
+  cv::morphologyEx(unexplained, open, cv::MORPH_OPEN, ellipse_kernel(c.len(0.02)));
+  cv::Mat comp, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(open, comp, stats, centroids, 8, CV_32S);
+  const int min_px = std::max(4, static_cast<int>(min_area * c.ppi * c.ppi));
+  for (int y = 0; y < c.size.height; ++y) {
+    const int* k = comp.ptr<int>(y);
+    uint8_t* out = labels.ptr<uint8_t>(y);
+    for (int x = 0; x < c.size.width; ++x)
+      if (k[x] > 0 && k[x] < n && stats.at<int>(k[x], cv::CC_STAT_AREA) >= min_px) out[x] = L(FacePart::Occluder);
+  }
+}
+
+// Rims: this frame's ridge where the clip's mean ridge is strong, in the glasses zone.
+void add_glasses(const Canvas& c, const ParseModel& m, cv::Mat& labels) {
+  if (!m.glasses || m.glasses_ridge.size() != c.size) return;
+  const cv::Mat zone = glasses_zone(c);
+  const cv::Mat ridge = ridge_map(c);
+  std::vector<float> t, r;
+  for (int y = 0; y < c.size.height; ++y)
+    for (int x = 0; x < c.size.width; ++x)
+      if (zone.at<uint8_t>(y, x)) t.push_back(m.glasses_ridge.at<float>(y, x)), r.push_back(ridge.at<float>(y, x));
+  if (t.empty()) return;
+  auto pct = [](std::vector<float> v, double q) {
+    const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size())));
+    std::nth_element(v.begin(), v.begin() + static_cast<long>(k), v.end());
+    return v[k];
+  };
+  const float tt = std::max(5.0f, 0.35f * pct(t, 0.98)), tr = std::max(4.0f, 0.25f * pct(r, 0.98));
+  for (int y = 0; y < c.size.height; ++y) {
+    uint8_t* out = labels.ptr<uint8_t>(y);
+    for (int x = 0; x < c.size.width; ++x) {
+      if (!zone.at<uint8_t>(y, x) || m.glasses_ridge.at<float>(y, x) < tt || ridge.at<float>(y, x) < tr) continue;
+      const uint8_t l = out[x];
+      if (l != L(FacePart::Eyes) && l != L(FacePart::Lips) && l != L(FacePart::Mouth)) out[x] = L(FacePart::Glasses);
+    }
+  }
+}
+
+// Skin-coloured blobs reaching into the face from beside the jaw or the chin
+// (not the neck under it), grown over the face's skin along colour edges.
+void add_hands(const Canvas& c, const ParseModel& m, cv::Mat& labels) {
+  const Zones z = zones(c);
+  cv::Mat near_face, seeds = cv::Mat::zeros(c.size, CV_8U);
+  cv::dilate(c.face, near_face, ellipse_kernel(c.len(0.04)));
+  const int below_ears = cvRound(c.px(0, 0.75).y);
+  for (int y = std::max(0, below_ears); y < c.size.height; ++y)
+    for (int x = 0; x < c.size.width; ++x)
+      if (!near_face.at<uint8_t>(y, x) && !z.neck.at<uint8_t>(y, x) && labels.at<uint8_t>(y, x) == L(FacePart::Skin) &&
+          m.skin(c.lab.at<cv::Vec3b>(y, x)) >= m.skin.floor)
+        seeds.at<uint8_t>(y, x) = 255;
+  cv::morphologyEx(seeds, seeds, cv::MORPH_OPEN, ellipse_kernel(c.len(0.02)));
+  cv::Mat touching;
+  cv::dilate(c.face, touching, ellipse_kernel(c.len(0.1)));
+  cv::Mat comp, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(seeds, comp, stats, centroids, 8, CV_32S);
+  std::vector<uint8_t> keep(static_cast<size_t>(n), 0);
+  for (int y = 0; y < c.size.height; ++y)
+    for (int x = 0; x < c.size.width; ++x) {
+      const int k = comp.at<int>(y, x);
+      if (k > 0 && touching.at<uint8_t>(y, x) && stats.at<int>(k, cv::CC_STAT_AREA) >= c.len(0.2) * c.len(0.2))
+        keep[static_cast<size_t>(k)] = 1;
+    }
+  cv::Mat hand = cv::Mat::zeros(c.size, CV_8U);
+  for (int y = 0; y < c.size.height; ++y)
+    for (int x = 0; x < c.size.width; ++x)
+      if (keep[static_cast<size_t>(comp.at<int>(y, x))] && comp.at<int>(y, x) > 0) hand.at<uint8_t>(y, x) = 255;
+  if (cv::countNonZero(hand) == 0) return;
+  // Markers: 1 the hand, 2 the face's skin away from it, 3 everything that is not skin.
+  cv::Mat far_from_hand, dist;
+  cv::distanceTransform(hand == 0, dist, cv::DIST_L2, 3);
+  far_from_hand = dist > 0.45 * c.ppi;
+  cv::Mat markers = cv::Mat::zeros(c.size, CV_32S);
+  for (int y = 0; y < c.size.height; ++y)
+    for (int x = 0; x < c.size.width; ++x) {
+      const uint8_t l = labels.at<uint8_t>(y, x);
+      int& mk = markers.at<int>(y, x);
+      if (hand.at<uint8_t>(y, x)) mk = 1;
+      else if (l != L(FacePart::Skin) || !c.in_frame.at<uint8_t>(y, x)) mk = 3;
+      else if (c.face.at<uint8_t>(y, x) && far_from_hand.at<uint8_t>(y, x)) mk = 2;
+    }
+  cv::watershed(c.bgr, markers);
+  for (int y = 0; y < c.size.height; ++y)
+    for (int x = 0; x < c.size.width; ++x)
+      if (markers.at<int>(y, x) == 1 && labels.at<uint8_t>(y, x) == L(FacePart::Skin))
+        labels.at<uint8_t>(y, x) = L(FacePart::Occluder);
+}
+
+// The canvas labels in the frame: nearest canvas pixel of each pixel of the canvas' footprint.
+cv::Mat to_frame(const Canvas& c, const cv::Mat& labels, cv::Size frame, cv::Rect& box) {
+  cv::Matx23d inv;
+  cv::invertAffineTransform(c.to_canvas, inv);
+  std::vector<cv::Point2f> corners;
+  for (cv::Point2f q : {cv::Point2f(0, 0), cv::Point2f(static_cast<float>(c.size.width), 0),
+                        cv::Point2f(0, static_cast<float>(c.size.height)),
+                        cv::Point2f(static_cast<float>(c.size.width), static_cast<float>(c.size.height))})
+    corners.emplace_back(static_cast<float>(inv(0, 0) * q.x + inv(0, 1) * q.y + inv(0, 2)),
+                         static_cast<float>(inv(1, 0) * q.x + inv(1, 1) * q.y + inv(1, 2)));
+  box = cv::boundingRect(corners) & cv::Rect(0, 0, frame.width, frame.height);
+  cv::Mat out = cv::Mat::zeros(frame, CV_8U);
+  if (box.empty()) return out;
+  cv::Matx23d m = c.to_canvas;  // roi pixel q → canvas: A (q + box.tl) + b
+  m(0, 2) += m(0, 0) * box.x + m(0, 1) * box.y;
+  m(1, 2) += m(1, 0) * box.x + m(1, 1) * box.y;
+  cv::Mat roi = out(box);
+  cv::warpAffine(labels, roi, m, box.size(), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT, 0);
+  return out;
+}
+
+std::vector<uint8_t> vertex_majority(const Canvas& c, const cv::Mat& labels) {
+  std::vector<uint8_t> out(c.vertices.size(), L(FacePart::Background));
+  const int r = c.len(0.03);
+  for (size_t v = 0; v < c.vertices.size(); ++v) {
+    if (!c.visible.empty() && !c.visible[v]) continue;
+    const int cx = cvRound(c.vertices[v].x), cy = cvRound(c.vertices[v].y);
+    if (cx < 0 || cy < 0 || cx >= c.size.width || cy >= c.size.height) continue;
+    int count[kFacePartCount] = {};
+    for (int y = std::max(0, cy - r); y <= std::min(c.size.height - 1, cy + r); ++y)
+      for (int x = std::max(0, cx - r); x <= std::min(c.size.width - 1, cx + r); ++x) ++count[labels.at<uint8_t>(y, x)];
+    out[v] = static_cast<uint8_t>(std::max_element(count, count + kFacePartCount) - count);
+  }
+  return out;
+}
+
+}  // namespace parse_detail
+
+FaceParser::FaceParser(ParseModel model, const Topology* topology, ParseOptions options)
+    : model_(std::move(model)), topology_(topology), options_(options) {
+  if (model_.empty()) throw Error("parse", "the clip's model is empty (build_parse_model first)");
+  if (model_.pixels_per_iod != options_.pixels_per_iod)
+    throw Error("parse", "the model was built at another pixels_per_iod");
+}
+
+void FaceParser::reset() { previous_.release(); }
+
+FaceParse FaceParser::no_face(cv::Size frame_size) {
+  reset();
+  FaceParse p;
+  p.labels = cv::Mat::zeros(frame_size, CV_8U);
+  return p;
+}
+
+FaceParse FaceParser::parse(const FaceInput& face) {
+  using namespace parse_detail;
+  const Canvas c = make_canvas(face, topology_, options_);
+  cv::Mat labels, unexplained;
+  if (!previous_.empty() && previous_.size() != c.size) previous_.release();
+  classify(c, model_, previous_, static_cast<float>(options_.stickiness), labels, unexplained);
+  add_occluders(c, unexplained, options_.occluder_min_area, labels);
+  add_glasses(c, model_, labels);
+  if (options_.hands) add_hands(c, model_, labels);
+  previous_ = labels;
+  FaceParse p;
+  p.labels = to_frame(c, labels, face.image.size(), p.box);
+  p.vertex_labels = vertex_majority(c, labels);
+  p.iod_px = c.iod_px;
+  p.valid = true;
+  return p;
+}
+
+FaceParse parse_face(const ParseModel& model, const Topology* topology, const FaceInput& face,
+                     const ParseOptions& options) {
+  return FaceParser(model, topology, options).parse(face);
+}
+
+}  // namespace facebooth
