@@ -98,6 +98,7 @@
 #include "pipeline/common/frame.h"
 #include "pipeline/identity/identity.h"
 #include "pipeline/model/model.h"
+#include "pipeline/parse/parse.h"
 #include "pipeline/track/track.h"
 
 namespace facebooth {
@@ -215,6 +216,70 @@ class QualityMeter {
   double bg_sq_ = 0, bg_n_ = 0, bg_min_ = std::numeric_limits<double>::infinity();
   int64_t bg_worst_ = -1;
 };
+
+// Figures that read the face parse (pipeline/parse) of the inputs: faults a
+// colour histogram cannot see — the source's hair pasted onto the target's
+// forehead, the target's glasses or hand half gone, brows missing or
+// doubled, specks. Each takes frames and label maps (FaceParse::labels of
+// the target frame the result was composited into) and the clips'
+// ParseModels; pure; O(region pixels). Errors: Error "quality: …" for
+// mismatched sizes or types.
+//
+// Source hair inside the composited skin: pixels of `region` (CV_8U, ≠ 0:
+// where the composite may have changed the target, e.g. its face mask) that
+// the target's parse calls Skin but whose result colour the SOURCE's hair
+// model explains (≥ its floor) better than both clips' skin models by
+// `margin` (log density), at the pixel's lightness or ±16 levels of it (a
+// colour transfer moves lightness, not greyness). 0 when the source has no
+// hair model. fraction = pixels / the target-skin pixels of the region.
+struct PartCount {
+  int64_t pixels = 0;
+  double fraction = 0;
+};
+PartCount source_hair_in_skin(const cv::Mat& result, const cv::Mat& target_labels, const cv::Mat& region,
+                              const ParseModel& source, const ParseModel& target, double margin = 1.0);
+
+// The target's occluders kept: of the target pixels labelled one of `parts`
+// (default glasses and other occluders) inside `region`, the share whose
+// result colour is within `tolerance` levels (every BGR channel) of the
+// target's; `worst_side` the smaller share of the two halves left and right
+// of the parts' median column (a rim kept on one side only is half there).
+// NaN when no such pixel.
+struct OccluderKept {
+  int64_t pixels = 0;
+  double kept = std::numeric_limits<double>::quiet_NaN();
+  double worst_side = std::numeric_limits<double>::quiet_NaN();
+};
+OccluderKept occluder_kept(const cv::Mat& result, const cv::Mat& target, const cv::Mat& target_labels,
+                           const cv::Mat& region, const std::vector<FacePart>& parts = {FacePart::Glasses, FacePart::Occluder},
+                           int tolerance = 24);
+
+// How strongly brows show, in CIE L levels (8-bit): `brows` = the median
+// lightness of the skin beside the brows (labels Skin within 0.3 IOD of the
+// band along landmarks 17–26, above the eyes) less the 20th percentile
+// lightness in that band; `above` = the same skin's median less the 20th
+// percentile of the band 0.2–0.45 IOD above it (a second, target pair of
+// brows, or a dark band where the forehead fades). For a result, the target
+// frame's landmarks and labels (the face sits where the target's was);
+// compare with brow_presence() of the source frame: brows ≪ the source's =
+// missing, above ≫ the source's = doubled. NaN without skin or band pixels.
+struct BrowPresence {
+  double brows = std::numeric_limits<double>::quiet_NaN();
+  double above = std::numeric_limits<double>::quiet_NaN();
+};
+BrowPresence brow_presence(const cv::Mat& image, const std::array<cv::Point2f, 68>& landmarks, const cv::Mat& labels);
+
+// Specks: isolated pixels far from both faces' colours — inside `region`,
+// a pixel that no class of either model explains (each class's log density
+// below its floor) and that differs from its 5 × 5 median by more than
+// `contrast` levels in some channel, in a connected blob of such pixels of
+// at most `max_area` pixels. Counts the blobs and their pixels.
+struct Specks {
+  int64_t specks = 0;
+  int64_t pixels = 0;
+};
+Specks count_specks(const cv::Mat& result, const cv::Mat& region, const ParseModel& source, const ParseModel& target,
+                    int contrast = 24, int max_area = 16);
 
 // `count` indices spread evenly over the tracked frames (all of them when fewer).
 std::vector<size_t> reference_frames(const Track& track, int count);
