@@ -128,6 +128,12 @@ int main(int argc, char** argv) try {
   const ParseModel pm = build_parse_model(seeds, &model.topology(), opt);
   const double model_ms = ms(t0);
   FaceParser parser(pm, &model.topology(), opt);
+  if (!out_dir.empty()) {
+    std::filesystem::create_directories(out_dir);
+    cv::Mat r;
+    pm.glasses_ridge.convertTo(r, CV_8U, 4.0);
+    cv::imwrite(out_dir + "/glasses_ridge.png", r);
+  }
   double total = 0;
   int parsed = 0;
   const std::set<int> want(named.begin(), named.end());

@@ -12,7 +12,7 @@
 namespace facebooth::parse_detail {
 
 // Canonical face coordinates: eye centres at (∓0.5, 0), unit = IOD, v down.
-inline constexpr double kU0 = -2.0, kU1 = 2.0, kV0 = -2.3, kV1 = 2.2;
+inline constexpr double kU0 = -2.0, kU1 = 2.0, kV0 = -2.3, kV1 = 2.6;
 
 struct Canvas {
   double ppi = 0;                 // canvas pixels per IOD

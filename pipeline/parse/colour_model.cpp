@@ -148,9 +148,11 @@ cv::Mat facial_hair_zone(const Canvas& c) {
   return z;
 }
 
+// Outside an ellipse about the head, above the shoulders.
 cv::Mat background_zone(const Canvas& c) {
-  cv::Mat z = rect_mask(c, kU0, -1.5, kV0, -1.7) | rect_mask(c, 1.5, kU1, kV0, -1.7) | rect_mask(c, kU0, -1.8, kV0, 0.6) |
-              rect_mask(c, 1.8, kU1, kV0, 0.6);
+  cv::Mat z = rect_mask(c, kU0, kU1, kV0, 1.0);
+  const cv::Point2f head = c.px(0, -0.4);
+  cv::ellipse(z, cv::Point(cvRound(head.x), cvRound(head.y)), cv::Size(c.len(1.55), c.len(2.0)), 0, 0, 360, 0, cv::FILLED);
   z.setTo(0, dilated(c.face, c.len(0.2)));
   return z;
 }
@@ -183,8 +185,10 @@ ParseModel build_parse_model(const std::vector<FaceInput>& faces, const Topology
     m.glasses_ridge += ridge / static_cast<double>(canvases.size());
     m.glasses_score += glasses_score(c, ridge) / static_cast<double>(canvases.size());
   }
-  m.skin = make_colour_model(trim(skin), 2, 1);
+  const std::vector<cv::Vec3b> trimmed = trim(skin);
+  m.skin = make_colour_model(trimmed, 2, 1);
   if (m.skin.samples < 30) throw Error("parse", "too little skin seen on the cheeks to model it");
+  m.skin_shaded = make_colour_model(trimmed, 40, 1);
   for (const Canvas& c : canvases) {
     const size_t b0 = band.size(), f0 = facial.size();
     collect(c, hair_band(c), band);
@@ -196,8 +200,13 @@ ParseModel build_parse_model(const std::vector<FaceInput>& faces, const Topology
   const std::vector<cv::Vec3b> hair = not_explained(band, m.skin, nullptr);
   if (hair.size() >= 30 && static_cast<double>(hair.size()) >= 0.2 * static_cast<double>(band_total))
     m.hair = make_colour_model(hair, 1, 1);
-  const std::vector<cv::Vec3b> beard = not_explained(facial, m.skin, nullptr);
-  if (beard.size() >= 30 && static_cast<double>(beard.size()) >= 0.3 * static_cast<double>(facial_total))
+  // Facial hair is darker than the skin, not just another shade of it (a
+  // shaded chin is not a beard): the non-skin pixels at least 20 levels
+  // darker than the skin, when they are 40 % of the zone.
+  std::vector<cv::Vec3b> beard;
+  for (const cv::Vec3b& p : not_explained(facial, m.skin, &m.skin_shaded))
+    if (p[0] + 20 <= m.skin.median[0]) beard.push_back(p);
+  if (beard.size() >= 30 && static_cast<double>(beard.size()) >= 0.4 * static_cast<double>(facial_total))
     m.facial_hair = make_colour_model(beard, 1, 1);
   std::vector<cv::Vec3b> brow = not_explained(brows, m.skin, nullptr);
   std::sort(brow.begin(), brow.end(), [](const cv::Vec3b& a, const cv::Vec3b& b) { return a[0] < b[0]; });

@@ -124,6 +124,7 @@ struct ParseModel {
   double pixels_per_iod = 0;  // of the canvas it was made on
   int frames = 0;             // frames it was made from
   ColourModel skin, hair, facial_hair, brows, background;
+  ColourModel skin_shaded;  // the skin's chroma at any lightness (its histogram smoothed flat along L): shadows, highlights
   bool glasses = false;
   double glasses_score = 0;  // (bridge + temples) ridge / cheeks ridge, averaged over the frames
   cv::Mat glasses_ridge;     // CV_32F canvas-sized mean ridge (lightness levels)

@@ -32,6 +32,8 @@ struct Zones {
   int upper_y, lower_y;       // above the upper lip: hair may lie on the face; below the nose: facial hair
   cv::Mat neck;               // under the chin: skin that is not the face
   cv::Mat distance;           // from the face region, IOD
+  cv::Mat nose;               // nostrils and the nose's sides: dark, but the face's own
+  cv::Mat eye_ring;           // lashes, liner, the lids' creases: dark, but part of the eyes
 };
 
 Zones zones(const Canvas& c) {
@@ -43,6 +45,15 @@ Zones zones(const Canvas& c) {
   cv::rectangle(z.neck, cv::Point(cvRound(chin.x - 0.55 * c.ppi), cvRound(chin.y - 0.2 * c.ppi)),
                 cv::Point(cvRound(chin.x + 0.55 * c.ppi), c.size.height), 255, cv::FILLED);
   z.distance = distance_from_face(c);
+  std::vector<cv::Point> nose;
+  for (int i : {29, 31, 32, 33, 34, 35}) nose.emplace_back(cvRound(c.lm[static_cast<size_t>(i)].x), cvRound(c.lm[static_cast<size_t>(i)].y));
+  std::vector<cv::Point> hull;
+  cv::convexHull(nose, hull);
+  z.nose = cv::Mat::zeros(c.size, CV_8U);
+  cv::fillConvexPoly(z.nose, hull, 255);
+  cv::dilate(z.nose, z.nose, ellipse_kernel(c.len(0.08)));
+  cv::dilate(c.eyes, z.eye_ring, ellipse_kernel(c.len(0.08)));
+  z.eye_ring.setTo(0, c.eyes);
   return z;
 }
 
@@ -84,6 +95,12 @@ void classify(const Canvas& c, const ParseModel& m, const cv::Mat& previous, flo
   labels = cv::Mat::zeros(c.size, CV_8U);
   unexplained = cv::Mat::zeros(c.size, CV_8U);
   const bool brow_model = !m.brows.empty();
+  const float lmed = m.skin.median[0], shade_shift = m.skin.typical - m.skin_shaded.typical - 1.0f;
+  // The skin in shadow or light: its chroma at another lightness (within reason).
+  auto skin_score = [&](const cv::Vec3b& p, float ls) {
+    if (m.skin_shaded.empty() || p[0] < 0.4f * lmed || p[0] > lmed + 60) return ls;
+    return std::max(ls, m.skin_shaded(p) + shade_shift);
+  };
   for (int y = 0; y < c.size.height; ++y) {
     const cv::Vec3b* lab = c.lab.ptr<cv::Vec3b>(y);
     const uint8_t *in = c.in_frame.ptr<uint8_t>(y), *face = c.face.ptr<uint8_t>(y), *eye = c.eyes.ptr<uint8_t>(y),
@@ -94,6 +111,10 @@ void classify(const Canvas& c, const ParseModel& m, const cv::Mat& previous, flo
     uint8_t* out = labels.ptr<uint8_t>(y);
     uint8_t* un = unexplained.ptr<uint8_t>(y);
     const bool upper = y < z.upper_y, lower = y > z.lower_y;
+    // Hair lies on the forehead, seldom beside the eyes, hardly ever lower.
+    const double v = c.v_of(y);
+    const float hair_on_face = v < -0.25 ? -1.0f : v < 0.5 ? -3.0f : -5.0f;
+    const uint8_t *nose = z.nose.ptr<uint8_t>(y), *ring = z.eye_ring.ptr<uint8_t>(y);
     for (int x = 0; x < c.size.width; ++x) {
       if (!in[x]) continue;
       if (eye[x]) { out[x] = L(FacePart::Eyes); continue; }
@@ -104,50 +125,65 @@ void classify(const Canvas& c, const ParseModel& m, const cv::Mat& previous, flo
       const float lh = m.hair.empty() ? kNone : m.hair(p);
       const float lf = m.facial_hair.empty() || !lower ? kNone : m.facial_hair(p);
       const float lb = m.background.empty() ? kNone : m.background(p);
+      if (face[x] && (nose[x] || ring[x])) {
+        out[x] = ring[x] && ls < m.skin.floor && skin_score(p, ls) < m.skin.floor ? L(FacePart::Eyes) : L(FacePart::Skin);
+        continue;
+      }
       PixelScores s{};
       const bool in_band = face[x] && band[x];
+      const float skin = skin_score(p, ls);
       if (face[x]) {
-        s.skin = ls;
-        s.hair = lh + (upper ? -1.2f : -4.0f);
-        s.facial = lf - 0.7f;
+        s.skin = skin;
+        s.hair = upper ? lh + hair_on_face : kNone;
+        s.facial = p[0] + 15 <= lmed ? lf - 0.7f : kNone;
         s.background = lb - 5.0f;
         s.brows = brow_model ? m.brows(p) : (ls < m.skin.floor ? 0.0f : kNone);
       } else {
         const float d = dist[x];
         s.skin = ls + (neck[x] ? -0.5f : -1.5f);
-        s.hair = lh - d;
-        s.facial = lf - 0.7f - 2 * d;
+        s.hair = lh - 2.5f * d;
+        s.facial = p[0] + 15 <= lmed ? lf - 0.7f - 2 * d : kNone;
         s.background = m.background.empty() ? -8.0f : lb - 2.0f * std::max(0.0f, 0.3f - d) / 0.3f;
         s.brows = kNone;
       }
       if (prev) add_bonus(s, prev[x], stickiness);
       out[x] = best_of(s, in_band);
-      if (face[x] && !in_band && ls < m.skin.floor - 1.0f && (lh == kNone || lh < m.hair.floor) &&
-          (lf == kNone || lf < m.facial_hair.floor))
+      // Unexplained: not skin at any lightness, not hair, not facial hair, not
+      // a highlight (a hand or a phone is seldom brighter than the face).
+      if (face[x] && !in_band && ls < m.skin.floor - 1.0f && skin < m.skin.floor - 1.0f && p[0] <= lmed + 15 &&
+          (lh == kNone || lh < m.hair.floor - 1.5f) && (lf == kNone || lf < m.facial_hair.floor))
         un[x] = 255;
     }
   }
 }
 
 // Unexplained blobs of at least `min_area` IOD² inside the face: occluders.
+// A blob must reach 0.1 IOD into the face: the shadow along a jaw line or
+// between cheek and hair is not an occluder; a hand or a phone is.
 void add_occluders(const Canvas& c, const cv::Mat& unexplained, double min_area, cv::Mat& labels) {
-  cv::Mat open;
+  cv::Mat open, interior;
   cv::morphologyEx(unexplained, open, cv::MORPH_OPEN, ellipse_kernel(c.len(0.02)));
+  cv::erode(c.face, interior, ellipse_kernel(c.len(0.1)));
   cv::Mat comp, stats, centroids;
   const int n = cv::connectedComponentsWithStats(open, comp, stats, centroids, 8, CV_32S);
   const int min_px = std::max(4, static_cast<int>(min_area * c.ppi * c.ppi));
+  std::vector<int> inside(static_cast<size_t>(n), 0);
+  for (int y = 0; y < c.size.height; ++y)
+    for (int x = 0; x < c.size.width; ++x)
+      if (interior.at<uint8_t>(y, x)) ++inside[static_cast<size_t>(comp.at<int>(y, x))];
   for (int y = 0; y < c.size.height; ++y) {
     const int* k = comp.ptr<int>(y);
     uint8_t* out = labels.ptr<uint8_t>(y);
     for (int x = 0; x < c.size.width; ++x)
-      if (k[x] > 0 && k[x] < n && stats.at<int>(k[x], cv::CC_STAT_AREA) >= min_px) out[x] = L(FacePart::Occluder);
+      if (k[x] > 0 && inside[static_cast<size_t>(k[x])] >= min_px) out[x] = L(FacePart::Occluder);
   }
 }
 
 // Rims: this frame's ridge where the clip's mean ridge is strong, in the glasses zone.
 void add_glasses(const Canvas& c, const ParseModel& m, cv::Mat& labels) {
   if (!m.glasses || m.glasses_ridge.size() != c.size) return;
-  const cv::Mat zone = glasses_zone(c);
+  cv::Mat zone = glasses_zone(c);
+  zone.setTo(0, zones(c).nose);  // the nose's sides are shadow lines, not rims
   const cv::Mat ridge = ridge_map(c);
   std::vector<float> t, r;
   for (int y = 0; y < c.size.height; ++y)
@@ -159,11 +195,31 @@ void add_glasses(const Canvas& c, const ParseModel& m, cv::Mat& labels) {
     std::nth_element(v.begin(), v.begin() + static_cast<long>(k), v.end());
     return v[k];
   };
-  const float tt = std::max(5.0f, 0.35f * pct(t, 0.98)), tr = std::max(4.0f, 0.25f * pct(r, 0.98));
+  // Hysteresis: the rims (strong in the clip's mean ridge) and the fainter
+  // lens edges joined to them (a rimless lower edge).
+  const float p98 = pct(t, 0.98), r98 = pct(r, 0.98);
+  const float strong = std::max(5.0f, 0.35f * p98), weak = std::max(3.0f, 0.15f * p98);
+  const float tr = std::max(3.0f, 0.12f * r98);
+  cv::Mat weak_mask = cv::Mat::zeros(c.size, CV_8U), strong_mask = cv::Mat::zeros(c.size, CV_8U);
+  for (int y = 0; y < c.size.height; ++y)
+    for (int x = 0; x < c.size.width; ++x) {
+      const float tv = m.glasses_ridge.at<float>(y, x);
+      if (!zone.at<uint8_t>(y, x) || tv < weak || ridge.at<float>(y, x) < tr) continue;
+      if (tv >= strong) strong_mask.at<uint8_t>(y, x) = 255;
+      if (tv >= strong || !c.brow_band.at<uint8_t>(y, x)) weak_mask.at<uint8_t>(y, x) = 255;
+    }
+  cv::Mat comp, bridged;
+  cv::dilate(weak_mask, bridged, cv::Mat());  // one-pixel gaps along a lens edge do not cut it off
+  const int n = cv::connectedComponents(bridged, comp, 8, CV_32S);
+  std::vector<uint8_t> keep(static_cast<size_t>(n), 0);
+  for (int y = 0; y < c.size.height; ++y)
+    for (int x = 0; x < c.size.width; ++x)
+      if (strong_mask.at<uint8_t>(y, x)) keep[static_cast<size_t>(comp.at<int>(y, x))] = 1;
   for (int y = 0; y < c.size.height; ++y) {
     uint8_t* out = labels.ptr<uint8_t>(y);
     for (int x = 0; x < c.size.width; ++x) {
-      if (!zone.at<uint8_t>(y, x) || m.glasses_ridge.at<float>(y, x) < tt || ridge.at<float>(y, x) < tr) continue;
+      const int k = comp.at<int>(y, x);
+      if (k == 0 || !keep[static_cast<size_t>(k)] || !weak_mask.at<uint8_t>(y, x)) continue;
       const uint8_t l = out[x];
       if (l != L(FacePart::Eyes) && l != L(FacePart::Lips) && l != L(FacePart::Mouth)) out[x] = L(FacePart::Glasses);
     }
