@@ -1,0 +1,138 @@
+// The face parse on drawn faces whose parts are known (synthetic_face.h):
+// a grey fringe on pale skin, thin glasses rims, vertex labels, steadiness
+// under motion, and the errors.
+#include <catch2/catch.hpp>
+
+#include <cstdio>
+
+#include <opencv2/imgproc.hpp>
+
+#include "pipeline/common/error.h"
+#include "pipeline/parse/parse.h"
+#include "synthetic_face.h"
+
+using namespace facebooth;
+using namespace facebooth::test;
+
+namespace {
+
+ParseModel model_of(const SyntheticOptions& o, bool mesh = true) {
+  std::vector<FaceInput> faces;
+  for (uint64_t seed : {11u, 12u, 13u}) {
+    SyntheticOptions s = o;
+    s.seed = seed;
+    FaceInput in = synthetic_face(s).input;
+    if (!mesh) in.xy.resize(2, 0);
+    faces.push_back(in);
+  }
+  return build_parse_model(faces, mesh ? &synthetic_model().topology() : nullptr);
+}
+
+}  // namespace
+
+TEST_CASE("synthetic: a grey fringe on pale skin is hair, the clean forehead and cheeks are skin") {
+  SyntheticOptions o;
+  o.fringe = true;
+  for (bool mesh : {true, false}) {
+    const ParseModel m = model_of(o, mesh);
+    REQUIRE(!m.hair.empty());
+    CHECK(!m.glasses);
+    SyntheticFace f = synthetic_face(o);
+    if (!mesh) f.input.xy.resize(2, 0);
+    const FaceParse p = parse_face(m, mesh ? &synthetic_model().topology() : nullptr, f.input);
+    const double hair = part_fraction(p, f.fringe, {FacePart::Hair});
+    const double skin = part_fraction(p, f.clean_skin, {FacePart::Skin});
+    const double wrong = part_fraction(p, f.clean_skin, {FacePart::Hair, FacePart::Occluder, FacePart::FacialHair});
+    std::printf("synthetic fringe (%s): fringe hair %.3f, clean skin %.3f (hair/occluder/facial hair %.4f)\n",
+                mesh ? "mesh" : "landmarks only", hair, skin, wrong);
+    CHECK(hair >= 0.9);
+    CHECK(skin >= 0.97);
+    CHECK(wrong <= 0.01);
+  }
+}
+
+TEST_CASE("synthetic: drawn rims are glasses; the same face without them has no glasses pixel") {
+  SyntheticOptions o;
+  o.glasses = true;
+  const ParseModel with = model_of(o);
+  CHECK(with.glasses);
+  const SyntheticFace f = synthetic_face(o);
+  const FaceParse p = parse_face(with, &synthetic_model().topology(), f.input);
+  // A rim pixel counts when a glasses label lies within 1 px (the rims are 2 px wide).
+  cv::Mat glasses = p.labels == static_cast<int>(FacePart::Glasses), near;
+  cv::dilate(glasses, near, cv::Mat());
+  cv::Mat rims_hit = f.rims & near;
+  const double rims = static_cast<double>(cv::countNonZero(rims_hit)) / cv::countNonZero(f.rims);
+  const double skin = part_fraction(p, f.clean_skin, {FacePart::Skin});
+  std::printf("synthetic glasses: score %.2f, rims labelled %.3f, clean skin %.3f\n", with.glasses_score, rims, skin);
+  CHECK(rims >= 0.8);
+  CHECK(skin >= 0.97);
+
+  const ParseModel without = model_of(SyntheticOptions{});
+  std::printf("synthetic no glasses: score %.2f\n", without.glasses_score);
+  CHECK(!without.glasses);
+  const FaceParse q = parse_face(without, &synthetic_model().topology(), synthetic_face({}).input);
+  CHECK(cv::countNonZero(q.labels == static_cast<int>(FacePart::Glasses)) == 0);
+}
+
+TEST_CASE("synthetic: vertex labels are the majority of their patch") {
+  SyntheticOptions o;
+  o.fringe = true;
+  const SyntheticFace f = synthetic_face(o);
+  const FaceParse p = parse_face(model_of(o), &synthetic_model().topology(), f.input);
+  REQUIRE(p.vertex_labels.size() == static_cast<size_t>(f.input.xy.cols()));
+  int in_fringe = 0, fringe_hair = 0, in_skin = 0, skin_skin = 0;
+  for (Eigen::Index v = 0; v < f.input.xy.cols(); ++v) {
+    const cv::Point q(cvRound(f.input.xy(0, v)), cvRound(f.input.xy(1, v)));
+    // Deep inside a region: its whole patch is that region.
+    cv::Mat fr, sk;
+    cv::erode(f.fringe, fr, cv::Mat(), {-1, -1}, 4);
+    cv::erode(f.clean_skin, sk, cv::Mat(), {-1, -1}, 4);
+    if (fr.at<uint8_t>(q)) ++in_fringe, fringe_hair += p.vertex_labels[static_cast<size_t>(v)] == static_cast<uint8_t>(FacePart::Hair);
+    if (sk.at<uint8_t>(q)) ++in_skin, skin_skin += p.vertex_labels[static_cast<size_t>(v)] == static_cast<uint8_t>(FacePart::Skin);
+  }
+  std::printf("synthetic vertices: fringe %d/%d hair, clean %d/%d skin\n", fringe_hair, in_fringe, skin_skin, in_skin);
+  REQUIRE(in_fringe >= 5);
+  REQUIRE(in_skin >= 5);
+  CHECK(fringe_hair == in_fringe);
+  CHECK(skin_skin == in_skin);
+}
+
+TEST_CASE("synthetic: the labels move with the face (frame after frame, one parser)") {
+  SyntheticOptions o;
+  o.fringe = true;
+  FaceParser parser(model_of(o), &synthetic_model().topology());
+  FaceParse before = parser.parse(synthetic_face(o).input);
+  o.shift = {3, 2};
+  o.seed = 2;
+  const SyntheticFace moved = synthetic_face(o);
+  const FaceParse after = parser.parse(moved.input);
+  // The first frame's labels shifted by the motion agree with the second's on the face's neighbourhood.
+  cv::Mat shifted;
+  cv::warpAffine(before.labels, shifted, cv::Matx23d(1, 0, 3, 0, 1, 2), before.labels.size(), cv::INTER_NEAREST);
+  cv::Mat inside = (shifted != 0) | (after.labels != 0);
+  const double same = static_cast<double>(cv::countNonZero((shifted == after.labels) & inside)) / cv::countNonZero(inside);
+  std::printf("synthetic motion: %.4f of the labelled pixels agree\n", same);
+  CHECK(same >= 0.97);
+  CHECK(part_fraction(after, moved.fringe, {FacePart::Hair}) >= 0.9);
+  const FaceParse none = parser.no_face({480, 480});
+  CHECK(!none.valid);
+  CHECK(cv::countNonZero(none.labels) == 0);
+}
+
+TEST_CASE("parse: errors name the problem") {
+  const SyntheticFace f = synthetic_face({});
+  const ParseModel m = model_of({});
+  FaceInput bad = f.input;
+  bad.image = cv::Mat(10, 10, CV_8U);
+  CHECK_THROWS_WITH(parse_face(m, &synthetic_model().topology(), bad), Catch::Contains("not 8-bit BGR"));
+  FaceInput none = f.input;
+  none.landmarks.reset();
+  none.xy.resize(2, 0);
+  CHECK_THROWS_WITH(parse_face(m, nullptr, none), Catch::Contains("neither landmarks nor a mesh"));
+  CHECK_THROWS_WITH(parse_face(m, nullptr, f.input), Catch::Contains("without its topology"));
+  ParseOptions other;
+  other.pixels_per_iod = 32;
+  CHECK_THROWS_WITH(FaceParser(m, &synthetic_model().topology(), other), Catch::Contains("another pixels_per_iod"));
+  CHECK_THROWS_WITH(build_parse_model({}, nullptr), Catch::Contains("at least one face"));
+}
