@@ -259,20 +259,26 @@ void add_hands(const Canvas& c, const ParseModel& m, cv::Mat& labels) {
   cv::Mat far_from_hand, dist;
   cv::distanceTransform(hand == 0, dist, cv::DIST_L2, 3);
   far_from_hand = dist > 0.45 * c.ppi;
+  // A hand's shaded side has the skin's chroma in shadow, which may have read
+  // as dark hair: those pixels are left for the watershed to decide.
+  auto skin_like = [&](int y, int x) {
+    const uint8_t l = labels.at<uint8_t>(y, x);
+    if (l == L(FacePart::Skin)) return true;
+    return l == L(FacePart::Hair) && !m.skin_shaded.empty() &&
+           m.skin_shaded(c.lab.at<cv::Vec3b>(y, x)) >= m.skin_shaded.floor;
+  };
   cv::Mat markers = cv::Mat::zeros(c.size, CV_32S);
   for (int y = 0; y < c.size.height; ++y)
     for (int x = 0; x < c.size.width; ++x) {
-      const uint8_t l = labels.at<uint8_t>(y, x);
       int& mk = markers.at<int>(y, x);
       if (hand.at<uint8_t>(y, x)) mk = 1;
-      else if (l != L(FacePart::Skin) || !c.in_frame.at<uint8_t>(y, x)) mk = 3;
+      else if (!skin_like(y, x) || !c.in_frame.at<uint8_t>(y, x)) mk = 3;
       else if (c.face.at<uint8_t>(y, x) && far_from_hand.at<uint8_t>(y, x)) mk = 2;
     }
   cv::watershed(c.bgr, markers);
   for (int y = 0; y < c.size.height; ++y)
     for (int x = 0; x < c.size.width; ++x)
-      if (markers.at<int>(y, x) == 1 && labels.at<uint8_t>(y, x) == L(FacePart::Skin))
-        labels.at<uint8_t>(y, x) = L(FacePart::Occluder);
+      if (markers.at<int>(y, x) == 1 && skin_like(y, x)) labels.at<uint8_t>(y, x) = L(FacePart::Occluder);
 }
 
 // The canvas labels in the frame: nearest canvas pixel of each pixel of the canvas' footprint.
