@@ -61,13 +61,17 @@ PartCount source_hair_in_skin(const cv::Mat& result, const cv::Mat& target_label
   const cv::Rect roi = cv::boundingRect(region);
   if (roi.empty() || source.skin.empty() || target.skin.empty()) return out;
   const cv::Mat lab = lab_of(result(roi));
+  // The target's skin less its one-pixel edge: there the target's own hair
+  // and brows blend into it.
+  cv::Mat target_skin = target_labels(roi) == kSkin;
+  cv::erode(target_skin, target_skin, cv::Mat());
   int64_t skin = 0;
   for (int y = 0; y < roi.height; ++y) {
     const uint8_t* r = region.ptr<uint8_t>(y + roi.y) + roi.x;
-    const uint8_t* l = target_labels.ptr<uint8_t>(y + roi.y) + roi.x;
+    const uint8_t* l = target_skin.ptr<uint8_t>(y);
     const cv::Vec3b* p = lab.ptr<cv::Vec3b>(y);
     for (int x = 0; x < roi.width; ++x) {
-      if (!r[x] || l[x] != kSkin) continue;
+      if (!r[x] || !l[x]) continue;
       ++skin;
       if (source.hair.empty()) continue;
       for (int dl : {0, -16, 16}) {

@@ -227,7 +227,8 @@ class QualityMeter {
 //
 // Source hair inside the composited skin: pixels of `region` (CV_8U, ≠ 0:
 // where the composite may have changed the target, e.g. its face mask) that
-// the target's parse calls Skin but whose result colour the SOURCE's hair
+// the target's parse calls Skin (less that skin's one-pixel edge, where the
+// target's own hair blends in) but whose result colour the SOURCE's hair
 // model explains (≥ its floor) better than both clips' skin models by
 // `margin` (log density), at the pixel's lightness or ±16 levels of it (a
 // colour transfer moves lightness, not greyness). 0 when the source has no

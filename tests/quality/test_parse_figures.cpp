@@ -1,0 +1,125 @@
+// The figures that read the face parse (quality.h) on drawn faces whose
+// faults are known: a fringe pasted onto clean skin, rims erased on one side,
+// brows removed or doubled, specks.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdio>
+
+#include <opencv2/imgproc.hpp>
+
+#include "pipeline/quality/quality.h"
+#include "../parse/synthetic_face.h"
+
+using namespace facebooth;
+using namespace facebooth::test;
+
+namespace {
+
+ParseModel model_of(const SyntheticOptions& o) {
+  std::vector<FaceInput> faces;
+  for (uint64_t seed : {21u, 22u}) {
+    SyntheticOptions s = o;
+    s.seed = seed;
+    faces.push_back(synthetic_face(s).input);
+  }
+  return build_parse_model(faces, &synthetic_model().topology());
+}
+
+cv::Mat face_region(const FaceParse& p) { return p.labels != static_cast<int>(FacePart::Background); }
+
+}  // namespace
+
+TEST_CASE("source hair in skin: a fringe pasted onto a clean forehead is counted, the clean target is not") {
+  SyntheticOptions src_o;
+  src_o.fringe = true;
+  const ParseModel source = model_of(src_o);
+  const ParseModel target = model_of({});
+  const SyntheticFace src = synthetic_face(src_o), tgt = synthetic_face({});
+  const FaceParse tp = parse_face(target, &synthetic_model().topology(), tgt.input);
+  const cv::Mat region = face_region(tp);
+  const PartCount clean = source_hair_in_skin(tgt.image, tp.labels, region, source, target);
+  cv::Mat pasted = tgt.image.clone();
+  src.image.copyTo(pasted, src.fringe);
+  const PartCount bad = source_hair_in_skin(pasted, tp.labels, region, source, target);
+  const int fringe_on_skin = cv::countNonZero(src.fringe & (tp.labels == static_cast<int>(FacePart::Skin)));
+  std::printf("source hair in skin: clean %lld px (%.4f), pasted fringe %lld px of %d (%.4f)\n",
+              static_cast<long long>(clean.pixels), clean.fraction, static_cast<long long>(bad.pixels), fringe_on_skin, bad.fraction);
+  CHECK(clean.pixels <= 20);
+  CHECK(static_cast<double>(bad.pixels) >= 0.9 * fringe_on_skin);
+  CHECK(bad.pixels <= fringe_on_skin + 20);
+}
+
+TEST_CASE("occluder kept: whole rims are kept, rims erased on one side are half there") {
+  SyntheticOptions o;
+  o.glasses = true;
+  const SyntheticFace t = synthetic_face(o);
+  const FaceParse tp = parse_face(model_of(o), &synthetic_model().topology(), t.input);
+  const cv::Mat region = face_region(tp);
+  const OccluderKept whole = occluder_kept(t.image, t.image, tp.labels, region);
+  cv::Mat half = t.image.clone();
+  cv::Mat right_rims = t.rims.clone();
+  right_rims(cv::Rect(0, 0, 240, 480)).setTo(0);
+  cv::Mat dil;
+  cv::dilate(right_rims, dil, cv::Mat(), {-1, -1}, 2);
+  half.setTo(cv::Scalar(125, 150, 205), dil);  // the new face's skin where the right lens' rims were
+  const OccluderKept cut = occluder_kept(half, t.image, tp.labels, region);
+  std::printf("occluder kept: whole %.3f (worst side %.3f), right erased %.3f (worst side %.3f), %lld px\n", whole.kept,
+              whole.worst_side, cut.kept, cut.worst_side, static_cast<long long>(cut.pixels));
+  CHECK(whole.kept == 1.0);
+  CHECK(whole.worst_side == 1.0);
+  CHECK(cut.kept == Approx(0.5).margin(0.12));
+  CHECK(cut.worst_side <= 0.1);
+  const OccluderKept none = occluder_kept(t.image, t.image, tp.labels, region, {FacePart::Mouth, FacePart::Occluder});
+  CHECK(none.pixels > 0);  // the mouth is there; with no such part kept is NaN
+  const OccluderKept nothing = occluder_kept(t.image, t.image, cv::Mat::zeros(t.image.size(), CV_8U), region);
+  CHECK(std::isnan(nothing.kept));
+}
+
+TEST_CASE("brow presence: drawn brows show, removed brows do not, a second pair above is seen") {
+  const SyntheticFace f = synthetic_face({});
+  const FaceParse p = parse_face(model_of({}), &synthetic_model().topology(), f.input);
+  const auto& lm = *f.input.landmarks;
+  const BrowPresence with = brow_presence(f.image, lm, p.labels);
+  cv::Mat bare = f.image.clone();
+  cv::Mat grown;
+  cv::dilate(f.brows, grown, cv::Mat(), {-1, -1}, 2);
+  bare.setTo(cv::Scalar(125, 150, 205), grown);
+  const BrowPresence without = brow_presence(bare, lm, p.labels);
+  cv::Mat doubled = f.image.clone();
+  cv::Mat above;
+  cv::warpAffine(f.brows, above, cv::Matx23d(1, 0, 0, 0, 1, -30), f.brows.size());
+  doubled.setTo(cv::Scalar(50, 60, 80), above);
+  const BrowPresence two = brow_presence(doubled, lm, p.labels);
+  std::printf("brow presence (L levels): drawn %.1f / above %.1f, removed %.1f, doubled above %.1f\n", with.brows,
+              with.above, without.brows, two.above);
+  CHECK(with.brows >= 50);
+  CHECK(std::abs(with.above) <= 8);
+  CHECK(without.brows <= 10);
+  CHECK(two.above >= 50);
+}
+
+TEST_CASE("specks: isolated off-colour pixels on the skin are counted one by one, a clean face has none") {
+  const SyntheticFace f = synthetic_face({});
+  const ParseModel m = model_of({});
+  const FaceParse p = parse_face(m, &synthetic_model().topology(), f.input);
+  cv::Mat skin = p.labels == static_cast<int>(FacePart::Skin);
+  cv::erode(skin, skin, cv::Mat(), {-1, -1}, 2);  // the skin itself, not its edges against the eyes and lips
+  const Specks clean = count_specks(f.image, skin, m, m);
+  cv::Mat specked = f.image.clone();
+  int placed = 0;
+  for (int y = 0; y < 480 && placed < 20; y += 9)
+    for (int x = 0; x < 480 && placed < 20; x += 9) {
+      if (x + 6 < 480 && y + 6 < 480 && cv::countNonZero(skin(cv::Rect(x, y, 6, 6))) == 36 && (x / 9 + y / 9) % 3 == 0) {
+        specked(cv::Rect(x + 2, y + 2, 2, 2)).setTo(placed % 2 ? cv::Scalar(0, 255, 0) : cv::Scalar(255, 255, 255));
+        ++placed;
+      }
+    }
+  REQUIRE(placed == 20);
+  const Specks bad = count_specks(specked, skin, m, m);
+  std::printf("specks: clean %lld, with 20 placed %lld (%lld px)\n", static_cast<long long>(clean.specks),
+              static_cast<long long>(bad.specks), static_cast<long long>(bad.pixels));
+  CHECK(clean.specks == 0);
+  CHECK(bad.specks == 20);
+  CHECK(bad.pixels == 80);
+}
