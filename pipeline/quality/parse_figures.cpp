@@ -51,6 +51,13 @@ std::vector<cv::Point> points(const std::array<cv::Point2f, 68>& lm, int from, i
   return p;
 }
 
+// The skin's log density at this colour, lightness aside (shaded skin is
+// skin), on the scale of the skin's own model.
+float shaded(const ParseModel& m, const cv::Vec3b& p) {
+  if (m.skin_shaded.empty()) return m.skin(p);
+  return std::max(m.skin(p), m.skin_shaded(p) + m.skin.typical - m.skin_shaded.typical);
+}
+
 }  // namespace
 
 PartCount source_hair_in_skin(const cv::Mat& result, const cv::Mat& target_labels, const cv::Mat& region,
@@ -74,10 +81,12 @@ PartCount source_hair_in_skin(const cv::Mat& result, const cv::Mat& target_label
       if (!r[x] || !l[x]) continue;
       ++skin;
       if (source.hair.empty()) continue;
-      for (int dl : {0, -16, 16}) {
+      // Skin at any lightness (either clip's), hair within ±64 levels of it.
+      const float s = std::max(shaded(source, p[x]), shaded(target, p[x]));
+      for (int dl : {0, -16, 16, -32, 32, -48, 48, -64, 64}) {
         cv::Vec3b q = p[x];
         q[0] = static_cast<uint8_t>(std::clamp(q[0] + dl, 0, 255));
-        const float h = source.hair(q), s = std::max(source.skin(q), target.skin(q));
+        const float h = source.hair(q);
         if (h >= source.hair.floor && h > s + margin) {
           ++out.pixels;
           break;
