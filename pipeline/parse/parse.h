@@ -12,13 +12,15 @@
 //   - Everything happens on a face-attached canvas: the frame resampled by the
 //     similarity that puts the eye centres at (∓0.5, 0) in units of the
 //     inter-ocular distance (IOD), u to the image's right, v down, covering
-//     u ∈ [−2, 2], v ∈ [−2.3, 2.2] at `pixels_per_iod` (pyramid-reduced first
+//     u ∈ [−2, 2], v ∈ [−2.3, 2.6] at `pixels_per_iod` (pyramid-reduced first
 //     when the face is larger, so thin rims are not aliased away). So the cost
 //     is the same at any frame size and a label keeps its place on the face
 //     from one frame to the next.
 //   - Geometry from the landmarks: eyes (36–41, 42–47), lips (48–59 less
 //     60–67), mouth interior (60–67, where open); brows = the non-skin pixels
-//     of a band along 17–26; the face region = the visible mesh triangles (or,
+//     of a band along 17–26; lashes and liner next to the eyes are eyes, the
+//     nostrils skin; the face region = the visible, front-facing mesh
+//     triangles (or,
 //     landmarks only, the jaw line closed half an IOD above the brows).
 //   - Colour from the clip's model: smoothed 3-D CIE Lab histograms of its
 //     skin (cheeks and nose, robustly trimmed), hair (the non-skin pixels of a
@@ -47,10 +49,12 @@
 //     outside `box` (the canvas' footprint). vertex_labels (mesh given): per
 //     vertex the majority label over a patch of ±0.03 IOD around it,
 //     Background for an invisible vertex or one off the canvas.
-// Cost (canvas 256 × 288 at the default 64 px/IOD): see README's table and
-//   bench — O(canvas) per frame, independent of the frame's size plus one warp
-//   of the frame's face box; build_parse_model is a few frames' worth.
-//   `pixels_per_iod` = 32 quarters it (the live preview's setting).
+// Cost (bench_parse, the busy shared 2-core machine, one thread): O(canvas)
+//   per frame plus one warp of the frame's face box, so nearly independent of
+//   the frame's size. 640 × 640 (d10 scaled): 7.0 ms a frame at the default
+//   64 px/IOD (canvas 256 × 313), 3.2 ms at 32 px/IOD (d13 at 640 wide with
+//   its glasses: 4.0 ms) — the live preview's setting; build_parse_model
+//   from 8 frames 150–220 ms, once a clip.
 // Errors: facebooth::Error "parse: <problem>" for an empty or non-BGR frame,
 //   a mesh without its topology or of another vertex count, no landmarks and
 //   no mesh, or a model built at another pixels_per_iod.
