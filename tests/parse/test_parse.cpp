@@ -51,7 +51,7 @@ TEST_CASE("synthetic: a grey fringe on pale skin is hair, the clean forehead and
   }
 }
 
-TEST_CASE("synthetic: drawn rims are glasses; the same face without them has no glasses pixel") {
+TEST_CASE("synthetic: drawn rims are glasses, the same face without them has no glasses pixel") {
   SyntheticOptions o;
   o.glasses = true;
   const ParseModel with = model_of(o);

@@ -143,7 +143,7 @@ TEST_CASE("d13 frame 175: the glasses' rims are glasses, most of each rim") {
   CHECK(part_fraction(p.parse, cheeks, {FacePart::Glasses, FacePart::Occluder}) <= 0.02);
 }
 
-TEST_CASE("d30: the hand on her cheek is an occluder; the cheek beside it stays skin") {
+TEST_CASE("d30: the hand on her cheek is an occluder, the cheek beside it stays skin") {
   cv::Mat image = cv::imread(media("photo_lp_d30_woman_studio_hand_on_cheek.jpg"), cv::IMREAD_COLOR);
   REQUIRE(!image.empty());
   LandmarkDetector det(FACEBOOTH_DLIB_LANDMARKS);
