@@ -39,6 +39,7 @@ struct ReplayArgs {
   std::string source, target, output, mask = "face", retime = "source", audio = "target", method = "seam", debug;
   std::vector<int> debug_frames;
   std::string colour = "auto";
+  std::string parse = "on";
   std::string membrane = "ratio";
   int core_rings = 1;
   int crf = 18;
@@ -72,6 +73,8 @@ void run_replay(const ReplayArgs& a) {
   o.audio = parse_audio_choice(a.audio);
   o.method = parse_blend_method(a.method);
   o.colour = parse_colour_mode(a.colour);
+  if (a.parse != "on" && a.parse != "off") throw Error("--parse " + a.parse, "expected on or off");
+  o.parse = a.parse == "on";
   o.membrane = parse_membrane_kind(a.membrane);
   if (a.core_rings < 0) throw Error("--core-rings " + std::to_string(a.core_rings), "must be 0 or more");
   o.core_rings = a.core_rings;
@@ -287,6 +290,8 @@ void add_replay_commands(CLI::App& app) {
     cmd->add_option("--audio", a->audio, "target | source | none");
     cmd->add_option("--method", a->method, "seam (the paper) | mask | frame | classic (comparators)");
     cmd->add_option("--colour", a->colour, "auto (match the source's colour and lighting to the target) | off");
+    cmd->add_option("--parse", a->parse,
+                    "on (keep the source's hair out and the target's glasses, hands and hair in front) | off");
     cmd->add_option("--membrane", a->membrane,
                     "ratio (the seam's residual corrects brightness ratios: features keep their contrast) | additive "
                     "(the paper's)");

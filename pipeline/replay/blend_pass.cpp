@@ -21,7 +21,8 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 FrameCompositor::FrameCompositor(const TrackedClip& source, const TrackedClip& target, const FaceModel& model,
                                  const ReplayOptions& options, const RetimedPairs& pairs, const PairAligner& aligner,
                                  const FaceRegion& region, const SeamProblem& problem, const SeamLabels& labels,
-                                 VertexSamples& samples, const Membranes& membranes, const ReplayDebug& debug)
+                                 VertexSamples& samples, const Membranes& membranes, const ReplayDebug& debug,
+                                 const ParseModels* parse)
     : source_(source),
       target_(target),
       topology_(model.topology()),
@@ -34,6 +35,7 @@ FrameCompositor::FrameCompositor(const TrackedClip& source, const TrackedClip& t
       samples_(samples),
       membranes_(membranes),
       debug_(debug),
+      parse_(parse),
       skin_(skin_vertices(model)) {}
 
 bool FrameCompositor::needs_source(size_t k) const {
@@ -76,6 +78,8 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   const double da = seconds_since(ta);
   r.align_s += da;
   r.blend_s -= da;
+  FaceParse source_parse, target_parse;
+  if (parse_) source_parse = parse_aligned_source(*parse_, topology_, a);  // before the gain: the source's colours
   if (options_.colour == ColourMode::Auto) apply_gain_in_place(a.image, a.coverage, topology_, a.target_xy, s.gain);
   BlendInput in;
   in.topology = &topology_;
@@ -85,15 +89,24 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   in.aligned_source = a.image;
   in.target = fp.target;
   in.valid = valid_source(a, kValidMargin);
+  if (source_parse.valid) {  // the source's hair, occluders and background never enter the target
+    const cv::Mat foreign = part_mask(source_parse, is_foreign) & in.valid;
+    r.source_foreign = cv::countNonZero(foreign);
+    in.valid.setTo(0, foreign);
+  }
   in.vertex_membrane = membranes_.frames[k].r;
   BlendOptions bo;  // the feather grows with the face: a residual step is spread, not shown
   bo.membrane = options_.membrane;
   bo.feather_px = static_cast<float>(
       std::clamp(0.06 * inter_ocular(target_.track.frames[static_cast<size_t>(p.target)]), 2.0, 10.0));
-  const BlendOutput b = blend_frame(in, bo);
+  BlendOutput b = blend_frame(in, bo);
+  r.uncovered = cv::countNonZero(b.region & (a.coverage == 0));
+  if (parse_) {  // the target's glasses, hands and hair stay in front of the new face, whole
+    target_parse = parse_target(*parse_, topology_, fp.target, a, target_.track.frames[static_cast<size_t>(p.target)].landmarks.pt);
+    if (target_parse.valid) r.target_front = overlay_target_front(b.image, fp.target, b.region, target_parse);
+  }
   r.out = b.image;
   r.region = b.region;
-  r.uncovered = cv::countNonZero(r.region & (a.coverage == 0));
   if (debug_.drawn(k)) {
     ReplayDebug::FrameView view;
     view.k = k;
@@ -108,6 +121,8 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
     view.mask = &region_.mask;
     view.gain = options_.colour == ColourMode::Auto ? &s.gain : nullptr;
     view.source_landmarks = &source_.track.frames[static_cast<size_t>(p.source)].landmarks.pt;
+    if (source_parse.valid) view.source_parse = &source_parse;
+    if (target_parse.valid) view.target_parse = &target_parse;
     debug_.composite(view, topology_, skin_);
   }
 }

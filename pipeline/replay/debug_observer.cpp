@@ -56,6 +56,8 @@ void ReplayDebug::composite(const FrameView& c, const Topology& topo, const std:
     write("valid_" + n + ".png", v);
   }
   if (c.gain) write("colour_" + n + ".png", draw_gain(*c.target, topo, a.target_xy, *c.gain, skin));
+  if (c.source_parse) write("parse_source_" + n + ".png", draw_parse(a.image, *c.source_parse));
+  if (c.target_parse) write("parse_target_" + n + ".png", draw_parse(*c.target, *c.target_parse));
   write("result_" + n + ".png", c.output->image);
 }
 

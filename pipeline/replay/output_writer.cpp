@@ -84,6 +84,8 @@ bool OutputWriter::hold(size_t k, Composite& c) {
     ++held_;
   } else {
     uncovered_ += c.uncovered;
+    source_foreign_ += c.source_foreign;
+    target_front_ += c.target_front;
   }
   if (!tracked_[k]) {
     held_target_.release();
@@ -146,6 +148,11 @@ void OutputWriter::finish(ReplayResult& result) {
   if (options_.method != BlendMethod::Classic) {
     result.metrics["uncovered_composited"] = static_cast<double>(uncovered_);
     result.metrics["held_frames"] = static_cast<double>(held_);
+    if (options_.parse) {  // per written frame: what the parse kept out of, and in front of, the new face
+      const double n = std::max<double>(1, static_cast<double>(pairs_.pairs.size()));
+      result.metrics["source_foreign_px"] = static_cast<double>(source_foreign_) / n;
+      result.metrics["target_front_px"] = static_cast<double>(target_front_) / n;
+    }
   }
 }
 

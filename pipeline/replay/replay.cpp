@@ -1,6 +1,7 @@
 // The whole pipeline (replay.h), as the paper's Fig. 2: one stage after
 // another (stages.h), plain values between them.
 #include <chrono>
+#include <optional>
 
 #include "pipeline/common/error.h"
 #include "pipeline/replay/replay.h"
@@ -44,9 +45,14 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   // Face region (§5): the mask on the mesh and its core.
   const FaceRegion region = face_region(o, model, target, size);
 
+  // Face parse: each clip's colours, hair, glasses, hands.
+  std::optional<ParseModels> parse;
+  if (o.parse && seam_method) parse = build_parse_models(source, target, model);
+  const ParseModels* parsed = parse ? &*parse : nullptr;
+
   // Align pass (Eq. 5): every pair aligned and sampled at the vertices.
   const PairAligner aligner(source, target, model, size);
-  const VertexSampler sampler(source, target, model, region, aligner, o.colour);
+  const VertexSampler sampler(source, target, model, region, aligner, o.colour, parsed);
   VertexSamples samples = sample_vertices(sampler, pairs, clips.source, clips.target, sampled, o.keep_aligned_bytes,
                                           [&](double f) { stage("align", f); });
 
@@ -71,7 +77,7 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   const ReplayDebug debug(o.debug_dir, o.debug_frames, T);
   debug.retime(pairs);
   const FrameCompositor compositor(source, target, model, o, pairs, aligner, region, problem, labels, samples,
-                                   membrane, debug);
+                                   membrane, debug, parsed);
   OutputWriter out(output, size, video, source, target, o, pairs, tracked);
   const double blend_wait = blend_pass(compositor, out, pairs, clips.source, clips.target);
   out.finish(result);

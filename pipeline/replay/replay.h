@@ -101,6 +101,11 @@ struct ReplayOptions {
   // composite again, so the new face keeps the film's own cadence instead of
   // moving where the film stands still. false = composite every frame anew.
   bool hold_repeated_frames = true;
+  // Parse both faces (pipeline/parse): the source's hair, occluders and
+  // background never enter the target, at the seam's vertices and pixel by
+  // pixel; the target's glasses, hands and hair over the face are put back
+  // in front of the new face. false: the occluders from skin colour alone.
+  bool parse = true;
   std::string debug_dir;      // empty: no debug PNGs
   std::vector<int> debug_frames;  // output frames drawn into debug_dir; empty: six evenly spaced
   int crf = 18;

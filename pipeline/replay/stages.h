@@ -38,6 +38,7 @@
 #include "pipeline/colour/colour.h"
 #include "pipeline/common/progress.h"
 #include "pipeline/media/media.h"
+#include "pipeline/parse/parse.h"
 #include "pipeline/replay/frame_stream.h"
 #include "pipeline/replay/replay.h"
 #include "pipeline/seam/seam.h"
@@ -122,6 +123,31 @@ struct FaceRegion {
 FaceRegion face_region(const ReplayOptions& options, const FaceModel& model, const TrackedClip& target, cv::Size size);
 
 // ---------------------------------------------------------------------------
+// Face parse (parse.h): what each pixel of both faces is. A model per clip,
+// made once from 8 of its tracked frames; then each frame parsed on its own.
+
+struct ParseModels {
+  ParseModel source, target;
+};
+// Both clips' models, on two threads (each decodes its clip up to its last pick).
+ParseModels build_parse_models(const TrackedClip& source, const TrackedClip& target, const FaceModel& model);
+// The aligned source (before its gain) parsed with the source's model: labels
+// in the target frame, where it is composited; vertex_labels at its vertices.
+FaceParse parse_aligned_source(const ParseModels& models, const Topology& topology, const AlignedFrame& aligned);
+// The target frame parsed with the target's model.
+FaceParse parse_target(const ParseModels& models, const Topology& topology, const cv::Mat& frame,
+                       const AlignedFrame& aligned, const std::array<cv::Point2f, 68>& landmarks);
+// What of the source never enters the target: its hair, what covers its face, its background.
+bool is_foreign(FacePart p);
+// What of the target stays in front of the new face: its glasses, hands, hair over the face.
+bool stays_in_front(FacePart p);
+// CV_8U, 255 where the parse's label passes `which`.
+cv::Mat part_mask(const FaceParse& parse, bool (*which)(FacePart));
+// The target's front parts inside `region` put back over `out` (a pixel
+// grown, edges softened over 3×3); returns their pixel count (before growing).
+int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const FaceParse& parse);
+
+// ---------------------------------------------------------------------------
 // Align pass (Eq. 5) and per-vertex samples. One frame pair at a time.
 
 // Aligns a pair's source frame onto its target frame's pose (align_frame with
@@ -170,6 +196,7 @@ struct FrameSamples {
   std::vector<uint8_t> visible;           // V
   std::vector<uint8_t> trusted;           // V: both faces show skin here: the membrane may use this seam difference
   std::vector<uint8_t> occluded;          // V: the source's face covered from outside (its hair): stays the target's
+  int foreign = 0;                        // vertices the source's parse calls hair, occluder or background
 };
 
 // Samples one frame pair: aligns it, reads the per-vertex colours, finds the
@@ -178,8 +205,10 @@ struct FrameSamples {
 // distinct GainSolvers).
 class VertexSampler {
  public:
+  // parse: the clips' parse models (null: no parse, the source's occluders
+  // found from its skin colour alone).
   VertexSampler(const TrackedClip& source, const TrackedClip& target, const FaceModel& model, const FaceRegion& region,
-                const PairAligner& aligner, ColourMode colour);
+                const PairAligner& aligner, ColourMode colour, const ParseModels* parse);
   // A pair with both faces tracked. `aligned` receives its alignment (for
   // keeping); `align_seconds` gains the time align_frame() took.
   FrameSamples sample(const Pairing& p, const FramePair& frames, GainSolver& fit_gain, AlignedFrame& aligned,
@@ -192,12 +221,14 @@ class VertexSampler {
  private:
   std::vector<int32_t> frame_core(const FrameSamples& s, const Pairing& p, const cv::Mat& target_image,
                                   const std::vector<int32_t>& source_features) const;
+  void add_foreign(FrameSamples& s, const AlignedFrame& a, const std::vector<int32_t>& guarded) const;
   const TrackedClip& source_;
   const TrackedClip& target_;
   const FaceModel& model_;
   const FaceRegion& region_;
   const PairAligner& aligner_;
   ColourMode colour_;
+  const ParseModels* parse_;
   std::vector<uint8_t> skin_;              // V: the model's skin vertices
   std::vector<int32_t> features_;          // never taken for an occluder, even dark
   std::vector<std::array<int32_t, 2>> edges_;  // the mesh's edges
@@ -271,6 +302,8 @@ class ReplayDebug {
     const std::vector<uint8_t>* mask = nullptr;
     const GainField* gain = nullptr;  // null: colour off
     const std::array<cv::Point2f, 68>* source_landmarks = nullptr;
+    const FaceParse* source_parse = nullptr;  // of the aligned source; null: no parse
+    const FaceParse* target_parse = nullptr;
   };
   void composite(const FrameView& c, const Topology& topology, const std::vector<uint8_t>& skin) const;
 
@@ -288,6 +321,8 @@ class ReplayDebug {
 struct Composite {
   cv::Mat out, target, region;  // the result, the target frame, the composited pixels (CV_8U)
   int64_t uncovered = 0;        // composited pixels the aligned source did not cover (must be 0)
+  int64_t source_foreign = 0;   // pixels of the region the source's parse kept out (its hair, occluders, background)
+  int64_t target_front = 0;     // pixels of the target's glasses, hands and hair put back over the new face
   double align_s = 0, blend_s = 0;
 };
 
@@ -300,7 +335,8 @@ class FrameCompositor {
   FrameCompositor(const TrackedClip& source, const TrackedClip& target, const FaceModel& model,
                   const ReplayOptions& options, const RetimedPairs& pairs, const PairAligner& aligner,
                   const FaceRegion& region, const SeamProblem& problem, const SeamLabels& labels,
-                  VertexSamples& samples, const Membranes& membranes, const ReplayDebug& debug);
+                  VertexSamples& samples, const Membranes& membranes, const ReplayDebug& debug,
+                  const ParseModels* parse);
   Composite composite(const FramePair& frames) const;
   // Pair k needs its source frame decoded for the blend (no kept alignment, a debug frame, the classic swap).
   bool needs_source(size_t k) const;
@@ -320,6 +356,7 @@ class FrameCompositor {
   VertexSamples& samples_;  // its kept alignments are released as they are used
   const Membranes& membranes_;
   const ReplayDebug& debug_;
+  const ParseModels* parse_;
   std::vector<uint8_t> skin_;
 };
 
@@ -354,6 +391,7 @@ class OutputWriter {
   double psnr_sum_ = 0;
   int psnr_n_ = 0;
   int64_t uncovered_ = 0;
+  int64_t source_foreign_ = 0, target_front_ = 0;
   // The last frame composited, for a target frame that repeats it.
   cv::Mat held_target_, held_out_, held_region_;
   int64_t held_ = 0;

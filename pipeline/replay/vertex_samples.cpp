@@ -40,13 +40,15 @@ AlignedFrame PairAligner::align(const Pairing& p, const cv::Mat& source_image) c
 // --- one frame pair ----------------------------------------------------------
 
 VertexSampler::VertexSampler(const TrackedClip& source, const TrackedClip& target, const FaceModel& model,
-                             const FaceRegion& region, const PairAligner& aligner, ColourMode colour)
+                             const FaceRegion& region, const PairAligner& aligner, ColourMode colour,
+                             const ParseModels* parse)
     : source_(source),
       target_(target),
       model_(model),
       region_(region),
       aligner_(aligner),
       colour_(colour),
+      parse_(parse),
       skin_(skin_vertices(model)),
       features_(default_core(model)),
       edges_(mesh_edges(model.topology())) {}
@@ -120,6 +122,7 @@ FrameSamples VertexSampler::sample(const Pairing& p, const FramePair& fp, GainSo
   guarded.insert(guarded.end(), source_features.begin(), source_features.end());
   s.occluded = judged ? occluded_from_outside(topo, edges_, source_skin, skin_, guarded)
                       : std::vector<uint8_t>(s.active.size(), 0);
+  if (parse_) add_foreign(s, a, guarded);
   for (size_t v = 0; v < s.active.size(); ++v) s.active[v] = mask[v] && a.visible[v] && sc.valid[v] && tc.valid[v];
   if (colour_ == ColourMode::Auto) s.gain = fit_gain(sc, tc, skin_);
   s.source = sc.colour;
@@ -131,6 +134,21 @@ FrameSamples VertexSampler::sample(const Pairing& p, const FramePair& fp, GainSo
   s.visible = a.visible;
   if (region_.frame_features) s.source_hard = frame_core(s, p, fp.target, source_features);
   return s;
+}
+
+// What the source's parse calls hair, an occluder or background at a vertex
+// takes no part in the seam, as an occluder from outside does (its own
+// brows, eyes, nose and mouth excepted: a parse never takes those away).
+void VertexSampler::add_foreign(FrameSamples& s, const AlignedFrame& a, const std::vector<int32_t>& guarded) const {
+  const FaceParse p = parse_aligned_source(*parse_, model_.topology(), a);
+  if (!p.valid) return;
+  std::vector<uint8_t> kept(s.occluded.size(), 0);
+  for (int32_t v : guarded) kept[static_cast<size_t>(v)] = 1;
+  for (size_t v = 0; v < s.occluded.size(); ++v)
+    if (!kept[v] && a.visible[v] && is_foreign(static_cast<FacePart>(p.vertex_labels[v])) && region_.mask[v]) {
+      s.occluded[v] = 1;
+      ++s.foreign;
+    }
 }
 
 // --- the align pass ----------------------------------------------------------
