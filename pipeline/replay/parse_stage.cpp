@@ -76,22 +76,50 @@ cv::Mat part_mask(const FaceParse& parse, bool (*which)(FacePart)) {
   return out;
 }
 
+namespace {
+
+bool is_glasses(FacePart p) { return p == FacePart::Glasses; }
+bool is_front_area(FacePart p) { return p == FacePart::Occluder || p == FacePart::Hair; }
+
+// How much of a pixel is a thin line (a rim, a lens edge): its lightness'
+// distance from the 9×9 median around it, 6 levels nothing, 20 all of it.
+// The parse's glasses label is a few pixels wider than the rims; the skin
+// in that margin is the target's, and must not come back over the new face.
+cv::Mat line_weight(const cv::Mat& bgr) {
+  cv::Mat grey, median, diff, weight;
+  cv::cvtColor(bgr, grey, cv::COLOR_BGR2GRAY);
+  cv::medianBlur(grey, median, 9);
+  cv::absdiff(grey, median, diff);
+  diff.convertTo(weight, CV_8U, 255.0 / 14.0, -6.0 * 255.0 / 14.0);
+  return weight;
+}
+
+}  // namespace
+
 int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const FaceParse& parse) {
-  cv::Mat front = part_mask(parse, stays_in_front) & region;
-  const int64_t n = cv::countNonZero(front);
+  cv::Mat glasses = part_mask(parse, is_glasses) & region;
+  cv::Mat area = part_mask(parse, is_front_area) & region;
+  // A hand or a strand over the face is an area: specks of it are the parse's noise.
+  cv::morphologyEx(area, area, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
+  const int64_t n = cv::countNonZero(glasses) + cv::countNonZero(area);
   if (n == 0) return 0;
+  cv::Rect box = cv::boundingRect(glasses | area);
+  box = cv::Rect(box.x - 8, box.y - 8, box.width + 16, box.height + 16) & cv::Rect(0, 0, out.cols, out.rows);
   // A pixel's grow and a 3×3 soften: a rim's anti-aliased edge comes back
   // with it, and the new skin meets it without a step.
-  cv::dilate(front, front, cv::Mat());
-  cv::Mat alpha;
-  cv::GaussianBlur(front, alpha, {3, 3}, 0);
-  for (int y = 0; y < out.rows; ++y) {
-    const uint8_t* a = alpha.ptr<uint8_t>(y);
-    const cv::Vec3b* t = target.ptr<cv::Vec3b>(y);
-    cv::Vec3b* o = out.ptr<cv::Vec3b>(y);
-    for (int x = 0; x < out.cols; ++x) {
-      if (!a[x]) continue;
-      for (int c = 0; c < 3; ++c) o[x][c] = static_cast<uint8_t>((t[x][c] * a[x] + o[x][c] * (255 - a[x]) + 127) / 255);
+  cv::Mat g, a;
+  cv::dilate(glasses(box), g, cv::Mat());
+  cv::dilate(area(box), a, cv::Mat());
+  cv::Mat alpha = cv::min(g, line_weight(target(box)));
+  alpha = cv::max(alpha, a);
+  cv::GaussianBlur(alpha, alpha, {3, 3}, 0);
+  for (int y = 0; y < box.height; ++y) {
+    const uint8_t* w = alpha.ptr<uint8_t>(y);
+    const cv::Vec3b* t = target.ptr<cv::Vec3b>(box.y + y) + box.x;
+    cv::Vec3b* o = out.ptr<cv::Vec3b>(box.y + y) + box.x;
+    for (int x = 0; x < box.width; ++x) {
+      if (!w[x]) continue;
+      for (int c = 0; c < 3; ++c) o[x][c] = static_cast<uint8_t>((t[x][c] * w[x] + o[x][c] * (255 - w[x]) + 127) / 255);
     }
   }
   return n;
