@@ -1,5 +1,6 @@
-// Benchmark of how believable the composites are: every
-// ordered different-person pair of the talking clips in ../shared/media plus
+// Benchmark of how believable the composites are: every ordered
+// different-person pair of the six talking clips in ../shared/media (d10,
+// vr_4, grid = swiz3n, d18, lwbsza with her fringe, d13 with his glasses) plus
 // one same-person dubbing pair (d10 into itself), for the methods seam and
 // classic: replay() with the defaults, then the quality evaluator
 // (pipeline/quality) on the result. Each clip is tracked once and reused.
@@ -7,10 +8,15 @@
 //   {"bench":"quality","metric":"wall_seconds","value":…,"unit":"s","pair":"d10->vr_4","method":"seam",
 //    "identity":{…},"artefacts_per_frame":…,"uncovered_total":…,"flicker":…,"seam_visibility":…,
 //    "psnr_background":…,"psnr_face_vs_target":… (self pair only),"worst_frames":{…},"replay_metrics":{…}}
+// replay_metrics carry the parse's fault figures (replay.h, ReplayOptions::flicker):
+// source_foreign_composited_px (the source's hair in the composite) and
+// target_occluder_kept / _worst_side (the target's glasses rims and hands kept);
+// --parse off renders without the parse in the composite (the figures still measured).
 // (worst frames: look at them with `facebooth eval RESULT … --debug DIR`, --keep keeps the results)
 // value = replay + evaluation seconds of that pair × method (tracking excluded,
 // reported once per clip as metric "track_seconds").
-//   bench_quality [--pairs SUBSTR,…] [--methods seam,classic] [--stride N] [--core-rings N] [--media DIR] [--keep]
+//   bench_quality [--pairs SUBSTR,…] [--methods seam,classic] [--stride N] [--core-rings N] [--parse on|off]
+//                 [--media DIR] [--keep]
 // --pairs keeps the pairs whose name ("d10->vr_4", "d10->d10") contains one of
 // the strings; results go to a temporary folder (removed unless --keep).
 #include <chrono>
@@ -58,6 +64,7 @@ int main(int argc, char** argv) try {
   int stride = 5;  // ~0.17 s a descriptor: every frame would add ~1 min a pair
   bool keep = false;
   int core_rings = ReplayOptions{}.core_rings;
+  bool parse = ReplayOptions{}.parse;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> std::string {
@@ -70,12 +77,15 @@ int main(int argc, char** argv) try {
     else if (a == "--media") media = value();
     else if (a == "--keep") keep = true;
     else if (a == "--core-rings") core_rings = std::stoi(value());
-    else throw Error(a, "unknown option (--pairs, --methods, --stride, --core-rings, --media, --keep)");
+    else if (a == "--parse") parse = value() != "off";
+    else throw Error(a, "unknown option (--pairs, --methods, --stride, --core-rings, --parse, --media, --keep)");
   }
   const std::vector<Clip> clips = {{"d10", "clip_lp_d10_woman_selfie_talking.mp4"},
                                    {"vr_4", "clip_vr_4_woman_bluebg_talking.mp4"},
                                    {"grid", "clip_grid_swiz3n_man_bluebg_talking_lowres.mpg"},
-                                   {"d18", "clip_lp_d18_man_greybg_expressions.mp4"}};
+                                   {"d18", "clip_lp_d18_man_greybg_expressions.mp4"},
+                                   {"lwbsza", "clip_grid_lwbsza_olderwoman_bluebg_talking_lowres.mpg"},
+                                   {"d13", "clip_lp_d13_man_glasses_phone_talking.mp4"}};
   std::vector<std::pair<size_t, size_t>> pairs;
   for (size_t s = 0; s < clips.size(); ++s)
     for (size_t t = 0; t < clips.size(); ++t)
@@ -137,6 +147,7 @@ int main(int argc, char** argv) try {
       o.quiet = true;
       o.method = parse_blend_method(m);
       o.core_rings = core_rings;
+      o.parse = parse;
       o.flicker = true;  // replay's own figure beside eval's
       const std::string out = (dir / (clips[p.first].name + "_" + clips[p.second].name + "_" + m + ".mp4")).string();
       const ReplayResult rr = replay(source, target, out, o, model);
@@ -155,7 +166,7 @@ int main(int argc, char** argv) try {
                           {"value", seconds(t0)},
                           {"unit", "s"},
                           {"pair", name(p)},
-                          {"method", m}, {"core_rings", core_rings},
+                          {"method", m}, {"core_rings", core_rings}, {"parse", parse},
                           {"frames", rr.frames},
                           {"replay_seconds", replay_s},
                           {"eval_seconds", seconds(te)},
@@ -171,7 +182,11 @@ int main(int argc, char** argv) try {
                           {"worst_frames",
                            {{"artefacts", r.artefacts_worst_frame}, {"uncovered", r.uncovered_worst_frame},
                             {"seam", r.seam_worst_frame}, {"background", r.psnr_background_worst_frame},
-                            {"flicker", r.flicker_worst_frame}, {"identity", r.identity_worst_frame}}},
+                            {"flicker", r.flicker_worst_frame}, {"identity", r.identity_worst_frame},
+                            {"source_foreign", rr.metrics.count("source_foreign_worst_frame")
+                                                   ? rr.metrics.at("source_foreign_worst_frame") : -1.0},
+                            {"target_occluder", rr.metrics.count("target_occluder_worst_frame")
+                                                    ? rr.metrics.at("target_occluder_worst_frame") : -1.0}}},
                           {"replay_metrics", rr.metrics}};
       if (p.first == p.second) j["psnr_face_vs_target"] = q.at("psnr_face_vs_target");
       std::printf("%s\n", j.dump().c_str());

@@ -6,6 +6,7 @@
 #include <map>
 #include <mutex>
 
+#include "pipeline/quality/quality.h"
 #include "pipeline/replay/stages.h"
 #include "pipeline/replay/two_threads.h"
 
@@ -89,10 +90,13 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   in.aligned_source = a.image;
   in.target = fp.target;
   in.valid = valid_source(a, kValidMargin);
+  cv::Mat foreign;
   if (source_parse.valid) {  // the source's hair, occluders and background never enter the target
-    const cv::Mat foreign = part_mask(source_parse, is_foreign) & in.valid;
-    r.source_foreign = cv::countNonZero(foreign);
-    in.valid.setTo(0, foreign);
+    foreign = part_mask(source_parse, is_foreign);
+    if (options_.parse) {
+      r.source_foreign = cv::countNonZero(foreign & in.valid);
+      in.valid.setTo(0, foreign);
+    }
   }
   in.vertex_membrane = membranes_.frames[k].r;
   BlendOptions bo;  // the feather grows with the face: a residual step is spread, not shown
@@ -103,7 +107,15 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   r.uncovered = cv::countNonZero(b.region & (a.coverage == 0));
   if (parse_) {  // the target's glasses, hands and hair stay in front of the new face, whole
     target_parse = parse_target(*parse_, topology_, fp.target, a, target_.track.frames[static_cast<size_t>(p.target)].landmarks.pt);
-    if (target_parse.valid) r.target_front = overlay_target_front(b.image, fp.target, b.region, target_parse);
+    if (target_parse.valid && options_.parse)
+      r.target_front = overlay_target_front(b.image, fp.target, b.region, target_parse);
+  }
+  if (!foreign.empty()) r.foreign_composited = cv::countNonZero(foreign & b.region);
+  if (target_parse.valid) {
+    const OccluderKept kept = occluder_kept(b.image, fp.target, rim_labels(target_parse, fp.target), b.region);
+    r.occluder_pixels = kept.pixels;
+    r.occluder_kept = kept.kept;
+    r.occluder_worst_side = kept.worst_side;
   }
   r.out = b.image;
   r.region = b.region;

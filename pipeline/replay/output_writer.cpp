@@ -2,6 +2,7 @@
 // repeated target frames, measured, encoded.
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 
 #include <opencv2/imgproc.hpp>
@@ -86,6 +87,7 @@ bool OutputWriter::hold(size_t k, Composite& c) {
     uncovered_ += c.uncovered;
     source_foreign_ += c.source_foreign;
     target_front_ += c.target_front;
+    add_figures(k, c);
   }
   if (!tracked_[k]) {
     held_target_.release();
@@ -97,6 +99,26 @@ bool OutputWriter::hold(size_t k, Composite& c) {
     held_region_ = c.region;
   }
   return hold;
+}
+
+// A target occluder smaller than this (pixels) is not judged: a few
+// glasses-like pixels of a face without glasses.
+constexpr int64_t kOccluderMinPixels = 50;
+
+void OutputWriter::add_figures(size_t k, const Composite& c) {
+  foreign_composited_ += c.foreign_composited;
+  if (c.foreign_composited > foreign_worst_) {
+    foreign_worst_ = c.foreign_composited;
+    foreign_worst_frame_ = static_cast<int64_t>(k);
+  }
+  if (c.occluder_pixels >= kOccluderMinPixels && std::isfinite(c.occluder_kept)) {
+    occluder_kept_sum_ += c.occluder_kept;
+    ++occluder_frames_;
+    if (c.occluder_worst_side < occluder_worst_side_ || occluder_worst_frame_ < 0) {
+      occluder_worst_side_ = c.occluder_worst_side;
+      occluder_worst_frame_ = static_cast<int64_t>(k);
+    }
+  }
 }
 
 void OutputWriter::write(size_t k, Composite& c) {
@@ -148,10 +170,20 @@ void OutputWriter::finish(ReplayResult& result) {
   if (options_.method != BlendMethod::Classic) {
     result.metrics["uncovered_composited"] = static_cast<double>(uncovered_);
     result.metrics["held_frames"] = static_cast<double>(held_);
+    const double n = std::max<double>(1, static_cast<double>(pairs_.pairs.size()));
     if (options_.parse) {  // per written frame: what the parse kept out of, and in front of, the new face
-      const double n = std::max<double>(1, static_cast<double>(pairs_.pairs.size()));
       result.metrics["source_foreign_px"] = static_cast<double>(source_foreign_) / n;
       result.metrics["target_front_px"] = static_cast<double>(target_front_) / n;
+    }
+    if (options_.parse || options_.flicker) {  // the fault figures (the clips were parsed)
+      result.metrics["source_foreign_composited_px"] = static_cast<double>(foreign_composited_) / n;
+      result.metrics["source_foreign_worst_frame"] = static_cast<double>(foreign_worst_frame_);
+      if (occluder_frames_) {
+        result.metrics["target_occluder_kept"] = occluder_kept_sum_ / static_cast<double>(occluder_frames_);
+        result.metrics["target_occluder_worst_side"] = occluder_worst_side_;
+        result.metrics["target_occluder_worst_frame"] = static_cast<double>(occluder_worst_frame_);
+        result.metrics["target_occluder_frames"] = static_cast<double>(occluder_frames_);
+      }
     }
   }
 }

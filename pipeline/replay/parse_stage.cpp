@@ -96,6 +96,16 @@ cv::Mat line_weight(const cv::Mat& bgr) {
 
 }  // namespace
 
+cv::Mat rim_labels(const FaceParse& parse, const cv::Mat& target) {
+  cv::Mat labels = parse.labels.clone();
+  const cv::Mat glasses = part_mask(parse, is_glasses);
+  const cv::Rect box = cv::boundingRect(glasses);
+  if (box.area() == 0) return labels;
+  const cv::Mat weak = glasses(box) & (line_weight(target(box)) < 128);
+  labels(box).setTo(static_cast<uint8_t>(FacePart::Skin), weak);
+  return labels;
+}
+
 int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const FaceParse& parse) {
   cv::Mat glasses = part_mask(parse, is_glasses) & region;
   cv::Mat area = part_mask(parse, is_front_area) & region;

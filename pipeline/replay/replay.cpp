@@ -46,13 +46,14 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
   const FaceRegion region = face_region(o, model, target, size);
 
   // Face parse: each clip's colours, hair, glasses, hands.
+  // Parsed for the composite (parse) or for its fault figures (flicker: the report's figures asked for).
   std::optional<ParseModels> parse;
-  if (o.parse && seam_method) parse = build_parse_models(source, target, model);
+  if ((o.parse || o.flicker) && seam_method) parse = build_parse_models(source, target, model);
   const ParseModels* parsed = parse ? &*parse : nullptr;
 
   // Align pass (Eq. 5): every pair aligned and sampled at the vertices.
   const PairAligner aligner(source, target, model, size);
-  const VertexSampler sampler(source, target, model, region, aligner, o.colour, parsed);
+  const VertexSampler sampler(source, target, model, region, aligner, o.colour, o.parse ? parsed : nullptr);
   VertexSamples samples = sample_vertices(sampler, pairs, clips.source, clips.target, sampled, o.keep_aligned_bytes,
                                           [&](double f) { stage("align", f); });
 

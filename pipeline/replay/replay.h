@@ -92,8 +92,13 @@ struct ReplayOptions {
   // features, the seam free to find where two takes of one person agree — a
   // multi-take montage).
   int core_rings = 1;
-  // The temporal flicker metric (an optical flow a frame pair, at half size):
-  // a report figure, not needed to make the result, so only when asked for
+  // The report's figures: the temporal flicker (an optical flow a frame pair,
+  // at half size) and the parse's fault figures (metrics
+  // source_foreign_composited_px: the source's hair, occluders and background
+  // inside the composited region, per frame; target_occluder_kept /
+  // _worst_side: the share of the target's rims and occluders the result
+  // kept, mean over frames and the worse side's minimum; each with its worst
+  // frame) — not needed to make the result, so only when asked for
   // (`replay --json` / `--compare`, tests, benches of quality).
   bool flicker = false;
   // A target frame that repeats the one before it (repeats_frame over the

@@ -27,6 +27,7 @@
 #include <cstdint>
 #include <functional>
 #include <future>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -143,6 +144,10 @@ bool is_foreign(FacePart p);
 bool stays_in_front(FacePart p);
 // CV_8U, 255 where the parse's label passes `which`.
 cv::Mat part_mask(const FaceParse& parse, bool (*which)(FacePart));
+// The parse's labels with its glasses reduced to their lines (the rims, the
+// lens edges: pixels more than half a thin line, as overlay_target_front
+// weighs them), the rest of the glasses label Skin: what a kept-rims figure counts.
+cv::Mat rim_labels(const FaceParse& parse, const cv::Mat& target);
 // The target's front parts inside `region` put back over `out` (a pixel
 // grown, edges softened over 3×3); returns their pixel count (before growing).
 int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const FaceParse& parse);
@@ -323,6 +328,13 @@ struct Composite {
   int64_t uncovered = 0;        // composited pixels the aligned source did not cover (must be 0)
   int64_t source_foreign = 0;   // pixels of the region the source's parse kept out (its hair, occluders, background)
   int64_t target_front = 0;     // pixels of the target's glasses, hands and hair put back over the new face
+  // Fault figures (when the clips were parsed): the source's hair, occluders
+  // and background inside the composited region; the target's rims and
+  // occluders kept (quality.h occluder_kept: share, worse side; NaN: none).
+  int64_t foreign_composited = 0;
+  int64_t occluder_pixels = 0;
+  double occluder_kept = std::numeric_limits<double>::quiet_NaN();
+  double occluder_worst_side = std::numeric_limits<double>::quiet_NaN();
   double align_s = 0, blend_s = 0;
 };
 
@@ -392,6 +404,12 @@ class OutputWriter {
   int psnr_n_ = 0;
   int64_t uncovered_ = 0;
   int64_t source_foreign_ = 0, target_front_ = 0;
+  // The fault figures over the written frames, and where each is worst.
+  int64_t foreign_composited_ = 0, foreign_worst_ = 0;
+  int64_t foreign_worst_frame_ = -1;
+  double occluder_kept_sum_ = 0, occluder_worst_side_ = 1;
+  int64_t occluder_frames_ = 0, occluder_worst_frame_ = -1;
+  void add_figures(size_t k, const Composite& c);
   // The last frame composited, for a target frame that repeats it.
   cv::Mat held_target_, held_out_, held_region_;
   int64_t held_ = 0;
