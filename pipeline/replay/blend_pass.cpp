@@ -93,6 +93,8 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   cv::Mat foreign;
   if (source_parse.valid) {  // the source's hair, occluders and background never enter the target
     foreign = part_mask(source_parse, is_foreign);
+    foreign.setTo(0, brow_guard(topology_, a, inter_ocular(target_.track.frames[static_cast<size_t>(p.target)]),
+                                foreign.size()));
     if (options_.parse) {
       r.source_foreign = cv::countNonZero(foreign & in.valid);
       in.valid.setTo(0, foreign);

@@ -1,6 +1,7 @@
 // Face parse stage (stages.h): each clip's parse model, made from a few of
 // its frames, and what the composite asks of a parse.
 #include <algorithm>
+#include <cmath>
 
 #include <opencv2/imgproc.hpp>
 
@@ -94,7 +95,44 @@ cv::Mat line_weight(const cv::Mat& bgr) {
   return weight;
 }
 
+// The components of `parts` that touch the region's outer band (within 2 px of its edge).
+cv::Mat reaching_in(const cv::Mat& parts, const cv::Mat& region) {
+  cv::Mat inner, labels;
+  cv::erode(region, inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
+  const int n = cv::connectedComponents(parts, labels, 8, CV_32S);
+  if (n <= 1) return parts;
+  std::vector<uint8_t> keep(static_cast<size_t>(n), 0);
+  for (int y = 0; y < parts.rows; ++y) {
+    const int32_t* l = labels.ptr<int32_t>(y);
+    const uint8_t* in = inner.ptr<uint8_t>(y);
+    for (int x = 0; x < parts.cols; ++x)
+      if (l[x] > 0 && !in[x]) keep[static_cast<size_t>(l[x])] = 1;
+  }
+  cv::Mat out = cv::Mat::zeros(parts.size(), CV_8U);
+  for (int y = 0; y < parts.rows; ++y) {
+    const int32_t* l = labels.ptr<int32_t>(y);
+    uint8_t* o = out.ptr<uint8_t>(y);
+    for (int x = 0; x < parts.cols; ++x) o[x] = keep[static_cast<size_t>(l[x])] ? 255 : 0;
+  }
+  return out;
+}
+
 }  // namespace
+
+cv::Mat brow_guard(const Topology& topology, const AlignedFrame& aligned, double iod_px, cv::Size size) {
+  cv::Mat guard = cv::Mat::zeros(size, CV_8U);
+  const int thickness = std::max(3, static_cast<int>(std::lround(0.2 * iod_px)));
+  const float lift = static_cast<float>(0.05 * iod_px);
+  for (int first : {17, 22}) {
+    std::vector<cv::Point> line;
+    for (int l = first; l < first + 5; ++l) {
+      const auto v = static_cast<Eigen::Index>(topology.landmarks[static_cast<size_t>(l)]);
+      line.emplace_back(cvRound(aligned.target_xy(0, v)), cvRound(aligned.target_xy(1, v) - lift));
+    }
+    cv::polylines(guard, line, false, cv::Scalar(255), thickness, cv::LINE_8);
+  }
+  return guard;
+}
 
 cv::Mat rim_labels(const FaceParse& parse, const cv::Mat& target) {
   cv::Mat labels = parse.labels.clone();
@@ -109,8 +147,11 @@ cv::Mat rim_labels(const FaceParse& parse, const cv::Mat& target) {
 int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const FaceParse& parse) {
   cv::Mat glasses = part_mask(parse, is_glasses) & region;
   cv::Mat area = part_mask(parse, is_front_area) & region;
-  // A hand or a strand over the face is an area: specks of it are the parse's noise.
+  // A hand or a strand over the face is an area reaching in from outside the
+  // region: specks of it, and islands inside the face (a dark patch of a
+  // brow read as hair), are the parse's noise.
   cv::morphologyEx(area, area, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
+  area = reaching_in(area, region);
   const int64_t n = cv::countNonZero(glasses) + cv::countNonZero(area);
   if (n == 0) return 0;
   cv::Rect box = cv::boundingRect(glasses | area);

@@ -144,6 +144,11 @@ bool is_foreign(FacePart p);
 bool stays_in_front(FacePart p);
 // CV_8U, 255 where the parse's label passes `which`.
 cv::Mat part_mask(const FaceParse& parse, bool (*which)(FacePart));
+// Where the source's brows lie in the target frame (its brow landmarks'
+// vertices, lifted 0.05 IOD, drawn 0.2 IOD thick): a dark brow's upper edge
+// can read as hair, and taking it out would let the target's brow show
+// through (a ghost brow); the seam already keeps the brows' vertices the source's.
+cv::Mat brow_guard(const Topology& topology, const AlignedFrame& aligned, double iod_px, cv::Size size);
 // The parse's labels with its glasses reduced to their lines (the rims, the
 // lens edges: pixels more than half a thin line, as overlay_target_front
 // weighs them), the rest of the glasses label Skin: what a kept-rims figure counts.
