@@ -92,7 +92,7 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   in.valid = valid_source(a, kValidMargin);
   cv::Mat foreign;
   if (source_parse.valid) {  // the source's hair, occluders and background never enter the target
-    foreign = part_mask(source_parse, is_foreign);
+    foreign = foreign_mask(source_parse, eye_line(topology_, a.target_xy));
     foreign.setTo(0, brow_guard(topology_, a, inter_ocular(target_.track.frames[static_cast<size_t>(p.target)]),
                                 foreign.size()));
     if (options_.parse) {

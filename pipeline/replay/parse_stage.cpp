@@ -36,8 +36,36 @@ ParseModel clip_parse_model(const TrackedClip& clip, const FaceModel& model) {
 
 }  // namespace
 
-bool is_foreign(FacePart p) {
-  return p == FacePart::Hair || p == FacePart::Occluder || p == FacePart::Background;
+EyeLine eye_line(const Topology& topology, const Eigen::Matrix2Xf& xy) {
+  auto centre = [&](int first) {
+    cv::Point2f c(0, 0);
+    for (int l = first; l < first + 6; ++l) {
+      const auto v = static_cast<Eigen::Index>(topology.landmarks[static_cast<size_t>(l)]);
+      c += cv::Point2f(xy(0, v), xy(1, v)) * (1.0f / 6.0f);
+    }
+    return c;
+  };
+  EyeLine e;
+  const cv::Point2f r = centre(36), l = centre(42);
+  e.point = (r + l) * 0.5f;
+  const cv::Point2f across = l - r;
+  const float n = std::max(1e-3f, std::hypot(across.x, across.y));
+  e.up = cv::Point2f(across.y, -across.x) * (1.0f / n);  // image y grows down: up is the across vector turned left
+  if (e.up.y > 0) e.up = -e.up;
+  return e;
+}
+
+cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes) {
+  cv::Mat hair = part_mask(parse, [](FacePart p) { return p == FacePart::Hair; });
+  cv::Mat out = part_mask(parse, [](FacePart p) { return p == FacePart::Occluder; });
+  const cv::Rect box = cv::boundingRect(hair);
+  for (int y = box.y; y < box.y + box.height; ++y) {
+    const uint8_t* h = hair.ptr<uint8_t>(y);
+    uint8_t* o = out.ptr<uint8_t>(y);
+    for (int x = box.x; x < box.x + box.width; ++x)
+      if (h[x] && eyes.above(cv::Point2f(static_cast<float>(x), static_cast<float>(y)))) o[x] = 255;
+  }
+  return out;
 }
 
 bool stays_in_front(FacePart p) {

@@ -138,8 +138,18 @@ FaceParse parse_aligned_source(const ParseModels& models, const Topology& topolo
 // The target frame parsed with the target's model.
 FaceParse parse_target(const ParseModels& models, const Topology& topology, const cv::Mat& frame,
                        const AlignedFrame& aligned, const std::array<cv::Point2f, 68>& landmarks);
-// What of the source never enters the target: its hair, what covers its face, its background.
-bool is_foreign(FacePart p);
+// What of the source may not enter the target: its hair above its eyes
+// (where a fringe or a temple's hair lies; below them a "hair" label is
+// mostly the dark rim of the aligned face or a shadowed jaw the parse
+// misreads) and what covers its face.
+// The line through both eye centres (landmarks 36–41, 42–47 of the mesh) in a frame.
+struct EyeLine {
+  cv::Point2f point, up;  // a point on it; the unit normal towards the forehead
+  bool above(cv::Point2f p) const { return (p - point).dot(up) > 0; }
+};
+EyeLine eye_line(const Topology& topology, const Eigen::Matrix2Xf& xy);
+// CV_8U: the source's foreign pixels — occluders anywhere, hair above the eye line.
+cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes);
 // What of the target stays in front of the new face: its glasses, hands, hair over the face.
 bool stays_in_front(FacePart p);
 // CV_8U, 255 where the parse's label passes `which`.

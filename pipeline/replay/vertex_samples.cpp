@@ -144,11 +144,16 @@ void VertexSampler::add_foreign(FrameSamples& s, const AlignedFrame& a, const st
   if (!p.valid) return;
   std::vector<uint8_t> kept(s.occluded.size(), 0);
   for (int32_t v : guarded) kept[static_cast<size_t>(v)] = 1;
-  for (size_t v = 0; v < s.occluded.size(); ++v)
-    if (!kept[v] && a.visible[v] && is_foreign(static_cast<FacePart>(p.vertex_labels[v])) && region_.mask[v]) {
+  const EyeLine eyes = eye_line(model_.topology(), a.target_xy);
+  for (size_t v = 0; v < s.occluded.size(); ++v) {
+    const FacePart part = static_cast<FacePart>(p.vertex_labels[v]);
+    const cv::Point2f at(a.target_xy(0, static_cast<Eigen::Index>(v)), a.target_xy(1, static_cast<Eigen::Index>(v)));
+    const bool foreign = part == FacePart::Occluder || (part == FacePart::Hair && eyes.above(at));
+    if (!kept[v] && a.visible[v] && foreign && region_.mask[v]) {
       s.occluded[v] = 1;
       ++s.foreign;
     }
+  }
 }
 
 // --- the align pass ----------------------------------------------------------
