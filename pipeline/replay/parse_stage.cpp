@@ -14,7 +14,7 @@ namespace {
 
 constexpr int kModelFrames = 8;  // frames a clip's parse model is made from, spread over its tracked ones
 
-ParseModel clip_parse_model(const TrackedClip& clip, const FaceModel& model) {
+ParseModel clip_parse_model(const TrackedClip& clip, const FaceModel& model, const ParseOptions& options) {
   const Track& track = clip.track;
   std::vector<size_t> tracked;
   for (size_t t = 0; t < track.frames.size(); ++t)
@@ -31,7 +31,7 @@ ParseModel clip_parse_model(const TrackedClip& clip, const FaceModel& model) {
     in.landmarks = track.frames[t].landmarks.pt;
     faces.push_back(std::move(in));
   }
-  return build_parse_model(faces, &model.topology());
+  return build_parse_model(faces, &model.topology(), options);
 }
 
 }  // namespace
@@ -74,8 +74,9 @@ bool stays_in_front(FacePart p) {
 
 ParseModels build_parse_models(const TrackedClip& source, const TrackedClip& target, const FaceModel& model) {
   ParseModels m;
-  on_two_threads([&] { m.source = clip_parse_model(source, model); },
-                 [&] { m.target = clip_parse_model(target, model); }, [] {});
+  m.source_options.pixels_per_iod = 32;  // hair and hands are areas: a quarter of the cost
+  on_two_threads([&] { m.source = clip_parse_model(source, model, m.source_options); },
+                 [&] { m.target = clip_parse_model(target, model, m.target_options); }, [] {});
   return m;
 }
 
@@ -84,7 +85,7 @@ FaceParse parse_aligned_source(const ParseModels& models, const Topology& topolo
   in.image = aligned.image;  // the source's own colours (before the gain): its model's
   in.xy = aligned.target_xy;
   in.visible = aligned.visible;
-  return parse_face(models.source, &topology, in);
+  return parse_face(models.source, &topology, in, models.source_options);
 }
 
 FaceParse parse_target(const ParseModels& models, const Topology& topology, const cv::Mat& frame,
@@ -94,7 +95,7 @@ FaceParse parse_target(const ParseModels& models, const Topology& topology, cons
   in.xy = aligned.target_xy;
   in.visible = aligned.visible;
   in.landmarks = landmarks;
-  return parse_face(models.target, &topology, in);
+  return parse_face(models.target, &topology, in, models.target_options);
 }
 
 cv::Mat part_mask(const FaceParse& parse, bool (*which)(FacePart)) {

@@ -129,6 +129,9 @@ FaceRegion face_region(const ReplayOptions& options, const FaceModel& model, con
 
 struct ParseModels {
   ParseModel source, target;
+  // The source's at 32 px an eye distance (its hair and occluders are areas),
+  // the target's at 64 (its glasses rims are a few pixels wide).
+  ParseOptions source_options, target_options;
 };
 // Both clips' models, on two threads (each decodes its clip up to its last pick).
 ParseModels build_parse_models(const TrackedClip& source, const TrackedClip& target, const FaceModel& model);
