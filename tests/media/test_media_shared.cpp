@@ -42,12 +42,16 @@ TEST_CASE("shared clips: probe agrees with ffprobe and the reader decodes every 
     CHECK(info.height == std::stoi(ffprobe_entry(f, "v:0", "stream=height")));
     CHECK(info.fps == Approx(ratio(ffprobe_entry(f, "v:0", "stream=r_frame_rate"))).epsilon(1e-4));
     CHECK(info.codec == ffprobe_entry(f, "v:0", "stream=codec_name"));
-    REQUIRE(info.audio);
-    CHECK(info.audio->codec == ffprobe_entry(f, "a:0", "stream=codec_name"));
-    CHECK(info.audio->sample_rate == std::stoi(ffprobe_entry(f, "a:0", "stream=sample_rate")));
-    CHECK(info.audio->channels == std::stoi(ffprobe_entry(f, "a:0", "stream=channels")));
-    // Within one audio frame (1152 samples of MP2, 1024 of AAC).
-    CHECK(info.audio->duration_s == Approx(std::stod(ffprobe_entry(f, "a:0", "stream=duration"))).margin(0.03));
+    // Some clips have no sound (d13): probe must say so, as ffprobe does.
+    const std::string audio_codec = ffprobe_entry(f, "a:0", "stream=codec_name");
+    REQUIRE(info.audio.has_value() == !audio_codec.empty());
+    if (info.audio) {
+      CHECK(info.audio->codec == audio_codec);
+      CHECK(info.audio->sample_rate == std::stoi(ffprobe_entry(f, "a:0", "stream=sample_rate")));
+      CHECK(info.audio->channels == std::stoi(ffprobe_entry(f, "a:0", "stream=channels")));
+      // Within one audio frame (1152 samples of MP2, 1024 of AAC).
+      CHECK(info.audio->duration_s == Approx(std::stod(ffprobe_entry(f, "a:0", "stream=duration"))).margin(0.03));
+    }
 
     VideoReader rd(f);
     Frame fr;
