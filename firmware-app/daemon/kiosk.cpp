@@ -49,6 +49,10 @@ std::string face_hint(const Landmarks68* face, int width) {
   return "ok";
 }
 
+bool kiosk_stream_path(const std::string& path) {
+  return path == "/kiosk/preview.mjpg" || path == "/kiosk/composite.mjpg";
+}
+
 // ---------------------------------------------------------------- trigger
 
 KioskTrigger::KioskTrigger(std::unique_ptr<Trigger> inner) : inner_(std::move(inner)) {}
@@ -100,7 +104,7 @@ namespace {
 constexpr int64_t kWatchUs = 5'000'000;      // a /kiosk request this recent: someone watches
 constexpr int64_t kDetectEveryUs = 200'000;  // idle face finding, ≤ 5 a second
 constexpr int64_t kRetryUs = 2'000'000;      // a failed camera is tried again
-constexpr int kMaxStreams = 2;
+constexpr int kMaxStreams = 8;  // camera and composite streams together (each holds a server worker)
 constexpr int64_t kRecordingFrameUs = 50'000;  // recording: ≤ 20 preview frames a second
 constexpr uint64_t kLowDiskBytes = 200ull * 1024 * 1024;
 constexpr int64_t kIdleLostResetFrames = 60;      // idle: 2 s without a face, the tracker starts afresh
@@ -190,6 +194,7 @@ struct Kiosk::Impl {
   nlohmann::json report;
   std::atomic<int64_t> last_viewer_us{0};
   std::atomic<int> streams{0};
+  std::atomic<int> all_streams{0};  // camera + composite (kMaxStreams)
   int64_t last_offer_us = 0;  // the recording thread's own
   int64_t recorded_frames = 0;
   // The composite preview (kiosk.h).
@@ -521,12 +526,13 @@ struct Kiosk::Impl {
       res.set_content("no composite preview (no face model)\n", "text/plain");
       return;
     }
-    if (++open > kMaxStreams) {
-      --open;
+    if (++all_streams > kMaxStreams) {
+      --all_streams;
       res.status = 503;
       res.set_content("too many preview streams\n", "text/plain");
       return;
     }
+    ++open;
     auto sent = std::make_shared<int64_t>(0);
     res.set_header("Cache-Control", "no-store");
     res.set_chunked_content_provider(
@@ -553,7 +559,10 @@ struct Kiosk::Impl {
           part += "\r\n";
           return sink.write(part.data(), part.size());
         },
-        [&open](bool) { --open; });
+        [this, &open](bool) {
+          --open;
+          --all_streams;
+        });
   }
 
   bool post_allowed(const httplib::Request& req, httplib::Response& res) {

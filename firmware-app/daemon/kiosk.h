@@ -9,10 +9,11 @@
 //                                 camera_error}, targets: [{index, name, active}], disk: {free_bytes, low},
 //                                 report: {take, result, quality, face_fraction} of the last done take | null}
 //     GET  /kiosk/preview.mjpg    multipart/x-mixed-replace JPEG stream (boundary "fbframe"), the
-//                                 tracked face drawn on it; ≤ 2 at once (more: 503)
+//                                 tracked face drawn on it; ≤ 8 streams at once, this and the
+//                                 composite's together (more: 503)
 //     GET  /kiosk/preview.jpg     the latest preview frame (503 before the first)
 //     GET  /kiosk/composite.mjpg  the live composite preview (composite_preview.h) as the same kind of
-//                                 stream: the camera's face in the active target; ≤ 2 at once (more: 503);
+//                                 stream: the camera's face in the active target; within the 8 (more: 503);
 //                                 503 when the kiosk has no model (a test's kiosk)
 //     GET  /kiosk/composite.jpg   its latest frame (503 before the first)
 //     GET  /kiosk/thumb/<i>.jpg   thumbnail of targets.folders[i] (its first frame, 160 px wide)
@@ -21,7 +22,9 @@
 //     POST /kiosk/target?i=<i>    makes targets.folders[i] the active target for the next take (200)
 //   POSTs must carry the header "X-Facebooth: 1" (else 403): a page on
 //   another origin cannot send it without a CORS preflight, which is never
-//   answered, so a web page elsewhere cannot press the button.
+//   answered, so a web page elsewhere cannot press the button. Before any
+//   route, StatusServer refuses other Hosts (DNS rebinding), Origins and
+//   cross-site fetches (status_server.h refuse_foreign_request).
 // - The preview runs only while someone watches (a /kiosk request in the
 //   last 5 s): then, while the daemon is idle, the kiosk's thread owns the
 //   camera (start/next/stop; camera.h) and finds the face (HOG on the frame
@@ -81,6 +84,9 @@ struct Response;
 }  // namespace httplib
 
 namespace facebooth::daemon {
+
+// The routes that stream (a reply without an end while watched).
+bool kiosk_stream_path(const std::string& path);
 
 // Face hint for the preview from 68 landmarks in a frame `width` wide (see above).
 std::string face_hint(const Landmarks68* face, int width);

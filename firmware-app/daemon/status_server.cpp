@@ -9,10 +9,12 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <chrono>
 #include <cstring>
 
+#include "firmware-app/daemon/http_listener.h"
 #include "firmware-app/daemon/kiosk.h"
 #include "pipeline/common/error.h"
 
@@ -68,65 +70,54 @@ HttpReply route_status_request(const std::string& method, const std::string& pat
   return r;
 }
 
+std::vector<std::string> served_host_names(int port) {
+  std::vector<std::string> names;
+  for (const char* host : {"127.0.0.1", "localhost", "[::1]"}) {
+    names.push_back(std::string(host) + ":" + std::to_string(port));
+    if (port == 80) names.emplace_back(host);  // a browser leaves the default port out
+  }
+  return names;
+}
+
 namespace {
 
-// What one connection may cost: httplib 0.11 bounds the request line and
-// each header line (8 KiB), not their number nor the time a slow client
-// takes, so the streams below bound both.
-constexpr size_t kMaxRequestBytes = 16 * 1024;            // request line + headers (+ any body) read
-constexpr auto kReadTime = std::chrono::seconds(2);       // to send the whole request
-constexpr auto kWriteTime = std::chrono::seconds(2);      // per write of the reply
-constexpr int kWorkers = 4;                               // connections served at once (a kiosk preview stream holds one)
-constexpr int kMaxWaiting = 16;                           // accepted beyond this: closed unanswered
+std::string trimmed_lower(const std::string& s) {
+  const size_t b = s.find_first_not_of(" \t");
+  if (b == std::string::npos) return {};
+  std::string t = s.substr(b, s.find_last_not_of(" \t") - b + 1);
+  for (char& c : t) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return t;
+}
 
-// A client's bytes as httplib::Stream, with the limits above.
-class LimitedSocketStream final : public httplib::Stream {
- public:
-  explicit LimitedSocketStream(int fd) : fd_(fd), read_deadline_(std::chrono::steady_clock::now() + kReadTime) {}
-  bool is_readable() const override { return wait(POLLIN, read_deadline_); }
-  bool is_writable() const override { return wait(POLLOUT, std::chrono::steady_clock::now() + kWriteTime); }
-  ssize_t read(char* ptr, size_t size) override {
-    if (read_ >= kMaxRequestBytes || !is_readable()) return -1;
-    ssize_t n;
-    do {
-      n = ::recv(fd_, ptr, std::min(size, kMaxRequestBytes - read_), 0);
-    } while (n < 0 && errno == EINTR);
-    if (n > 0) read_ += static_cast<size_t>(n);
-    return n;
-  }
-  ssize_t write(const char* ptr, size_t size) override {
-    if (!is_writable()) return -1;
-    ssize_t n;
-    do {
-      n = ::send(fd_, ptr, size, MSG_NOSIGNAL);
-    } while (n < 0 && errno == EINTR);
-    return n;
-  }
-  void get_remote_ip_and_port(std::string& ip, int& port) const override {
-    ip.clear();
-    port = 0;
-  }
-  void get_local_ip_and_port(std::string& ip, int& port) const override {
-    ip.clear();
-    port = 0;
-  }
-  socket_t socket() const override { return fd_; }
+HttpReply refusal(int status, std::string text) { return HttpReply{status, "text/plain", std::move(text), ""}; }
 
- private:
-  bool wait(short events, std::chrono::steady_clock::time_point deadline) const {
-    while (true) {
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
-      if (left.count() <= 0) return false;
-      pollfd p{fd_, events, 0};
-      const int r = ::poll(&p, 1, static_cast<int>(left.count()));
-      if (r < 0 && errno == EINTR) continue;
-      return r > 0 && (p.revents & (events | POLLHUP)) != 0;
-    }
+}  // namespace
+
+std::optional<HttpReply> refuse_foreign_request(const RequestOrigin& r, const std::vector<std::string>& names) {
+  const auto ours = [&](const std::string& name) { return std::find(names.begin(), names.end(), name) != names.end(); };
+  if (r.host.size() > 1) return refusal(400, "more than one Host header\n");
+  if (r.host.empty()) {
+    if (r.version != "HTTP/1.0") return refusal(400, "no Host header\n");
+  } else if (!ours(trimmed_lower(r.host.front()))) {
+    std::string list;
+    for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
+    return refusal(421, "this booth answers only to " + list + "\n");
   }
-  int fd_;
-  std::chrono::steady_clock::time_point read_deadline_;
-  size_t read_ = 0;
-};
+  if (r.origin.size() > 1) return refusal(403, "more than one Origin header\n");
+  if (!r.origin.empty()) {
+    const std::string o = trimmed_lower(r.origin.front());
+    if (o.rfind("http://", 0) != 0 || !ours(o.substr(7))) return refusal(403, "requests from other web pages are refused\n");
+  }
+  for (const std::string& site : r.fetch_site) {
+    const std::string v = trimmed_lower(site);
+    if (v != "same-origin" && v != "none") return refusal(403, "requests from other web pages are refused\n");
+  }
+  return std::nullopt;
+}
+
+namespace {
+
+constexpr size_t kMaxRequestBytes = 16 * 1024;  // request line + headers (+ any body) read: HttpLimits' default
 
 // A request held in memory (http_response), with the same byte limit.
 class MemoryStream final : public httplib::Stream {
@@ -161,52 +152,35 @@ class MemoryStream final : public httplib::Stream {
   size_t pos_ = 0;
 };
 
-// httplib's thread pool, counting the connections accepted and not yet
-// started, so that a flood of them is closed instead of queued (each holds a
-// file descriptor the booth needs for its camera and files).
-class CountingPool final : public httplib::TaskQueue {
- public:
-  explicit CountingPool(std::atomic<int>& waiting) : pool_(kWorkers), waiting_(waiting) {}
-  void enqueue(std::function<void()> fn) override {
-    ++waiting_;
-    pool_.enqueue(std::move(fn));
-  }
-  void shutdown() override { pool_.shutdown(); }
-
- private:
-  httplib::ThreadPool pool_;
-  std::atomic<int>& waiting_;
-};
-
 }  // namespace
 
-// httplib::Server set up for the routes and the socket mode (status_server.h).
-// Both ways in go through httplib's own request parser and response writer
-// (process_request): a connection (process_and_close_socket, overridden for
-// the limits above) and a request in memory (handle()).
+// httplib::Server set up for the routes (status_server.h), never listening
+// itself: HttpListener (http_listener.h) owns the socket and hands each
+// admitted connection to serve(); http_response hands it a request in
+// memory. Both go through httplib's own request parser and response writer
+// (process_request).
 class StatusHttp : public httplib::Server {
  public:
   StatusHttp(std::function<std::string()> body, bool unix_socket, Kiosk* kiosk = nullptr)
-      : body_(std::move(body)), kiosk_(kiosk) {
-    new_task_queue = [this] { return new CountingPool(waiting_); };
+      : body_(std::move(body)), kiosk_(kiosk), check_origin_(!unix_socket) {
     set_payload_max_length(4096);
     set_default_headers({{"Cache-Control", "no-store"}});
-    // Runs on the listening socket before bind(2) (httplib calls it in
-    // between). Unix: the socket inode's mode becomes the file's (less the
-    // umask), so the file never exists with more than 0660. TCP:
-    // SO_REUSEADDR only — httplib's default also sets SO_REUSEPORT, which
-    // would let another process of our user bind the port and take our clients.
-    set_socket_options([unix_socket](socket_t fd) {
-      if (unix_socket) {
-        ::fchmod(fd, kSocketMode);
-      } else {
-        const int one = 1;
-        ::setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
-      }
-    });
     // Every request the library could parse goes to route_status_request; no
     // body is read, nothing is served from files.
     set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+      if (check_origin_) {  // before anything is done (status_server.h)
+        const auto values = [&](const char* name) {
+          std::vector<std::string> v;
+          for (size_t i = 0; i < req.get_header_value_count(name); ++i) v.push_back(req.get_header_value(name, i));
+          return v;
+        };
+        const RequestOrigin from{req.version, values("Host"), values("Origin"), values("Sec-Fetch-Site")};
+        if (const auto no = refuse_foreign_request(from, names_)) {
+          res.status = no->status;
+          res.set_content(no->body, no->content_type.c_str());
+          return HandlerResponse::Handled;
+        }
+      }
       try {
         if (kiosk_ && kiosk_->handle(req, res)) return HandlerResponse::Handled;
       } catch (const std::exception&) {
@@ -233,6 +207,9 @@ class StatusHttp : public httplib::Server {
     });
   }
 
+  // The names the TCP listener answers to (served_host_names), set once bound.
+  void set_port(int port) { names_ = served_host_names(port); }
+
   std::string handle(const std::string& request) {
     MemoryStream s(request);
     bool closed = false;
@@ -240,79 +217,56 @@ class StatusHttp : public httplib::Server {
     return s.out;
   }
 
- private:
   // One request a connection (Connection: close): no keep-alive, no pipelining.
-  bool process_and_close_socket(socket_t sock) override {
-    if (--waiting_ >= kMaxWaiting) {  // a flood: no answer, no waiting
-      ::close(sock);
-      return true;
-    }
-    LimitedSocketStream s(sock);
+  void serve(HttpConnection& c) {
     bool closed = false;
-    process_request(s, true, closed, nullptr);
-    // Closing with unread bytes (a body, a pipelined request) would reset
-    // the connection and could destroy the reply before the client reads it:
-    // end our side, then drain theirs briefly (each wait ≤ 100 ms, ≤ 64 KiB).
-    ::shutdown(sock, SHUT_WR);
-    char sink[4096];
-    for (int i = 0; i < 16; ++i) {
-      pollfd p{sock, POLLIN, 0};
-      if (::poll(&p, 1, 100) <= 0 || ::recv(sock, sink, sizeof sink, MSG_DONTWAIT) <= 0) break;
-    }
-    ::close(sock);
-    return true;
+    process_request(c, true, closed, [&c](httplib::Request& req) {
+      if (kiosk_stream_path(req.path)) c.unlimited_reply();
+    });
   }
 
+  // httplib ends its content providers (the preview streams) once its
+  // listening socket is gone: that socket is the listener's, and stop() ends them.
+  void serving(int fd) { svr_sock_ = fd; }
+  void stop_serving() { svr_sock_ = INVALID_SOCKET; }
+
+ private:
   std::function<std::string()> body_;
   Kiosk* kiosk_;
-  std::atomic<int> waiting_{0};
+  bool check_origin_;
+  std::vector<std::string> names_;
 };
 
-std::string http_response(const std::string& request, const std::function<std::string()>& body) {
+std::string http_response(const std::string& request, const std::function<std::string()>& body, int port) {
   if (request.empty()) return {};
   try {
-    return StatusHttp(body, false).handle(request);
+    StatusHttp server(body, false);
+    server.set_port(port);
+    return server.handle(request);
   } catch (const std::exception&) {
     return "HTTP/1.1 500 Internal Server Error\r\nContent-Length: 0\r\nConnection: close\r\n\r\n";
   }
 }
 
-StatusServer::StatusServer(const StatusEndpoint& endpoint, std::function<std::string()> body, Kiosk* kiosk)
+StatusServer::StatusServer(const StatusEndpoint& endpoint, std::function<std::string()> body, Kiosk* kiosk,
+                           const HttpLimits& limits)
     : endpoint_(endpoint), body_(std::move(body)) {
   if (endpoint_.kind == StatusEndpoint::Kind::None) return;
   const std::string subject = "status " + describe(endpoint_);
   const bool unix_socket = endpoint_.kind == StatusEndpoint::Kind::Unix;
-  if (unix_socket) clear_socket_path(endpoint_.path, subject);
-  server_ = std::make_unique<StatusHttp>(body_, unix_socket, kiosk);
-  StatusHttp& s = *server_;
-
-  errno = 0;
+  int fd = -1;
   if (unix_socket) {
-    s.set_address_family(AF_UNIX);
-    if (!s.bind_to_port(endpoint_.path, 1)) {  // AF_UNIX: the port is not used
-      throw Error(subject, std::string("cannot bind (") + (errno ? std::strerror(errno) : "unknown error") + ")");
-    }
+    clear_socket_path(endpoint_.path, subject);
+    fd = listen_unix(endpoint_.path, kSocketMode, subject);
     bound_unix_ = true;
-    // Widen only: the umask may have taken group write away (UMask=0027).
-    if (::chmod(endpoint_.path.c_str(), kSocketMode) != 0) {
-      const std::string m = std::strerror(errno);
-      ::unlink(endpoint_.path.c_str());
-      throw Error(subject, "cannot set mode 0660 (" + m + ")");
-    }
   } else {
-    s.set_address_family(AF_INET);
-    const bool ok = endpoint_.port == 0 ? (port_ = s.bind_to_any_port("127.0.0.1")) > 0
-                                        : s.bind_to_port("127.0.0.1", endpoint_.port);
-    if (!ok) throw Error(subject, std::string("cannot bind (") + (errno ? std::strerror(errno) : "unknown error") + ")");
-    if (endpoint_.port != 0) port_ = endpoint_.port;
+    fd = listen_tcp("127.0.0.1", endpoint_.port, subject);
+    port_ = bound_port(fd);
   }
-  thread_ = std::thread([this] {
-    server_->listen_after_bind();
-    finished_ = true;
-  });
-  // httplib's stop() only takes effect once the loop runs: wait for it, so
-  // that stop() right after construction cannot miss.
-  while (!server_->is_running() && !finished_) std::this_thread::sleep_for(std::chrono::microseconds(200));
+  server_ = std::make_unique<StatusHttp>(body_, unix_socket, kiosk);
+  if (!unix_socket) server_->set_port(port_);
+  server_->serving(fd);
+  listener_ = std::make_unique<HttpListener>(fd, limits, [this](HttpConnection& c) { server_->serve(c); });
 }
 
 StatusServer::~StatusServer() {
@@ -321,9 +275,9 @@ StatusServer::~StatusServer() {
 }
 
 void StatusServer::stop() {
-  if (!thread_.joinable()) return;
-  server_->stop();
-  thread_.join();
+  if (!listener_) return;
+  server_->stop_serving();
+  listener_->stop();
 }
 
 }  // namespace facebooth::daemon

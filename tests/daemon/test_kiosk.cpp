@@ -10,13 +10,18 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <condition_variable>
 #include <filesystem>
 #include <mutex>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -159,9 +164,12 @@ TEST_CASE("kiosk routes: page and state and preview and thumbnails and press and
   tcp.kind = StatusEndpoint::Kind::Tcp;
   tcp.port = 0;
   StatusServer server(tcp, [] { return std::string("{\"state\":\"idle\"}"); }, &kiosk);
-  const auto get = [&](const std::string& path) { return test::http_get_tcp(server.port(), "GET " + path + " HTTP/1.1\r\n\r\n"); };
+  const std::string host = "Host: 127.0.0.1:" + std::to_string(server.port()) + "\r\n";
+  const auto get = [&](const std::string& path) {
+    return test::http_get_tcp(server.port(), "GET " + path + " HTTP/1.1\r\n" + host + "\r\n");
+  };
   const auto post = [&](const std::string& path, bool header) {
-    return test::http_get_tcp(server.port(), "POST " + path + " HTTP/1.1\r\nContent-Length: 0\r\n" +
+    return test::http_get_tcp(server.port(), "POST " + path + " HTTP/1.1\r\n" + host + "Content-Length: 0\r\n" +
                                                  (header ? "X-Facebooth: 1\r\n" : "") + "\r\n");
   };
 
@@ -209,7 +217,7 @@ TEST_CASE("kiosk routes: page and state and preview and thumbnails and press and
 
   // The MJPEG stream: multipart parts, each a JPEG, at the camera's rate.
   {
-    const std::string stream = read_for(server.port(), "GET /kiosk/preview.mjpg HTTP/1.1\r\n\r\n", window);
+    const std::string stream = read_for(server.port(), "GET /kiosk/preview.mjpg HTTP/1.1\r\n" + host + "\r\n", window);
     CHECK(code_of(stream) == 200);
     CHECK(header_of(stream, "Content-Type") == "multipart/x-mixed-replace; boundary=fbframe");
     int parts = 0;
@@ -252,8 +260,170 @@ TEST_CASE("kiosk routes: page and state and preview and thumbnails and press and
   CHECK(code_of(video) == 200);
   CHECK(header_of(video, "Content-Type") == "video/mp4");
   CHECK(body_of(video).size() == std::filesystem::file_size(clips.target));
-  const std::string part = test::http_get_tcp(server.port(), "GET /kiosk/result.mp4 HTTP/1.1\r\nRange: bytes=0-99\r\n\r\n");
+  const std::string part = test::http_get_tcp(server.port(), "GET /kiosk/result.mp4 HTTP/1.1\r\n" + host + "Range: bytes=0-99\r\n\r\n");
   CHECK(code_of(part) == 206);
   CHECK(body_of(part).size() == 100);
+  server.stop();
+}
+
+TEST_CASE("kiosk: a rebound name or another web page presses nothing, reads nothing", "[daemon][kiosk][security]") {
+  const test::FixtureClips& clips = test::fixture_clips(320, 320, 90);
+  Config cfg;
+  cfg.targets = {clips.prepared};
+  cfg.active_target = clips.prepared;
+  cfg.output_dir = test::fresh_dir("kiosk-rebind-output");
+  cfg.state_dir = test::fresh_dir("kiosk-rebind-state");
+  auto camera = make_camera("file:" + clips.source + "?pace=real&loop=1");
+  KioskTrigger trigger(std::make_unique<QuietTrigger>());
+  LandmarkDetector detector(FACEBOOTH_DLIB_LANDMARKS);
+  const std::string last_result = clips.target;  // a visitor's result is there to be taken
+  Kiosk kiosk(cfg, *camera, trigger, detector, [] { return std::string("{\"state\":\"idle\"}"); },
+              [&] { return last_result; });
+  StatusEndpoint tcp;
+  tcp.kind = StatusEndpoint::Kind::Tcp;
+  tcp.port = 0;
+  StatusServer server(tcp, [] { return std::string("{\"state\":\"idle\"}"); }, &kiosk);
+  const std::string port = std::to_string(server.port());
+  const auto ask = [&](const std::string& method, const std::string& path, const std::string& headers) {
+    return test::http_get_tcp(server.port(), method + " " + path + " HTTP/1.1\r\n" + headers + "Content-Length: 0\r\n\r\n");
+  };
+  const std::string press_header = "X-Facebooth: 1\r\n";
+  // DNS rebinding: the attacker's name, resolved to 127.0.0.1, is the Host.
+  for (const std::string& host : {std::string("evil.example"), "evil.example:" + port, std::string("127.0.0.1")}) {
+    INFO(host);
+    const std::string h = "Host: " + host + "\r\n";
+    CHECK(code_of(ask("POST", "/kiosk/press", h + press_header)) == 421);
+    CHECK(code_of(ask("POST", "/kiosk/target?i=0", h + press_header)) == 421);
+    const std::string video = ask("GET", "/kiosk/result.mp4", h);
+    CHECK(code_of(video) == 421);
+    CHECK(body_of(video).find("ftyp") == std::string::npos);
+    CHECK(code_of(ask("GET", "/kiosk/state", h)) == 421);
+    CHECK(code_of(ask("GET", "/kiosk/preview.jpg", h)) == 421);
+    CHECK(code_of(ask("GET", "/status", h)) == 421);
+  }
+  // Another web page (right Host, its own Origin or a cross-site fetch).
+  const std::string ours = "Host: 127.0.0.1:" + port + "\r\n";
+  CHECK(code_of(ask("POST", "/kiosk/press", ours + "Origin: http://evil.example\r\n" + press_header)) == 403);
+  CHECK(code_of(ask("POST", "/kiosk/press", ours + "Origin: null\r\n" + press_header)) == 403);
+  CHECK(code_of(ask("POST", "/kiosk/press", ours + "Origin: http://127.0.0.1:1\r\n" + press_header)) == 403);
+  CHECK(code_of(ask("GET", "/kiosk/result.mp4", ours + "Sec-Fetch-Site: cross-site\r\n")) == 403);
+  CHECK(code_of(ask("GET", "/kiosk/preview.mjpg", ours + "Sec-Fetch-Site: same-site\r\n")) == 403);
+  CHECK_FALSE(trigger.wait(300ms));  // none of them pressed the button
+  // The page itself: its Origin, same-origin fetches.
+  CHECK(code_of(ask("POST", "/kiosk/press", ours + "Origin: http://127.0.0.1:" + port + "\r\nSec-Fetch-Site: same-origin\r\n" +
+                                              press_header)) == 202);
+  CHECK(trigger.wait(1s));
+  CHECK(code_of(ask("GET", "/kiosk/result.mp4", "Host: localhost:" + port + "\r\nSec-Fetch-Site: same-origin\r\n")) == 200);
+  server.stop();
+}
+
+TEST_CASE("kiosk: /status answers within 1 s while 64 slow clients and 8 preview streams are open", "[daemon][kiosk][security]") {
+  const test::FixtureClips& clips = test::fixture_clips(320, 320, 90);
+  Config cfg;
+  cfg.targets = {clips.prepared};
+  cfg.active_target = clips.prepared;
+  cfg.output_dir = test::fresh_dir("kiosk-slow-output");
+  cfg.state_dir = test::fresh_dir("kiosk-slow-state");
+  auto camera = make_camera("file:" + clips.source + "?pace=real&loop=1");
+  KioskTrigger trigger(std::make_unique<QuietTrigger>());
+  LandmarkDetector detector(FACEBOOTH_DLIB_LANDMARKS);
+  Kiosk kiosk(cfg, *camera, trigger, detector, [] { return std::string("{\"state\":\"idle\"}"); },
+              [] { return std::string(); });
+  StatusEndpoint tcp;
+  tcp.kind = StatusEndpoint::Kind::Tcp;
+  StatusServer server(tcp, [] { return std::string("{\"state\":\"idle\"}"); }, &kiosk);
+  const int port = server.port();
+  const std::string host = "Host: 127.0.0.1:" + std::to_string(port) + "\r\n";
+  const auto connect = [&] {
+    const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<uint16_t>(port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    REQUIRE(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
+    return fd;
+  };
+
+  // 8 streams, each read by a thread of its own (a viewer), counting JPEG parts.
+  constexpr int kStreams = 8;
+  std::atomic<bool> done{false};
+  std::vector<std::atomic<int>> parts(kStreams);
+  std::vector<std::string> first(kStreams);
+  std::vector<std::thread> viewers;
+  for (int i = 0; i < kStreams; ++i) {
+    viewers.emplace_back([&, i] {
+      const int fd = connect();
+      const std::string rq = "GET /kiosk/preview.mjpg HTTP/1.1\r\n" + host + "\r\n";
+      ::send(fd, rq.data(), rq.size(), MSG_NOSIGNAL);
+      std::string seen;
+      char buf[65536];
+      const auto give_up = std::chrono::steady_clock::now() + 120s;  // bounded, whatever happens
+      while (!done && std::chrono::steady_clock::now() < give_up) {
+        pollfd p{fd, POLLIN, 0};
+        if (::poll(&p, 1, 50) <= 0) continue;
+        const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+        if (n <= 0) break;
+        seen.append(buf, static_cast<size_t>(n));
+        if (first[i].empty() && seen.size() > 64) first[i] = seen.substr(0, 64);
+        size_t at = 0, count = 0;
+        while ((at = seen.find("--fbframe\r\n", at)) != std::string::npos) {
+          ++count;
+          ++at;
+        }
+        parts[i] = static_cast<int>(count);
+        if (seen.size() > (1 << 20)) seen.erase(0, seen.size() - 64);  // keep the count going without growing
+      }
+      ::close(fd);
+    });
+  }
+  const auto all_streaming = [&] {
+    for (auto& p : parts)
+      if (p < 2) return false;
+    return true;
+  };
+  for (int i = 0; i < 300 && !all_streaming(); ++i) std::this_thread::sleep_for(100ms);
+  REQUIRE(all_streaming());
+  for (int i = 0; i < kStreams; ++i) CHECK(code_of(first[i]) == 200);
+  // A ninth stream: refused, the streams' limit.
+  CHECK(code_of(test::http_get_tcp(port, "GET /kiosk/preview.mjpg HTTP/1.1\r\n" + host + "\r\n")) == 503);
+
+  // 64 slow clients: half a request line each, then silence.
+  std::vector<int> slow;
+  for (int i = 0; i < 64; ++i) {
+    slow.push_back(connect());
+    ::send(slow.back(), "GET /kiosk/sta", 14, MSG_NOSIGNAL);
+  }
+  std::this_thread::sleep_for(100ms);
+  std::vector<int> counts0;
+  for (auto& p : parts) counts0.push_back(p);
+  double worst = 0;
+  for (int i = 0; i < 10; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::string r = test::http_get_tcp(port, "GET /status HTTP/1.1\r\n" + host + "\r\n");
+    worst = std::max(worst, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    CHECK(code_of(r) == 200);
+    CHECK(body_of(r) == "{\"state\":\"idle\"}\n");
+  }
+  const auto t1 = std::chrono::steady_clock::now();
+  const std::string state = test::http_get_tcp(port, "GET /kiosk/state HTTP/1.1\r\n" + host + "\r\n");
+  const double state_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  CHECK(code_of(state) == 200);
+  std::printf("[kiosk] /status under 64 slow clients + 8 streams: worst of 10 %.1f ms; /kiosk/state %.1f ms\n",
+              worst * 1000, state_s * 1000);
+  CHECK(worst < 1.0 * test::time_scale());
+  CHECK(state_s < 1.0 * test::time_scale());
+  // The slow ones were held, not refused, and the streams kept streaming.
+  int held = 0;
+  for (int fd : slow) {
+    char c;
+    const ssize_t n = ::recv(fd, &c, 1, MSG_DONTWAIT | MSG_PEEK);
+    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) ++held;
+  }
+  CHECK(held == 64);
+  std::this_thread::sleep_for(500ms);
+  for (int i = 0; i < kStreams; ++i) CHECK(parts[i] > counts0[i]);
+  done = true;
+  for (auto& v : viewers) v.join();
+  for (int fd : slow) ::close(fd);
   server.stop();
 }
