@@ -1,7 +1,10 @@
 // faceboothd: the appliance daemon (button -> record take -> composite).
 // A thin program over firmware-app/daemon (daemon.h): config, signals, exit codes.
-//   faceboothd [-c CONFIG] [--check]
+//   faceboothd [-c CONFIG] [--check | --purge]
 // Exit: 0 after SIGTERM/SIGINT, 1 on an Error (one line on stderr), 2 on bad arguments.
+// --purge: the [privacy] retention now (retention.h) — requested deletions,
+// expired takes and results — one line of what it removed, then exit; refused
+// (exit 1) while a daemon runs on the same state folder (it purges itself).
 #include <pthread.h>
 #include <signal.h>
 #include <systemd/sd-daemon.h>
@@ -17,6 +20,7 @@
 #include "capture/trigger.h"
 #include "firmware-app/daemon/config.h"
 #include "firmware-app/daemon/daemon.h"
+#include "firmware-app/daemon/retention.h"
 #include "pipeline/common/error.h"
 
 int main(int argc, char** argv) {
@@ -25,6 +29,10 @@ int main(int argc, char** argv) {
   bool check = false;
   app.add_option("-c,--config", config, "configuration file (TOML)")->capture_default_str();
   app.add_flag("--check", check, "read and check the configuration, print nothing, exit 0 if it is good");
+  bool purge_now = false;
+  app.add_flag("--purge", purge_now,
+               "apply the [privacy] retention now (requested deletions, expired takes and results), then exit")
+      ->excludes("--check");
   CLI11_PARSE(app, argc, argv);
 
   // SIGTERM/SIGINT are taken by a thread with sigwait (blocked everywhere
@@ -62,6 +70,14 @@ int main(int argc, char** argv) {
       spec("trigger.spec", cfg.trigger, facebooth::check_trigger_spec);
       spec("led.spec", cfg.led, [](const std::string& s) { (void)facebooth::parse_status_led_spec(s); });
       return 0;
+    }
+    if (purge_now) {
+      const facebooth::daemon::StateLock lock(cfg.state_dir);  // not beside a running daemon
+      const facebooth::daemon::PurgeReport r = facebooth::daemon::purge(cfg);
+      for (const auto& p : r.problems) std::fprintf(stderr, "faceboothd: warning: %s\n", p.c_str());
+      std::printf("purged: %d takes, %d tracks, %d results, %d job records; %zu deleted at the visitor's request\n",
+                  r.takes, r.tracks, r.results, r.records, r.visitor_deleted.size());
+      return r.problems.empty() ? 0 : 1;
     }
     facebooth::daemon::Daemon daemon(std::move(cfg));
     std::atomic<bool> stop{false};

@@ -1,7 +1,11 @@
 // faceboothd config: TOML (toml++) -> Config, every key checked (config.h).
 #include "firmware-app/daemon/config.h"
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -32,6 +36,8 @@ const std::map<std::string, std::set<std::string>>& schema() {
       {"replay", {"mask", "retime", "audio", "method", "colour", "membrane", "core_rings", "crf"}},
       {"audio", {"capture"}},
       {"status", {"listen"}},
+      {"privacy", {"keep_takes_h", "keep_results_h", "purge_every_min"}},
+      {"share", {"listen", "url", "expires_min", "max_downloads"}},
   };
   return s;
 }
@@ -108,7 +114,8 @@ class Reader {
     for (const auto& [k, v] : root_) {
       const std::string name(k.str());
       const auto it = schema().find(name);
-      if (it == schema().end()) fail(name, "unknown table (known: camera, trigger, led, targets, take, paths, replay, audio, status)", &v);
+      if (it == schema().end())
+        fail(name, "unknown table (known: camera, trigger, led, targets, take, paths, replay, audio, status, privacy, share)", &v);
       const toml::table* t = v.as_table();
       if (!t) fail(name, "must be a table ([" + name + "])", &v);
       for (const auto& [kk, vv] : *t) {
@@ -249,6 +256,42 @@ Config parse_config(const std::string& text, const std::string& name) {
   } catch (const Error& e) {
     r.fail("status.listen", std::string(e.what()).substr(std::string("status.listen: ").size()), r.node("status", "listen"));
   }
+
+  r.number("privacy", "keep_takes_h", c.privacy.keep_takes_h, 0, INFINITY);
+  r.number("privacy", "keep_results_h", c.privacy.keep_results_h, 0.0001, INFINITY);
+  r.number("privacy", "purge_every_min", c.privacy.purge_every_min, 0.01, 1440);
+
+  std::string share;
+  r.string("share", "listen", share);
+  if (!share.empty()) {
+    const toml::node* n = r.node("share", "listen");
+    const size_t colon = share.rfind(':');
+    in_addr a{};
+    if (colon == std::string::npos || ::inet_pton(AF_INET, share.substr(0, colon).c_str(), &a) != 1)
+      r.fail("share.listen", "'" + share + "' is not <IPv4 address>:<port> (e.g. 0.0.0.0:8633)", n);
+    const std::string port = share.substr(colon + 1);
+    char* end = nullptr;
+    const long p = std::strtol(port.c_str(), &end, 10);
+    if (port.empty() || *end != '\0' || p < 1 || p > 65535) r.fail("share.listen", "'" + share + "': port must be 1..65535", n);
+    if (c.status.kind == StatusEndpoint::Kind::None)
+      r.fail("share.listen", "the links are shown on the kiosk page: set status.listen too", n);
+    if (c.status.kind == StatusEndpoint::Kind::Tcp && c.status.port == p && (a.s_addr == htonl(INADDR_LOOPBACK) || a.s_addr == 0))
+      r.fail("share.listen", "'" + share + "' is the status listener's port", n);
+    c.share.enabled = true;
+    c.share.host = share.substr(0, colon);
+    c.share.port = static_cast<int>(p);
+  }
+  r.string("share", "url", c.share.url);
+  if (!c.share.url.empty()) {
+    const toml::node* n = r.node("share", "url");
+    const std::string& u = c.share.url;
+    if (u.rfind("http://", 0) != 0 && u.rfind("https://", 0) != 0)
+      r.fail("share.url", "'" + u + "' must start with http:// or https://", n);
+    if (u.find_first_of(" \"'<>\\^`{|}?#") != std::string::npos) r.fail("share.url", "'" + u + "' has a character a link cannot carry", n);
+    while (c.share.url.size() > 8 && c.share.url.back() == '/') c.share.url.pop_back();
+  }
+  r.number("share", "expires_min", c.share.expires_min, 0.05, 1440);
+  r.integer("share", "max_downloads", c.share.max_downloads, 1, 1000);
   return c;
 }
 

@@ -37,6 +37,24 @@ struct StatusEndpoint {
   std::string path;                // Unix
 };
 
+// [privacy]: how long the booth keeps what it records of its visitors
+// (retention.h). Hours; inf (TOML `inf`) keeps for ever.
+struct Privacy {
+  double keep_takes_h = 0;     // raw take + its track; 0: deleted as soon as its job ends
+  double keep_results_h = 24;  // result video (and then its job record)
+  double purge_every_min = 5;  // the purge runs at start and this often while idle
+};
+
+// [share]: the optional LAN listener serving results behind expiring links (share.h).
+struct ShareConfig {
+  bool enabled = false;       // listen set
+  std::string host;           // IPv4 address to bind ("0.0.0.0": every interface)
+  int port = 0;
+  std::string url;            // base of the links ("http://host:port"); "": made from the booth's address
+  double expires_min = 30;    // a link's life
+  int max_downloads = 5;      // downloads a link allows (a request from the file's first byte is one)
+};
+
 struct Config {
   std::string file;  // where it was read from (subject of errors)
 
@@ -72,6 +90,9 @@ struct Config {
   std::string audio_capture;
 
   StatusEndpoint status;  // GET /status server; None: only the status file
+
+  Privacy privacy;
+  ShareConfig share;
 };
 
 Config load_config(const std::string& path);

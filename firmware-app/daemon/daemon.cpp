@@ -2,6 +2,7 @@
 #include "firmware-app/daemon/daemon.h"
 
 #include <malloc.h>
+#include <syslog.h>
 #include <systemd/sd-daemon.h>
 
 #include <algorithm>
@@ -21,7 +22,10 @@
 #include "capture/trigger.h"
 #include "firmware-app/daemon/audio_capture.h"
 #include "firmware-app/daemon/kiosk.h"
+#include "firmware-app/daemon/journal.h"
 #include "firmware-app/daemon/recorder.h"
+#include "firmware-app/daemon/retention.h"
+#include "firmware-app/daemon/share.h"
 #include "firmware-app/daemon/status.h"
 #include "firmware-app/daemon/status_server.h"
 #include "pipeline/common/error.h"
@@ -113,12 +117,15 @@ Config checked(Config c) {
 
 struct Daemon::Impl {
   Config cfg;
+  StateLock state_lock;  // one faceboothd a state folder (retention.h)
   FaceModel model;
   LandmarkDetector detector;
   std::unique_ptr<Camera> camera;
   std::unique_ptr<Trigger> trigger;
   std::unique_ptr<StatusLed> led;
   StatusBoard status;
+  std::unique_ptr<ShareLinks> share_links;    // with [share] listen (share.h): before the listener and the kiosk
+  std::unique_ptr<ShareServer> share_server;
   std::unique_ptr<Kiosk> kiosk;  // with status.listen: the kiosk page's routes (kiosk.h); before the server
   std::unique_ptr<StatusServer> server;
   Watchdog watchdog;
@@ -131,9 +138,14 @@ struct Daemon::Impl {
   std::optional<TrackedClip> ready_target;
   std::string ready_target_dir;
   fs::file_time_type ready_target_time;
+  // Retention (retention.h): a visitor's deletion asks for a purge at once;
+  // otherwise every purge_every_min.
+  std::atomic<bool> purge_now{false};
+  int64_t next_purge_us = 0;
 
   explicit Impl(Config c)
       : cfg(checked(std::move(c))),
+        state_lock(cfg.state_dir),
         model(FaceModel::load(cfg.model.empty() ? FaceModel::default_path() : cfg.model)),
         detector(cfg.predictor.empty() ? LandmarkDetector::kDefaultPredictor : cfg.predictor),
         status(cfg.state_dir) {
@@ -164,9 +176,20 @@ struct Daemon::Impl {
       std::fprintf(stderr, "faceboothd: no identity figures in the take reports (%s)\n", e.what());
     }
     if (cfg.status.kind != StatusEndpoint::Kind::None) {
+      if (cfg.share.enabled) {
+        share_server = std::make_unique<ShareServer>(cfg.share);
+        share_links = std::make_unique<ShareLinks>(cfg.share, share_server->port());
+        share_server->serve(*share_links);
+      }
+      KioskHooks hooks;
+      hooks.share = share_links.get();
+      hooks.delete_take = [this](const std::string& id) {
+        request_deletion(cfg.state_dir, id);  // from here the deletion survives a crash
+        purge_now = true;                     // carried out between takes, within 200 ms when idle
+      };
       kiosk = std::make_unique<Kiosk>(
           cfg, *camera, *page_button, detector, [this] { return status.json(); },
-          [this] { return status.get().last_result; }, &model);
+          [this] { return status.get().last_result; }, &model, std::move(hooks));
       server = std::make_unique<StatusServer>(cfg.status, [this] { return status.json(); }, kiosk.get());
     }
   }
@@ -205,6 +228,32 @@ struct Daemon::Impl {
     save_job_or_warn(job);
     status.error(job.id + ": " + why);
     status.set_state("error", why, job.id);
+    if (cfg.privacy.keep_takes_h == 0) forget_take_or_warn(job);
+  }
+
+  // keep_takes_h = 0: the raw take and its track go as soon as the job ends.
+  void forget_take_or_warn(Job& job) {
+    try {
+      forget_take(cfg, job, "retention");
+    } catch (const std::exception& e) {  // the next purge tries again
+      log_line(LOG_WARNING, job.id, std::string("warning: take not deleted yet: ") + e.what());
+    }
+  }
+
+  // The retention purge (retention.h), on this thread between takes.
+  void run_purge() {
+    const PurgeReport r = purge(cfg);
+    for (const std::string& id : r.visitor_deleted) {
+      status.deleted(id, (fs::path(cfg.output_dir) / (id + ".mp4")).string());
+      if (kiosk) kiosk->forget_visitor();
+    }
+    if (share_links) {  // a deleted video's links die with it
+      for (const std::string& id : r.visitor_deleted) share_links->revoke(id);
+      for (const std::string& p : r.results_removed) share_links->revoke(fs::path(p).stem().string());
+    }
+    for (const std::string& p : r.problems) log_line(LOG_WARNING, "", "warning: retention: " + p);
+    status.purged(r.files(), r.results_removed);
+    next_purge_us = steady_now_us() + static_cast<int64_t>(cfg.privacy.purge_every_min * 60e6);
   }
 
   void process(Job& job, int64_t take_end_us) {
@@ -254,6 +303,7 @@ struct Daemon::Impl {
       } catch (const std::exception& e) {  // the take is done and recorded so; only its report is lost
         std::fprintf(stderr, "faceboothd: %s: quality report not saved (%s)\n", job.id.c_str(), e.what());
       }
+      if (cfg.privacy.keep_takes_h == 0) forget_take_or_warn(job);  // the result and its report are written
     } catch (const std::exception& e) {
       fail(job, e.what());
     }
@@ -477,11 +527,13 @@ Job Daemon::take_now() {
 int Daemon::run(const std::atomic<bool>& stop) {
   Impl& d = *impl_;
   d.recover();
+  d.run_purge();  // a deletion a crash interrupted is finished before the booth serves again
   d.status.set_state("idle", "waiting for the button");
   sd_notify(0, "READY=1");
   int64_t idle_since = 0;  // presses while starting up are honoured (a visitor pressed early)
   while (!stop.load()) {
     d.watchdog.alive();
+    if (d.purge_now.exchange(false) || steady_now_us() >= d.next_purge_us) d.run_purge();
     std::optional<TriggerEvent> ev;
     try {
       ev = d.trigger->wait(std::chrono::milliseconds(200));

@@ -57,6 +57,7 @@ void save_job(const std::string& state_dir, const Job& j) {
                   {"error", j.error},      {"created", j.created},
                   {"finished", j.finished}, {"processing_s", j.processing_s}};
   if (!j.quality.is_null()) o["quality"] = j.quality;
+  if (!j.deleted.empty()) o["deleted"] = {{"time", j.deleted}, {"why", j.deleted_why}};
   fs::create_directories(fs::path(state_dir) / "jobs");
   write_file_atomically(job_path(state_dir, j.id), o.dump(2) + "\n");
 }
@@ -108,6 +109,10 @@ Job load_job(const std::string& path) {
     j.finished = o.value("finished", "");
     j.processing_s = o.value("processing_s", 0.0);
     if (o.contains("quality")) j.quality = o.at("quality");
+    if (o.contains("deleted")) {
+      j.deleted = o.at("deleted").value("time", "");
+      j.deleted_why = o.at("deleted").value("why", "");
+    }
     // The id names the record's files (job_path, the daemon's take and
     // output paths): a safe name, and this record's own.
     check_safe_name(j.id, "job id", path);

@@ -19,6 +19,9 @@
 // one second differ; new_job_id checks existing records and outputs).
 // A record's id names its files, so load_job refuses one that is not a safe
 // name (names.h: no '/', "..", NUL; ≤ 128 bytes) or not the record's file name.
+// take/track/output "" in a done or failed record: that file was deleted
+// (retention.h; `deleted` says when): a record never points at a file the
+// retention deleted. (A failed job's output names the result it never wrote.)
 // Errors: Error("<record path>: <problem>") for an unreadable record.
 #pragma once
 
@@ -50,6 +53,10 @@ struct Job {
   std::string created, finished;  // ISO 8601 local time
   double processing_s = 0;     // end of take -> output on disk
   nlohmann::json quality;      // per-take quality report (null: none yet)
+  // The visitor's files deleted (retention.h): take, track and output are
+  // then "", and these say when and why ("" while the files are kept).
+  std::string deleted;         // ISO 8601 local time of the last deletion
+  std::string deleted_why;     // "visitor" (their "delete my video") or "retention"
 };
 
 const char* to_string(Job::State s);

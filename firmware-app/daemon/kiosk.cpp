@@ -20,6 +20,9 @@
 #include "capture/clock.h"
 #include "firmware-app/daemon/composite_preview.h"
 #include "firmware-app/daemon/job.h"
+#include "firmware-app/daemon/names.h"
+#include "firmware-app/daemon/retention.h"
+#include "firmware-app/daemon/share.h"
 #include "pipeline/common/error.h"
 #include "pipeline/common/paths.h"
 #include "pipeline/media/media.h"
@@ -171,6 +174,9 @@ struct Kiosk::Impl {
   LandmarkDetector detector;
   std::function<std::string()> status_json, last_result;
   const FaceModel* model = nullptr;  // null: no composite preview
+  KioskHooks hooks;
+  Privacy privacy;
+  bool share_configured = false;
   std::string mask;
   std::string output_dir, state_dir;
   double configured_length_s = 0;
@@ -212,13 +218,17 @@ struct Kiosk::Impl {
   std::thread thread, composite_thread;
 
   Impl(const Config& cfg, Camera& cam, KioskTrigger& trig, const LandmarkDetector& det,
-       std::function<std::string()> status, std::function<std::string()> result, const FaceModel* face_model)
+       std::function<std::string()> status, std::function<std::string()> result, const FaceModel* face_model,
+       KioskHooks h)
       : camera(cam),
         trigger(trig),
         detector(det.clone()),
         status_json(std::move(status)),
         last_result(std::move(result)),
         model(face_model),
+        hooks(std::move(h)),
+        privacy(cfg.privacy),
+        share_configured(cfg.share.enabled),
         mask(cfg.mask),
         output_dir(cfg.output_dir),
         state_dir(cfg.state_dir),
@@ -491,7 +501,10 @@ struct Kiosk::Impl {
       for (size_t i = 0; i < targets.size(); ++i)
         ts.push_back({{"index", i}, {"name", targets[i].name}, {"active", i == active}, {"thumbnail", !targets[i].thumb.empty()}});
       j["targets"] = ts;
-      if (!result.empty() && result != report_for) {
+      if (result.empty()) {  // none yet, or deleted
+        report_for.clear();
+        report = nullptr;
+      } else if (result != report_for) {
         // The job record of the last result: its id is the result's stem (daemon.cpp).
         report_for = result;
         report = nullptr;
@@ -508,6 +521,10 @@ struct Kiosk::Impl {
       if (!report.is_null() && report.contains("quality") && report["quality"].is_null()) report_for.clear();
       j["report"] = report;
     }
+    j["privacy"] = {{"keep_takes_h", std::isfinite(privacy.keep_takes_h) ? nlohmann::json(privacy.keep_takes_h) : nullptr},
+                    {"keep_results_h",
+                     std::isfinite(privacy.keep_results_h) ? nlohmann::json(privacy.keep_results_h) : nullptr}};
+    j["share"] = {{"available", share_configured && hooks.share != nullptr}};
     struct statvfs fsinfo {};
     if (::statvfs(output_dir.c_str(), &fsinfo) == 0) {
       const uint64_t free_bytes = static_cast<uint64_t>(fsinfo.f_bavail) * fsinfo.f_frsize;
@@ -640,7 +657,7 @@ struct Kiosk::Impl {
       }
     } else if (p == "/kiosk/result.mp4") {
       if (!get) return only_get(), true;
-      const std::string result = last_result();
+      const std::string result = shown_result();
       std::string bytes = result.empty() ? std::string() : read_file(result);
       if (bytes.empty()) {
         res.status = 404;
@@ -670,19 +687,105 @@ struct Kiosk::Impl {
         res.status = 200;
         res.set_content("{\"active\": " + std::to_string(i) + "}\n", "application/json");
       }
+    } else if (p == "/kiosk/delete") {
+      if (!post_allowed(req, res)) return true;
+      const std::string id = req.get_param_value("take");
+      if (!on_screen(id) || !hooks.delete_take) {
+        res.status = 404;
+        res.set_content("no such video on the screen\n", "text/plain");
+        return true;
+      }
+      try {
+        hooks.delete_take(id);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "faceboothd: kiosk: %s: cannot delete (%s)\n", id.c_str(), e.what());
+        res.status = 500;
+        res.set_content("the video could not be deleted\n", "text/plain");
+        return true;
+      }
+      if (hooks.share) hooks.share->revoke(id);  // its link dies now, not at the purge
+      std::fprintf(stderr, "faceboothd: kiosk: %s: the visitor asked for their video to be deleted\n", id.c_str());
+      res.status = 202;
+      res.set_content(nlohmann::json({{"deleting", id}}).dump() + "\n", "application/json");
+    } else if (p == "/kiosk/share") {
+      if (!post_allowed(req, res)) return true;
+      const std::string id = req.get_param_value("take");
+      if (!on_screen(id)) {
+        res.status = 404;
+        res.set_content("no such video on the screen\n", "text/plain");
+        return true;
+      }
+      if (!hooks.share) {
+        res.status = 503;
+        res.set_content(nlohmann::json({{"error", "no share listener ([share] listen)"}}).dump() + "\n", "application/json");
+        return true;
+      }
+      try {
+        const ShareLinks::Offer o = hooks.share->link_for(id, last_result());
+        res.status = 200;
+        res.set_content(nlohmann::json({{"url", o.url}, {"expires_in_s", o.expires_in_s}, {"downloads_left", o.downloads_left}})
+                                .dump() + "\n",
+                        "application/json");
+      } catch (const std::exception& e) {
+        res.status = 503;
+        res.set_content(nlohmann::json({{"error", e.what()}}).dump() + "\n", "application/json");
+      }
+    } else if (p == "/kiosk/share.png") {
+      if (!get) return only_get(), true;
+      const std::string id = req.get_param_value("take");
+      std::optional<ShareLinks::Offer> o;
+      if (hooks.share && on_screen(id)) o = hooks.share->live(id);
+      if (!o) {
+        res.status = 404;
+        res.set_content("no live link\n", "text/plain");
+        return true;
+      }
+      res.status = 200;
+      res.set_content(qr_png(o->url), "image/png");
     } else {
       res.status = 404;
       res.set_content("not found\n", "text/plain");
     }
     return true;
   }
+
+  // The result on the screen, unless its visitor asked for it to be deleted.
+  std::string shown_result() {
+    const std::string result = last_result();
+    if (result.empty()) return result;
+    try {
+      if (deletion_requested(state_dir, fs::path(result).stem().string())) return {};
+    } catch (const std::exception&) {
+      return {};
+    }
+    return result;
+  }
+
+  // `id` names the take whose result is on the screen (status last_result).
+  bool on_screen(const std::string& id) {
+    if (!is_safe_name(id)) return false;
+    const std::string result = shown_result();
+    return !result.empty() && fs::path(result).stem().string() == id;
+  }
 };
 
 Kiosk::Kiosk(const Config& cfg, Camera& camera, KioskTrigger& trigger, const LandmarkDetector& detector,
              std::function<std::string()> status_json, std::function<std::string()> last_result,
-             const FaceModel* model)
+             const FaceModel* model, KioskHooks hooks)
     : impl_(std::make_unique<Impl>(cfg, camera, trigger, detector, std::move(status_json), std::move(last_result),
-                                   model)) {}
+                                   model, std::move(hooks))) {}
+
+void Kiosk::forget_visitor() {
+  std::lock_guard lock(impl_->mu);
+  impl_->frame_jpeg.reset();
+  impl_->composite_jpeg.reset();
+  impl_->composite_offer.reset();
+  impl_->offered = cv::Mat();
+  impl_->tracked_face.reset();
+  impl_->found_face.reset();
+  impl_->report = nullptr;
+  impl_->report_for.clear();
+}
 
 Kiosk::~Kiosk() = default;
 

@@ -20,6 +20,14 @@
 //     GET  /kiosk/result.mp4      the last result video (status last_result; Range requests served)
 //     POST /kiosk/press           the record button: one press, as the GPIO button's (202)
 //     POST /kiosk/target?i=<i>    makes targets.folders[i] the active target for the next take (200)
+//     POST /kiosk/delete?take=<id> "delete my video": the take shown (id = the stem of last_result;
+//                                 anything else 404) is deleted — recorded at once (202
+//                                 {"deleting": id}), carried out between takes, then the status's
+//                                 last_deleted is id; from the 202 on its result is not served
+//     POST /kiosk/share?take=<id>  with [share]: the link to the take shown (share.h), made or the
+//                                 live one: 200 {url, expires_in_s, downloads_left}; 404 no such
+//                                 take; 503 no link can be made (error says why)
+//     GET  /kiosk/share.png?take=<id> the QR code of that link (PNG, 8 px a module); 404 none live
 //   POSTs must carry the header "X-Facebooth: 1" (else 403): a page on
 //   another origin cannot send it without a CORS preflight, which is never
 //   answered, so a web page elsewhere cannot press the button. Before any
@@ -108,12 +116,23 @@ class KioskTrigger final : public Trigger {
   bool stopped_ = false;
 };
 
+class ShareLinks;  // share.h
+
+// What the daemon does for the page beyond the routes above.
+struct KioskHooks {
+  // "Delete my video" for job `id` (retention.h request_deletion: recorded at
+  // once, carried out between takes). Throws Error when it cannot be recorded.
+  std::function<void(const std::string& id)> delete_take;
+  ShareLinks* share = nullptr;  // the LAN listener's links (share.h); null: no links
+};
+
 class Kiosk {
  public:
   // `camera` and `trigger` must outlive the kiosk; `status_json` is the status document.
   Kiosk(const Config& cfg, Camera& camera, KioskTrigger& trigger, const LandmarkDetector& detector,
         std::function<std::string()> status_json, std::function<std::string()> last_result,
-        const FaceModel* model = nullptr);  // null: no composite preview
+        const FaceModel* model = nullptr,  // null: no composite preview
+        KioskHooks hooks = {});
   ~Kiosk();
   Kiosk(const Kiosk&) = delete;
   Kiosk& operator=(const Kiosk&) = delete;
@@ -128,6 +147,9 @@ class Kiosk {
   // Recording, the tracker's thread: a tracked frame for the composite preview (cheap: the newest is kept).
   void tracked_frame(const Frame& frame, const FaceState& state, const Eigen::VectorXf& identity);
   void take_started();                       // recording: counts of tracked frames start again
+  // A visitor's video was deleted: the preview and composite frames held in
+  // memory and the cached report go too.
+  void forget_visitor();
   std::string active_target() const;
   double take_length_s() const;              // of the active target (take.length_s if set)
 

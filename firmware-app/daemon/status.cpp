@@ -67,6 +67,28 @@ void StatusBoard::error(const std::string& message) {
   publish_locked(true);
 }
 
+void StatusBoard::deleted(const std::string& id, const std::string& result_path) {
+  std::lock_guard lock(mu_);
+  s_.last_deleted = id;
+  ++s_.takes_deleted;
+  if (!s_.last_result.empty() && s_.last_result == result_path) s_.last_result.clear();
+  log_line(LOG_INFO, id, "deleted at the visitor's request: the take, its track and the result");
+  publish_locked(true);
+}
+
+void StatusBoard::purged(int files, const std::vector<std::string>& results_removed) {
+  std::lock_guard lock(mu_);
+  s_.last_purge = now_iso8601();
+  s_.purged_files += files;
+  for (const auto& r : results_removed) {
+    if (r == s_.last_result) s_.last_result.clear();
+  }
+  if (files > 0) {
+    log_line(LOG_INFO, "", "retention: " + std::to_string(files) + " file" + (files == 1 ? "" : "s") + " deleted");
+    publish_locked(true);
+  }
+}
+
 Status StatusBoard::get() const {
   std::lock_guard lock(mu_);
   return s_;
@@ -83,6 +105,10 @@ nlohmann::json StatusBoard::to_json_locked() const {
           {"last_error", s_.last_error},
           {"takes_done", s_.takes_done},
           {"takes_failed", s_.takes_failed},
+          {"last_deleted", s_.last_deleted},
+          {"takes_deleted", s_.takes_deleted},
+          {"last_purge", s_.last_purge},
+          {"purged_files", s_.purged_files},
           {"pid", static_cast<int64_t>(getpid())},
           {"history", nlohmann::json(history_)}};
 }

@@ -8,6 +8,8 @@
 //     ("faceboothd: state recording: take-… (10.0 s)") — under systemd a
 //     native journal entry instead, with PRIORITY and TAKE_ID (journal.h),
 //   - to whoever calls json() (the GET /status server).
+// `last_deleted`/`takes_deleted` and `last_purge`/`purged_files` say what the
+// privacy rules deleted (retention.h).
 // `history` keeps the last 32 state changes (state + time) so a reader that
 // polls slowly still sees every transition.
 // States: starting, idle, recording, processing, error (camera failed, no
@@ -20,6 +22,7 @@
 #include <deque>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -35,6 +38,12 @@ struct Status {
   std::string last_result;   // path of the last output
   std::string last_error;    // one line
   int64_t takes_done = 0, takes_failed = 0;
+  // Privacy (retention.h): the last take deleted at its visitor's request,
+  // how many were, when the retention purge last ran, the files it removed.
+  std::string last_deleted;
+  int64_t takes_deleted = 0;
+  std::string last_purge;    // ISO 8601; "" before the first
+  int64_t purged_files = 0;  // since the daemon started
 };
 
 class StatusBoard {
@@ -45,6 +54,11 @@ class StatusBoard {
   void set_progress(double progress, const std::string& stage = "", double countdown_s = -1);
   void result(const std::string& output);  // a take finished: last_result, takes_done++
   void error(const std::string& message);  // last_error, takes_failed++ (state unchanged)
+  // A visitor's take deleted: last_deleted, takes_deleted++; last_result is
+  // cleared when it was that take's.
+  void deleted(const std::string& id, const std::string& result_path);
+  // A purge ran: last_purge, purged_files += files; last_result cleared when it was removed.
+  void purged(int files, const std::vector<std::string>& results_removed);
   Status get() const;
   std::string json() const;  // the status document (docs/daemon.md)
 

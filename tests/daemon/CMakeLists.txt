@@ -14,3 +14,9 @@ fb_add_test(test_daemon_security
 fb_add_test(test_kiosk
   SOURCES test_kiosk.cpp test_composite_preview.cpp test_journal.cpp daemon_test_util.cpp
   LIBS fb_daemon fb_fixtures fb_replay fb_media)
+# Privacy: the [privacy] retention purge and "delete my video" (retention.h, a SIGKILL mid-purge),
+# the share links, their QR code (read back with zbarimg when installed) and the LAN listener (share.h).
+fb_add_test(test_privacy
+  SOURCES test_retention.cpp test_share.cpp daemon_test_util.cpp booth.cpp
+  LIBS fb_daemon fb_fixtures fb_replay fb_media)
+add_dependencies(test_privacy faceboothd)

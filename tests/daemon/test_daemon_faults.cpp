@@ -383,7 +383,7 @@ TEST_CASE("faceboothd: a take where no face is ever found fails, keeps the take,
     }
     w.finish();
   }
-  daemon::Daemon d(booth(dir, "file:" + clip + "?pace=fast", "[take]\nlength_s = 1\n"));
+  daemon::Daemon d(booth(dir, "file:" + clip + "?pace=fast", "[take]\nlength_s = 1\n[privacy]\nkeep_takes_h = 24\n"));
   const Job job = d.take_now();
   CHECK(job.state == Job::State::Failed);
   CHECK(job.error == job.take + ": no face found in any frame");
@@ -398,6 +398,15 @@ TEST_CASE("faceboothd: a take where no face is ever found fails, keeps the take,
   CHECK(s["state"] == "idle");
   CHECK(s["takes_failed"] == 1);
   CHECK(s["last_error"] == job.id + ": " + job.error);
+
+  // With the kiosk's default keep_takes_h = 0 the failed take goes at once.
+  const std::string dir0 = fresh_dir("noface-keep0");
+  daemon::Daemon d0(booth(dir0, "file:" + clip + "?pace=fast", "[take]\nlength_s = 1\n"));
+  const Job job0 = d0.take_now();
+  CHECK(job0.state == Job::State::Failed);
+  CHECK(job0.take.empty());
+  CHECK_FALSE(fs::exists(dir0 + "/state/takes/" + job0.id + ".mp4"));
+  CHECK(daemon::load_job(daemon::job_path(dir0 + "/state", job0.id)).deleted_why == "retention");
 }
 
 // On the 17:48 tree this found the queued-presses defect (the take stopped
@@ -463,7 +472,7 @@ TEST_CASE("faceboothd: the disk fills while the result is written: the take is k
   const FixtureClips& clips = fixture_clips(320, 320, 90);
   SmallDisk disk(dir + "/output", 16 * 1024);  // the results' disk: a 3 s result is ~300 KiB
   if (!need_small_disk(disk)) return;
-  daemon::Daemon d(booth(dir, "file:" + clips.source + "?pace=fast", "[take]\nlength_s = 1\n"));
+  daemon::Daemon d(booth(dir, "file:" + clips.source + "?pace=fast", "[take]\nlength_s = 1\n[privacy]\nkeep_takes_h = 24\n"));
   const Job job = d.take_now();
   INFO(job.error);
   CHECK(job.state == Job::State::Failed);

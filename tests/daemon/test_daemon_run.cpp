@@ -56,7 +56,7 @@ TEST_CASE("faceboothd: a press records a take and composites it (dubbing: the ta
   const int port = free_port();
   const Booth b = write_booth("dub", "file:" + clips.source + "?pace=real", clips.prepared, "0.2 press\n",
                               "[replay]\naudio = \"source\"\n[audio]\ncapture = \"test:440\"\n[status]\nlisten = \"127.0.0.1:" +
-                                  std::to_string(port) + "\"\n");
+                                  std::to_string(port) + "\"\n[privacy]\nkeep_takes_h = 24\n");  // the take is looked at below
   DaemonProcess d(b.config, b.log);
   const json s = wait_status(
       b.state, [](const json& j) { return (j["takes_done"] == 1 || j["takes_failed"] == 1) && j["state"] == "idle"; },
@@ -148,7 +148,7 @@ TEST_CASE("faceboothd: SIGKILL during processing, the restart finishes the job",
 TEST_CASE("faceboothd: a camera unplugged mid-take gives a failed take and a return to idle", "[daemon][run]") {
   const FixtureClips& clips = fixture_clips(320, 320, 90);
   const Booth b = write_booth("unplug", "file:" + clips.source + "?pace=real&disconnect=20", clips.prepared,
-                              "0.2 press\n", "[replay]\naudio = \"none\"\n");
+                              "0.2 press\n", "[replay]\naudio = \"none\"\n[privacy]\nkeep_takes_h = 24\n");
   DaemonProcess d(b.config, b.log);
   const json s = wait_status(b.state, [](const json& j) { return j["takes_failed"] == 1 && j["state"] == "idle"; },
                              60, &d);

@@ -400,7 +400,8 @@ TEST_CASE("faceboothd: an unfinished job's record cannot choose where the daemon
   const Config cfg = parse_config("[camera]\nspec = \"file:" + clips.source + "?pace=fast\"\n[trigger]\nspec = \"script:" +
                                       dir + "/presses.txt\"\n[targets]\nfolders = [\"" + clips.prepared +
                                       "\"]\n[paths]\noutput = \"" + dir + "/output\"\nstate = \"" + dir +
-                                      "/state\"\n[replay]\naudio = \"none\"\n",
+                                      "/state\"\n[replay]\naudio = \"none\"\n"
+                                      "[privacy]\nkeep_takes_h = 24\n",  // the take kept, to be looked at below
                                   dir + "/faceboothd.toml");
   // Job 1: recorded, its take where the daemon puts takes, but the record
   // points the output at a file outside the output folder and the take at

@@ -16,7 +16,8 @@ TEST_CASE("faceboothd: a real talking-face clip as the camera, 3 s take into a p
   const FixtureClips& clips = fixture_clips(320, 320, 90);
   const std::string clip = std::string(FACEBOOTH_SHARED_DIR) + "/media/clip_grid_swiz3n_man_bluebg_talking_lowres.mpg";
   const Booth b = write_booth("shared", "file:" + clip + "?pace=real", clips.prepared, "0.2 press\n",
-                              "[take]\nlength_s = 3\n[replay]\naudio = \"none\"\n");
+                              "[take]\nlength_s = 3\n[replay]\naudio = \"none\"\n"
+                              "[privacy]\nkeep_takes_h = 24\n");  // the take is probed below
   DaemonProcess d(b.config, b.log);
   const json s = wait_status(b.state, [](const json& j) { return (j["takes_done"] == 1 || j["takes_failed"] == 1) && j["state"] == "idle"; }, 240, &d);
   INFO(read_text(b.log));
