@@ -18,10 +18,19 @@ Steps, each with a screenshot in --out (01-loaded.png ... 06-camera-error.png, a
   4. the progress bar advances while processing (two rising values > 0);
   5. the result video plays: currentTime grows by >= 0.5 s in 1.5 s, and the
      take's report is shown;
+  5b. take it home: the QR code on the result screen, read back from a
+     screenshot of it by zbarimg (zbar-tools), is a link on the share
+     listener (127.0.0.1 here, the booth's LAN address on a booth) whose
+     bytes are the result's; nothing else is reachable on that listener;
+  5c. the link expires (expires_min = 0.25: 404 within a second of its end),
+     and the page then shows a new QR code with a new link that works;
+  5d. "Delete my video" (pressed twice): the status says so, the result and
+     the take are gone from the disk, the job record points at nothing, the
+     link and /kiosk/result.mp4 answer 404, and the page says so;
   6. the fake camera disconnects (disconnect=N after every start): the page
      says so in plain words.
-Exit 77 (ctest: skipped) with a message when chromium, chromedriver or
-selenium is missing.
+Exit 77 (ctest: skipped) with a message when chromium, chromedriver,
+selenium or zbarimg is missing.
 """
 import argparse
 import hashlib
@@ -33,6 +42,7 @@ import socket
 import subprocess
 import sys
 import time
+import urllib.error
 import urllib.request
 
 SKIP = 77
@@ -58,6 +68,24 @@ def free_port():
 def get_json(url):
     with urllib.request.urlopen(url, timeout=5) as r:
         return json.loads(r.read())
+
+
+def fetch(url, method="GET", headers=None):
+    """(status, bytes) of a request; an HTTP error status is an answer too."""
+    req = urllib.request.Request(url, method=method, headers=headers or {})
+    try:
+        with urllib.request.urlopen(req, timeout=10) as r:
+            return r.status, r.read()
+    except urllib.error.HTTPError as e:
+        return e.code, e.read()
+
+
+def scan_qr(png_bytes, path):
+    """The text of the QR code in a PNG, read by zbarimg."""
+    with open(path, "wb") as f:
+        f.write(png_bytes)
+    out = subprocess.run(["zbarimg", "--raw", "-q", path], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    return out.stdout.decode().strip() if out.returncode == 0 else ""
 
 
 def wait_for(what, fn, timeout, step=0.1):
@@ -92,6 +120,8 @@ def main():
         from selenium.webdriver.common.by import By
     except ImportError:
         skip("python3-selenium not installed (apt install python3-selenium)")
+    if not shutil.which("zbarimg"):
+        skip("zbarimg not installed (apt install zbar-tools): the QR code cannot be read back")
 
     shutil.rmtree(args.out, ignore_errors=True)
     os.makedirs(args.out)
@@ -107,6 +137,7 @@ def main():
                    check=True, env=env, stdout=subprocess.DEVNULL)
     frames_before_unplug = 240  # 8 s after every camera start
     port = free_port()
+    share_port = free_port()
     config = os.path.join(args.work, "faceboothd.toml")
     with open(config, "w") as f:
         f.write("""[camera]
@@ -122,7 +153,11 @@ state = "{work}/state"
 audio = "none"
 [status]
 listen = "127.0.0.1:{port}"
-""".format(src=os.path.join(clips, "source.mp4"), n=frames_before_unplug, work=args.work, target=prepared, port=port))
+[share]
+listen = "127.0.0.1:{share_port}"
+expires_min = 0.25
+""".format(src=os.path.join(clips, "source.mp4"), n=frames_before_unplug, work=args.work, target=prepared, port=port,
+           share_port=share_port))
     log = open(os.path.join(args.out, "faceboothd.log"), "w")
     daemon = subprocess.Popen([os.path.join(args.bin, "faceboothd"), "--config", config], stdout=log,
                               stderr=subprocess.STDOUT, env=env)
@@ -271,6 +306,78 @@ listen = "127.0.0.1:{port}"
         time.sleep(0.5)
         shot("05-result")
         print("report: " + js("return document.getElementById('report').innerText").replace("\n", " | "))
+
+        # 5b. Take it home: the QR code on the screen is the link to the result.
+        status = get_json(base + "/status")
+        result = status["last_result"]
+        take = os.path.basename(result)[:-len(".mp4")]
+        with open(result, "rb") as f:
+            result_sha = hashlib.sha256(f.read()).hexdigest()
+        share_base = "http://127.0.0.1:%d/r/" % share_port
+
+        def qr_link():
+            loaded = js("const q = document.getElementById('share-qr'); "
+                        "return q.style.display === 'block' && q.complete && q.naturalWidth > 0")
+            if not loaded:
+                return ""
+            return scan_qr(driver.find_element(By.ID, "share-qr").screenshot_as_png,
+                           os.path.join(args.out, "qr-scan.png"))
+
+        url = wait_for("a QR code that reads as a share link", lambda: (qr_link() or "").startswith(share_base) and qr_link(), 20)
+        token = url[len(share_base):]
+        assert len(token) == 48 and all(c in "0123456789abcdef" for c in token), url
+        code, body = fetch(url)
+        assert code == 200, code
+        assert hashlib.sha256(body).hexdigest() == result_sha, "the link's bytes are not the result's"
+        print("share: the QR code reads %s; %d bytes, the result's (sha256 %s...)" % (url, len(body), result_sha[:12]))
+        for path in ["/", "/status", "/kiosk", "/kiosk/state", "/kiosk/result.mp4", "/r/" + "0" * 48, "/r/" + token + "/"]:
+            code, _ = fetch("http://127.0.0.1:%d%s" % (share_port, path))
+            assert code == 404, "share listener %s: %d" % (path, code)
+        assert fetch(url, method="POST")[0] == 404
+        shot("05b-take-home")
+
+        # 5c. The link expires; the page then shows a new one.
+        code, live = fetch(base + "/kiosk/share?take=" + take, method="POST", headers={"X-Facebooth": "1"})
+        assert code == 200, code
+        live = json.loads(live)
+        assert live["url"] == url, (live, url)
+        t0 = time.time()
+        left = live["expires_in_s"]
+        assert 0 < left <= 15, left
+        if left > 1.5:
+            time.sleep(left - 1.5)
+            assert fetch(url, method="HEAD")[0] == 200, "the link died before its time"
+        wait_for("the link to expire", lambda: fetch(url, method="HEAD")[0] == 404, 10, 0.2)
+        late = time.time() - t0 - left
+        print("share: the link answered 404 %.2f s after its %.1f s were up" % (late, left))
+        assert late < 1.5, late
+        url2 = wait_for("a new QR code", lambda: (qr_link() or "").startswith(share_base) and qr_link() != url and qr_link(), 20)
+        code, body = fetch(url2)
+        assert code == 200 and hashlib.sha256(body).hexdigest() == result_sha, code
+
+        # 5d. Delete my video (a second press deletes).
+        delete = driver.find_element(By.ID, "delete")
+        delete.click()
+        assert delete.text == "Press again to delete it", delete.text
+        assert os.path.exists(result), "deleted on the first press"
+        delete.click()
+        wait_for("the status to say the video was deleted", lambda: get_json(base + "/status")["last_deleted"] == take, 10)
+        status = get_json(base + "/status")
+        assert status["last_result"] == "" and status["takes_deleted"] == 1, status
+        assert not os.path.exists(result), result
+        assert not os.path.exists(os.path.join(args.work, "state", "takes", take + ".mp4"))
+        with open(os.path.join(args.work, "state", "jobs", take + ".json")) as f:
+            record = json.load(f)
+        assert record["output"] == "" and record["take"] == "" and record["track"] == "", record
+        assert record["deleted"]["why"] == "visitor", record
+        assert fetch(url2)[0] == 404
+        assert fetch(base + "/kiosk/result.mp4")[0] == 404
+        wait_for("the page to say so", lambda: js("return document.getElementById('message').textContent") ==
+                 "Your video was deleted.", 10)
+        assert js("return getComputedStyle(document.getElementById('result')).display") == "none"
+        assert not js("return document.getElementById('result').getAttribute('src')")
+        shot("05d-deleted")
+        print("deleted: %s (result, take and track gone; the record points at nothing; the link is 404)" % take)
 
         # 6. The camera disconnects: the page says so in plain words.
         wait_for("the camera error", lambda: js(
