@@ -7,7 +7,9 @@
 //     GET  /kiosk                 the page (text/html; 404 naming the file when it is not installed)
 //     GET  /kiosk/state           JSON: {status: <the status document>, preview: {frames, face, hint,
 //                                 camera_error}, targets: [{index, name, active}], disk: {free_bytes, low},
-//                                 report: {take, result, quality, face_fraction} of the last done take | null}
+//                                 report: {take, result, quality, face_fraction} of the last done take | null,
+//                                 privacy: {keep_takes_h, keep_results_h} (null: for ever),
+//                                 share: {available}}
 //     GET  /kiosk/preview.mjpg    multipart/x-mixed-replace JPEG stream (boundary "fbframe"), the
 //                                 tracked face drawn on it; ≤ 8 streams at once, this and the
 //                                 composite's together (more: 503)

@@ -172,3 +172,43 @@ TEST_CASE("systemd: a supplementary group still opens a 0660 file inside a user 
   CHECK(read_text(file) == "frame\nmore\n");       // and written
   CHECK(out.find("deny") != std::string::npos);   // as systemd's PrivateUsers=: setgroups(2) denied
 }
+
+TEST_CASE("systemd: with the share drop-in the LAN reaches the booth, and the unit still rates at most 2.5",
+          "[daemon][systemd][security][share]") {
+  const std::string dropin_text = read_text(std::string(FACEBOOTH_SOURCE_DIR) + "/systemd/faceboothd-share.conf");
+  REQUIRE(has_line(dropin_text, "[Service]"));
+  REQUIRE(has_line(dropin_text, "IPAddressAllow=192.168.1.0/24"));
+  // The drop-in is the only way in: the unit itself allows localhost alone.
+  const std::string u = read_text(std::string(FACEBOOTH_SOURCE_DIR) + "/systemd/faceboothd.service");
+  std::smatch m;
+  std::string allow;
+  const std::regex allow_line("\\nIPAddressAllow=([^\\n]*)");
+  for (auto it = std::sregex_iterator(u.begin(), u.end(), allow_line); it != std::sregex_iterator(); ++it)
+    allow += (*it)[1].str() + ";";
+  CHECK(allow == "localhost;");
+  // The docs show the same lines.
+  const std::string docs = read_text(std::string(FACEBOOTH_SOURCE_DIR) + "/docs/daemon.md");
+  CHECK(docs.find("[Service]\nIPAddressAllow=192.168.1.0/24\n") != std::string::npos);
+  CHECK(docs.find("/etc/systemd/system/faceboothd.service.d/share.conf") != std::string::npos);
+  const std::string analyze = find_program("systemd-analyze");
+  if (analyze.empty()) {
+    WARN("systemd-analyze is not installed: the unit with the drop-in is not measured (install package systemd)");
+    return;
+  }
+  const std::string unit = unit_for_this_build(u);
+  int st = 0;
+  const std::string bare = run(analyze + " security --offline=yes --no-pager " + unit, &st);
+  CHECK(bare.find("non-localhost") == std::string::npos);
+  fs::create_directories(unit + ".d");
+  write_text(unit + ".d/share.conf", dropin_text);
+  const std::string out = run(analyze + " security --offline=yes --no-pager " + unit, &st);
+  if (!std::regex_search(out, m, std::regex("Overall exposure level for faceboothd\\.service: ([0-9]+\\.[0-9]+)"))) {
+    WARN("systemd-analyze security --offline=yes gave no exposure level (systemd older than 250?):\n" + out);
+    return;
+  }
+  INFO(out);
+  CHECK(out.find("IP address allow list with non-localhost entries") != std::string::npos);  // the drop-in was read
+  const double exposure = std::stod(m[1].str());
+  std::printf("[daemon] systemd-analyze security --offline=yes faceboothd.service + share.conf: %.1f\n", exposure);
+  CHECK(exposure <= 2.5);
+}
