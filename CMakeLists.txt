@@ -109,7 +109,7 @@ add_subdirectory(tests)
 
 if(FACEBOOTH_SANITIZE STREQUAL "thread")
   set(FACEBOOTH_TSAN_TARGETS fb_capture fb_daemon faceboothd fb_catch_main test_capture test_daemon
-    test_daemon_security test_kiosk fb_replay test_replay)
+    test_daemon_security test_kiosk test_privacy fb_replay test_replay)
   foreach(t ${FACEBOOTH_TSAN_TARGETS})
     if(TARGET ${t})
       target_compile_options(${t} PRIVATE ${FACEBOOTH_TSAN_OPTIONS})

@@ -250,8 +250,12 @@ listen = "unix:/run/facebooth/status.sock"
   }
 
   // HTTP requests.
-  for (const char* r : {"GET /status HTTP/1.0\r\n\r\n", "HEAD / HTTP/1.1\r\nHost: localhost\r\n\r\n",
-                        "GET /status.json?x=1 HTTP/1.1\nUser-Agent: curl\n\n", "POST /status HTTP/1.0\r\n\r\n"})
+  // (http_response answers as the listener on 127.0.0.1:8631: that Host is served, others are 421.)
+  for (const char* r : {"GET /status HTTP/1.0\r\n\r\n", "HEAD / HTTP/1.1\r\nHost: localhost:8631\r\n\r\n",
+                        "GET /status.json?x=1 HTTP/1.1\nHost: 127.0.0.1:8631\nUser-Agent: curl\n\n",
+                        "POST /status HTTP/1.0\r\n\r\n",
+                        "GET /status HTTP/1.1\r\nHost: evil.example\r\n\r\n",
+                        "POST /status HTTP/1.1\r\nHost: [::1]:8631\r\nOrigin: http://[::1]:8631\r\nSec-Fetch-Site: same-origin\r\n\r\n"})
     seed("fuzz_http_request", r);
 
   fs::remove_all(tmp);
