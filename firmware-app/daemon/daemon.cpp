@@ -545,6 +545,7 @@ int Daemon::run(const std::atomic<bool>& stop) {
     if (stop.load()) break;
     if (!ev || ev->kind != TriggerEvent::Kind::Press) continue;
     if (ev->time_us < idle_since) continue;  // pressed while busy: not a request for the next take
+    if (d.purge_now.exchange(false)) d.run_purge();  // a visitor's deletion comes before the next take
     try {
       d.take(*ev);
     } catch (const std::exception& e) {  // take() reports its own failures; this is the last resort
