@@ -5,7 +5,11 @@
 // end to end over HTTP.
 #include <catch2/catch.hpp>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <chrono>
@@ -60,6 +64,19 @@ bool have_zbarimg() {
   int st = 0;
   run("command -v zbarimg >/dev/null 2>&1", &st);
   return WIFEXITED(st) && WEXITSTATUS(st) == 0;
+}
+
+// A free loopback port (bound, read back, let go).
+int free_port() {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  socklen_t len = sizeof a;
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+  ::close(fd);
+  return ntohs(a.sin_port);
 }
 
 ShareConfig loopback_share(double expires_min, int max_downloads) {
@@ -232,7 +249,7 @@ TEST_CASE("share listener: the result behind its link, ranges, and nothing else 
 
 TEST_CASE("faceboothd: 'delete my video' and the share link over HTTP, the files and the record after",
           "[daemon][share][privacy][kiosk]") {
-  const int port = 18000 + static_cast<int>(::getpid() % 2000), share_port = port + 1;
+  const int port = free_port(), share_port = free_port();
   const test::Booth b = test::fixture_booth(
       "delete-share", "0.5 press\n",
       "[status]\nlisten = \"127.0.0.1:" + std::to_string(port) + "\"\n[share]\nlisten = \"127.0.0.1:" +
