@@ -334,13 +334,17 @@ TEST_CASE("kiosk: /status answers within 1 s while 64 slow clients and 8 preview
   StatusServer server(tcp, [] { return std::string("{\"state\":\"idle\"}"); }, &kiosk);
   const int port = server.port();
   const std::string host = "Host: 127.0.0.1:" + std::to_string(port) + "\r\n";
+  // No Catch assertion in here: the viewers' threads call it too (Catch is not thread-safe).
   const auto connect = [&] {
     const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
     sockaddr_in a{};
     a.sin_family = AF_INET;
     a.sin_port = htons(static_cast<uint16_t>(port));
     a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    REQUIRE(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
+    if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+      ::close(fd);
+      return -1;
+    }
     return fd;
   };
 
@@ -353,6 +357,7 @@ TEST_CASE("kiosk: /status answers within 1 s while 64 slow clients and 8 preview
   for (int i = 0; i < kStreams; ++i) {
     viewers.emplace_back([&, i] {
       const int fd = connect();
+      if (fd < 0) return;  // counted as not streaming below
       const std::string rq = "GET /kiosk/preview.mjpg HTTP/1.1\r\n" + host + "\r\n";
       ::send(fd, rq.data(), rq.size(), MSG_NOSIGNAL);
       std::string seen;
@@ -391,6 +396,7 @@ TEST_CASE("kiosk: /status answers within 1 s while 64 slow clients and 8 preview
   std::vector<int> slow;
   for (int i = 0; i < 64; ++i) {
     slow.push_back(connect());
+    REQUIRE(slow.back() >= 0);
     ::send(slow.back(), "GET /kiosk/sta", 14, MSG_NOSIGNAL);
   }
   std::this_thread::sleep_for(100ms);
