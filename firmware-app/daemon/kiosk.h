@@ -7,21 +7,34 @@
 //     GET  /kiosk                 the page (text/html; 404 naming the file when it is not installed)
 //     GET  /kiosk/state           JSON: {status: <the status document>, preview: {frames, face, hint,
 //                                 camera_error}, targets: [{index, name, active}], disk: {free_bytes, low},
-//                                 report: {take, result, quality, face_fraction} of the last done take | null}
+//                                 report: {take, result, quality, face_fraction} of the last done take | null,
+//                                 privacy: {keep_takes_h, keep_results_h} (null: for ever),
+//                                 share: {available}}
 //     GET  /kiosk/preview.mjpg    multipart/x-mixed-replace JPEG stream (boundary "fbframe"), the
-//                                 tracked face drawn on it; ≤ 2 at once (more: 503)
+//                                 tracked face drawn on it; ≤ 8 streams at once, this and the
+//                                 composite's together (more: 503)
 //     GET  /kiosk/preview.jpg     the latest preview frame (503 before the first)
 //     GET  /kiosk/composite.mjpg  the live composite preview (composite_preview.h) as the same kind of
-//                                 stream: the camera's face in the active target; ≤ 2 at once (more: 503);
+//                                 stream: the camera's face in the active target; within the 8 (more: 503);
 //                                 503 when the kiosk has no model (a test's kiosk)
 //     GET  /kiosk/composite.jpg   its latest frame (503 before the first)
 //     GET  /kiosk/thumb/<i>.jpg   thumbnail of targets.folders[i] (its first frame, 160 px wide)
 //     GET  /kiosk/result.mp4      the last result video (status last_result; Range requests served)
 //     POST /kiosk/press           the record button: one press, as the GPIO button's (202)
 //     POST /kiosk/target?i=<i>    makes targets.folders[i] the active target for the next take (200)
+//     POST /kiosk/delete?take=<id> "delete my video": the take shown (id = the stem of last_result;
+//                                 anything else 404) is deleted — recorded at once (202
+//                                 {"deleting": id}), carried out between takes, then the status's
+//                                 last_deleted is id; from the 202 on its result is not served
+//     POST /kiosk/share?take=<id>  with [share]: the link to the take shown (share.h), made or the
+//                                 live one: 200 {url, expires_in_s, downloads_left}; 404 no such
+//                                 take; 503 no link can be made (error says why)
+//     GET  /kiosk/share.png?take=<id> the QR code of that link (PNG, 8 px a module); 404 none live
 //   POSTs must carry the header "X-Facebooth: 1" (else 403): a page on
 //   another origin cannot send it without a CORS preflight, which is never
-//   answered, so a web page elsewhere cannot press the button.
+//   answered, so a web page elsewhere cannot press the button. Before any
+//   route, StatusServer refuses other Hosts (DNS rebinding), Origins and
+//   cross-site fetches (status_server.h refuse_foreign_request).
 // - The preview runs only while someone watches (a /kiosk request in the
 //   last 5 s): then, while the daemon is idle, the kiosk's thread owns the
 //   camera (start/next/stop; camera.h) and finds the face (HOG on the frame
@@ -82,6 +95,9 @@ struct Response;
 
 namespace facebooth::daemon {
 
+// The routes that stream (a reply without an end while watched).
+bool kiosk_stream_path(const std::string& path);
+
 // Face hint for the preview from 68 landmarks in a frame `width` wide (see above).
 std::string face_hint(const Landmarks68* face, int width);
 
@@ -102,12 +118,23 @@ class KioskTrigger final : public Trigger {
   bool stopped_ = false;
 };
 
+class ShareLinks;  // share.h
+
+// What the daemon does for the page beyond the routes above.
+struct KioskHooks {
+  // "Delete my video" for job `id` (retention.h request_deletion: recorded at
+  // once, carried out between takes). Throws Error when it cannot be recorded.
+  std::function<void(const std::string& id)> delete_take;
+  ShareLinks* share = nullptr;  // the LAN listener's links (share.h); null: no links
+};
+
 class Kiosk {
  public:
   // `camera` and `trigger` must outlive the kiosk; `status_json` is the status document.
   Kiosk(const Config& cfg, Camera& camera, KioskTrigger& trigger, const LandmarkDetector& detector,
         std::function<std::string()> status_json, std::function<std::string()> last_result,
-        const FaceModel* model = nullptr);  // null: no composite preview
+        const FaceModel* model = nullptr,  // null: no composite preview
+        KioskHooks hooks = {});
   ~Kiosk();
   Kiosk(const Kiosk&) = delete;
   Kiosk& operator=(const Kiosk&) = delete;
@@ -122,6 +149,9 @@ class Kiosk {
   // Recording, the tracker's thread: a tracked frame for the composite preview (cheap: the newest is kept).
   void tracked_frame(const Frame& frame, const FaceState& state, const Eigen::VectorXf& identity);
   void take_started();                       // recording: counts of tracked frames start again
+  // A visitor's video was deleted: the preview and composite frames held in
+  // memory and the cached report go too.
+  void forget_visitor();
   std::string active_target() const;
   double take_length_s() const;              // of the active target (take.length_s if set)
 
