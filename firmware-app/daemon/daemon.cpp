@@ -117,7 +117,9 @@ Config checked(Config c) {
 
 struct Daemon::Impl {
   Config cfg;
-  StateLock state_lock;  // one faceboothd a state folder (retention.h)
+  // One faceboothd a state folder (retention.h): taken once the config's
+  // inputs are known good, with the folders, so a bad start leaves no lock file.
+  std::optional<StateLock> state_lock;
   FaceModel model;
   LandmarkDetector detector;
   std::unique_ptr<Camera> camera;
@@ -145,7 +147,6 @@ struct Daemon::Impl {
 
   explicit Impl(Config c)
       : cfg(checked(std::move(c))),
-        state_lock(cfg.state_dir),
         model(FaceModel::load(cfg.model.empty() ? FaceModel::default_path() : cfg.model)),
         detector(cfg.predictor.empty() ? LandmarkDetector::kDefaultPredictor : cfg.predictor),
         status(cfg.state_dir) {
@@ -167,6 +168,7 @@ struct Daemon::Impl {
     // Folders are made once the config's inputs are known good: a bad start leaves nothing behind.
     fs::create_directories(cfg.output_dir);
     fs::create_directories(fs::path(cfg.state_dir) / "takes");
+    state_lock.emplace(cfg.state_dir);
     const double fps = target.track.fps > 0 ? target.track.fps : 30;
     take_length_s = cfg.take_length_s > 0 ? cfg.take_length_s : static_cast<double>(target.track.frames.size()) / fps;
     try {
