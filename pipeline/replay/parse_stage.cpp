@@ -74,9 +74,19 @@ bool stays_in_front(FacePart p) {
 
 ParseModels build_parse_models(const TrackedClip& source, const TrackedClip& target, const FaceModel& model) {
   ParseModels m;
-  m.source_options.pixels_per_iod = 32;  // hair and hands are areas: a quarter of the cost
+  // Hair and hands are areas: 32 px an eye distance, a quarter of 64's cost.
+  // Only a target with glasses is parsed at 64 (its rims are a few pixels
+  // wide): its model is made again at that resolution.
+  m.source_options.pixels_per_iod = 32;
+  m.target_options.pixels_per_iod = 32;
   on_two_threads([&] { m.source = clip_parse_model(source, model, m.source_options); },
-                 [&] { m.target = clip_parse_model(target, model, m.target_options); }, [] {});
+                 [&] {
+                   m.target = clip_parse_model(target, model, m.target_options);
+                   if (!m.target.glasses) return;
+                   m.target_options.pixels_per_iod = 64;
+                   m.target = clip_parse_model(target, model, m.target_options);
+                 },
+                 [] {});
   return m;
 }
 

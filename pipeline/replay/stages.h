@@ -129,8 +129,8 @@ FaceRegion face_region(const ReplayOptions& options, const FaceModel& model, con
 
 struct ParseModels {
   ParseModel source, target;
-  // The source's at 32 px an eye distance (its hair and occluders are areas),
-  // the target's at 64 (its glasses rims are a few pixels wide).
+  // At 32 px an eye distance (hair and hands are areas), a target with
+  // glasses at 64 (its rims are a few pixels wide).
   ParseOptions source_options, target_options;
 };
 // Both clips' models, on two threads (each decodes its clip up to its last pick).
