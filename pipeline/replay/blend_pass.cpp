@@ -80,7 +80,10 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   r.align_s += da;
   r.blend_s -= da;
   FaceParse source_parse, target_parse;
-  if (parse_) source_parse = parse_aligned_source(*parse_, topology_, a);  // before the gain: the source's colours
+  // The source parsed again pixel by pixel (before the gain: in the source's
+  // colours) where its hair or hands reached a vertex of this frame in the
+  // first pass, or for the fault figures.
+  if (parse_ && (s.foreign > 0 || options_.flicker)) source_parse = parse_aligned_source(*parse_, topology_, a);
   if (options_.colour == ColourMode::Auto) apply_gain_in_place(a.image, a.coverage, topology_, a.target_xy, s.gain);
   BlendInput in;
   in.topology = &topology_;
@@ -112,8 +115,8 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
     if (target_parse.valid && options_.parse)
       r.target_front = overlay_target_front(b.image, fp.target, b.region, target_parse);
   }
-  if (!foreign.empty()) r.foreign_composited = cv::countNonZero(foreign & b.region);
-  if (target_parse.valid) {
+  if (!foreign.empty() && options_.flicker) r.foreign_composited = cv::countNonZero(foreign & b.region);
+  if (target_parse.valid && options_.flicker) {  // the fault figures, when asked for
     const OccluderKept kept = occluder_kept(b.image, fp.target, rim_labels(target_parse, fp.target), b.region);
     r.occluder_pixels = kept.pixels;
     r.occluder_kept = kept.kept;

@@ -12,16 +12,20 @@ namespace facebooth {
 
 namespace {
 
-constexpr int kModelFrames = 8;  // frames a clip's parse model is made from, spread over its tracked ones
+constexpr int kModelFrames = 8;      // frames a clip's parse model is made from
+constexpr size_t kModelSpan = 90;    // … spread over its first this many tracked frames (3 s at 30 fps)
 
 ParseModel clip_parse_model(const TrackedClip& clip, const FaceModel& model, const ParseOptions& options) {
   const Track& track = clip.track;
   std::vector<size_t> tracked;
   for (size_t t = 0; t < track.frames.size(); ++t)
     if (track.frames[t].tracked) tracked.push_back(t);
+  // Spread over the first kModelSpan tracked frames: decoding the whole clip
+  // once more for its model took more than parsing every frame of it.
+  const size_t span = std::min(tracked.size(), kModelSpan);
   std::vector<size_t> pick;
-  const size_t n = std::min<size_t>(kModelFrames, tracked.size());
-  for (size_t i = 0; i < n; ++i) pick.push_back(tracked[i * tracked.size() / n]);
+  const size_t n = std::min<size_t>(kModelFrames, span);
+  for (size_t i = 0; i < n; ++i) pick.push_back(tracked[i * span / n]);
   FrameCursor frames(clip.video, track.frames.size());
   std::vector<FaceInput> faces;
   for (size_t t : pick) {
@@ -108,13 +112,15 @@ FaceParse parse_target(const ParseModels& models, const Topology& topology, cons
   return parse_face(models.target, &topology, in, models.target_options);
 }
 
-cv::Mat part_mask(const FaceParse& parse, bool (*which)(FacePart)) {
+cv::Mat labels_where(const cv::Mat& labels, bool (*which)(FacePart)) {
   cv::Mat lut(1, 256, CV_8U);
   for (int i = 0; i < 256; ++i) lut.at<uint8_t>(i) = i < kFacePartCount && which(static_cast<FacePart>(i)) ? 255 : 0;
   cv::Mat out;
-  cv::LUT(parse.labels, lut, out);
+  cv::LUT(labels, lut, out);
   return out;
 }
+
+cv::Mat part_mask(const FaceParse& parse, bool (*which)(FacePart)) { return labels_where(parse.labels, which); }
 
 namespace {
 
@@ -184,30 +190,33 @@ cv::Mat rim_labels(const FaceParse& parse, const cv::Mat& target) {
 }
 
 int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const FaceParse& parse) {
-  cv::Mat glasses = part_mask(parse, is_glasses) & region;
-  cv::Mat area = part_mask(parse, is_front_area) & region;
+  // All of it inside the parsed neighbourhood (labels are Background outside it).
+  const cv::Rect roi = cv::Rect(parse.box.x - 8, parse.box.y - 8, parse.box.width + 16, parse.box.height + 16) &
+                       cv::Rect(0, 0, out.cols, out.rows);
+  if (roi.area() == 0) return 0;
+  const cv::Mat labels = parse.labels(roi), in_region = region(roi);
+  cv::Mat glasses = labels_where(labels, is_glasses) & in_region;
+  cv::Mat area = labels_where(labels, is_front_area) & in_region;
   // A hand or a strand over the face is an area reaching in from outside the
   // region: specks of it, and islands inside the face (a dark patch of a
   // brow read as hair), are the parse's noise.
   cv::morphologyEx(area, area, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
-  area = reaching_in(area, region);
+  area = reaching_in(area, in_region);
   const int64_t n = cv::countNonZero(glasses) + cv::countNonZero(area);
   if (n == 0) return 0;
-  cv::Rect box = cv::boundingRect(glasses | area);
-  box = cv::Rect(box.x - 8, box.y - 8, box.width + 16, box.height + 16) & cv::Rect(0, 0, out.cols, out.rows);
   // A pixel's grow and a 3×3 soften: a rim's anti-aliased edge comes back
   // with it, and the new skin meets it without a step.
   cv::Mat g, a;
-  cv::dilate(glasses(box), g, cv::Mat());
-  cv::dilate(area(box), a, cv::Mat());
-  cv::Mat alpha = cv::min(g, line_weight(target(box)));
+  cv::dilate(glasses, g, cv::Mat());
+  cv::dilate(area, a, cv::Mat());
+  cv::Mat alpha = cv::min(g, line_weight(target(roi)));
   alpha = cv::max(alpha, a);
   cv::GaussianBlur(alpha, alpha, {3, 3}, 0);
-  for (int y = 0; y < box.height; ++y) {
+  for (int y = 0; y < roi.height; ++y) {
     const uint8_t* w = alpha.ptr<uint8_t>(y);
-    const cv::Vec3b* t = target.ptr<cv::Vec3b>(box.y + y) + box.x;
-    cv::Vec3b* o = out.ptr<cv::Vec3b>(box.y + y) + box.x;
-    for (int x = 0; x < box.width; ++x) {
+    const cv::Vec3b* t = target.ptr<cv::Vec3b>(roi.y + y) + roi.x;
+    cv::Vec3b* o = out.ptr<cv::Vec3b>(roi.y + y) + roi.x;
+    for (int x = 0; x < roi.width; ++x) {
       if (!w[x]) continue;
       for (int c = 0; c < 3; ++c) o[x][c] = static_cast<uint8_t>((t[x][c] * w[x] + o[x][c] * (255 - w[x]) + 127) / 255);
     }

@@ -125,7 +125,7 @@ FaceRegion face_region(const ReplayOptions& options, const FaceModel& model, con
 
 // ---------------------------------------------------------------------------
 // Face parse (parse.h): what each pixel of both faces is. A model per clip,
-// made once from 8 of its tracked frames; then each frame parsed on its own.
+// made once from 8 of its first 90 tracked frames; then each frame parsed on its own.
 
 struct ParseModels {
   ParseModel source, target;
@@ -155,8 +155,9 @@ EyeLine eye_line(const Topology& topology, const Eigen::Matrix2Xf& xy);
 cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes);
 // What of the target stays in front of the new face: its glasses, hands, hair over the face.
 bool stays_in_front(FacePart p);
-// CV_8U, 255 where the parse's label passes `which`.
+// CV_8U, 255 where the parse's label passes `which` (labels_where: of any label image or part of one).
 cv::Mat part_mask(const FaceParse& parse, bool (*which)(FacePart));
+cv::Mat labels_where(const cv::Mat& labels, bool (*which)(FacePart));
 // Where the source's brows lie in the target frame (its brow landmarks'
 // vertices, lifted 0.05 IOD, drawn 0.2 IOD thick): a dark brow's upper edge
 // can read as hair, and taking it out would let the target's brow show
