@@ -178,4 +178,37 @@ void write_parse_png(const std::string& path, const cv::Mat& frame, const FacePa
 // Share of the pixels of `region` (CV_8U, frame-sized, ≠ 0) that carry one of `parts`.
 double part_fraction(const FaceParse& parse, const cv::Mat& region, const std::vector<FacePart>& parts);
 
+// ---------------------------------------------------------------------------
+// What the composite asks of a parse: which of the source stays out of the
+// target, which of the target stays in front of the new face. Pure; O(box).
+
+// The line through both eye centres (landmarks 36–41, 42–47 of the mesh) in a frame.
+struct EyeLine {
+  cv::Point2f point, up;  // a point on it; the unit normal towards the forehead
+  bool above(cv::Point2f p) const { return (p - point).dot(up) > 0; }
+};
+EyeLine eye_line(const Topology& topology, const Eigen::Matrix2Xf& xy);
+// CV_8U: what of a source may not enter the target — its occluders anywhere
+// and its hair above the eye line (where a fringe or a temple's hair lies;
+// below it a "hair" label is mostly the dark rim of the aligned face or a
+// shadowed jaw the parse misreads).
+cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes);
+// What of the target stays in front of the new face: its glasses, hands, hair over the face.
+bool stays_in_front(FacePart p);
+// CV_8U, 255 where the parse's label passes `which` (labels_where: of any label image or part of one).
+cv::Mat part_mask(const FaceParse& parse, bool (*which)(FacePart));
+cv::Mat labels_where(const cv::Mat& labels, bool (*which)(FacePart));
+// Where a face's brows lie (xy: its projected mesh, e.g. align's target_xy;
+// the brow landmarks' vertices, lifted 0.05 IOD, drawn 0.2 IOD thick): a dark brow's upper edge
+// can read as hair, and taking it out would let the target's brow show
+// through (a ghost brow); the seam already keeps the brows' vertices the source's.
+cv::Mat brow_guard(const Topology& topology, const Eigen::Matrix2Xf& xy, double iod_px, cv::Size size);
+// The parse's labels with its glasses reduced to their lines (the rims, the
+// lens edges: pixels more than half a thin line, as overlay_target_front
+// weighs them), the rest of the glasses label Skin: what a kept-rims figure counts.
+cv::Mat rim_labels(const FaceParse& parse, const cv::Mat& target);
+// The target's front parts inside `region` put back over `out` (a pixel
+// grown, edges softened over 3×3); returns their pixel count (before growing).
+int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const FaceParse& parse);
+
 }  // namespace facebooth

@@ -1,0 +1,160 @@
+// What the composite asks of a parse (parse.h): which of the source stays
+// out, which of the target stays in front of the new face.
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "pipeline/parse/parse.h"
+
+namespace facebooth {
+
+EyeLine eye_line(const Topology& topology, const Eigen::Matrix2Xf& xy) {
+  auto centre = [&](int first) {
+    cv::Point2f c(0, 0);
+    for (int l = first; l < first + 6; ++l) {
+      const auto v = static_cast<Eigen::Index>(topology.landmarks[static_cast<size_t>(l)]);
+      c += cv::Point2f(xy(0, v), xy(1, v)) * (1.0f / 6.0f);
+    }
+    return c;
+  };
+  EyeLine e;
+  const cv::Point2f r = centre(36), l = centre(42);
+  e.point = (r + l) * 0.5f;
+  const cv::Point2f across = l - r;
+  const float n = std::max(1e-3f, std::hypot(across.x, across.y));
+  e.up = cv::Point2f(across.y, -across.x) * (1.0f / n);  // image y grows down: up is the across vector turned left
+  if (e.up.y > 0) e.up = -e.up;
+  return e;
+}
+
+cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes) {
+  cv::Mat hair = part_mask(parse, [](FacePart p) { return p == FacePart::Hair; });
+  cv::Mat out = part_mask(parse, [](FacePart p) { return p == FacePart::Occluder; });
+  const cv::Rect box = cv::boundingRect(hair);
+  for (int y = box.y; y < box.y + box.height; ++y) {
+    const uint8_t* h = hair.ptr<uint8_t>(y);
+    uint8_t* o = out.ptr<uint8_t>(y);
+    for (int x = box.x; x < box.x + box.width; ++x)
+      if (h[x] && eyes.above(cv::Point2f(static_cast<float>(x), static_cast<float>(y)))) o[x] = 255;
+  }
+  return out;
+}
+
+bool stays_in_front(FacePart p) {
+  return p == FacePart::Glasses || p == FacePart::Occluder || p == FacePart::Hair;
+}
+
+cv::Mat labels_where(const cv::Mat& labels, bool (*which)(FacePart)) {
+  cv::Mat lut(1, 256, CV_8U);
+  for (int i = 0; i < 256; ++i) lut.at<uint8_t>(i) = i < kFacePartCount && which(static_cast<FacePart>(i)) ? 255 : 0;
+  cv::Mat out;
+  cv::LUT(labels, lut, out);
+  return out;
+}
+
+cv::Mat part_mask(const FaceParse& parse, bool (*which)(FacePart)) { return labels_where(parse.labels, which); }
+
+namespace {
+
+bool is_glasses(FacePart p) { return p == FacePart::Glasses; }
+bool is_front_area(FacePart p) { return p == FacePart::Occluder || p == FacePart::Hair; }
+
+// How much of a pixel is a thin line (a rim, a lens edge): its lightness'
+// distance from the 9×9 median around it, 6 levels nothing, 20 all of it.
+// The parse's glasses label is a few pixels wider than the rims; the skin
+// in that margin is the target's, and must not come back over the new face.
+cv::Mat line_weight(const cv::Mat& bgr) {
+  cv::Mat grey, median, diff, weight;
+  cv::cvtColor(bgr, grey, cv::COLOR_BGR2GRAY);
+  cv::medianBlur(grey, median, 9);
+  cv::absdiff(grey, median, diff);
+  diff.convertTo(weight, CV_8U, 255.0 / 14.0, -6.0 * 255.0 / 14.0);
+  return weight;
+}
+
+// The components of `parts` that touch the region's outer band (within 2 px of its edge).
+cv::Mat reaching_in(const cv::Mat& parts, const cv::Mat& region) {
+  cv::Mat inner, labels;
+  cv::erode(region, inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
+  const int n = cv::connectedComponents(parts, labels, 8, CV_32S);
+  if (n <= 1) return parts;
+  std::vector<uint8_t> keep(static_cast<size_t>(n), 0);
+  for (int y = 0; y < parts.rows; ++y) {
+    const int32_t* l = labels.ptr<int32_t>(y);
+    const uint8_t* in = inner.ptr<uint8_t>(y);
+    for (int x = 0; x < parts.cols; ++x)
+      if (l[x] > 0 && !in[x]) keep[static_cast<size_t>(l[x])] = 1;
+  }
+  cv::Mat out = cv::Mat::zeros(parts.size(), CV_8U);
+  for (int y = 0; y < parts.rows; ++y) {
+    const int32_t* l = labels.ptr<int32_t>(y);
+    uint8_t* o = out.ptr<uint8_t>(y);
+    for (int x = 0; x < parts.cols; ++x) o[x] = keep[static_cast<size_t>(l[x])] ? 255 : 0;
+  }
+  return out;
+}
+
+}  // namespace
+
+cv::Mat brow_guard(const Topology& topology, const Eigen::Matrix2Xf& xy, double iod_px, cv::Size size) {
+  cv::Mat guard = cv::Mat::zeros(size, CV_8U);
+  const int thickness = std::max(3, static_cast<int>(std::lround(0.2 * iod_px)));
+  const float lift = static_cast<float>(0.05 * iod_px);
+  for (int first : {17, 22}) {
+    std::vector<cv::Point> line;
+    for (int l = first; l < first + 5; ++l) {
+      const auto v = static_cast<Eigen::Index>(topology.landmarks[static_cast<size_t>(l)]);
+      line.emplace_back(cvRound(xy(0, v)), cvRound(xy(1, v) - lift));
+    }
+    cv::polylines(guard, line, false, cv::Scalar(255), thickness, cv::LINE_8);
+  }
+  return guard;
+}
+
+cv::Mat rim_labels(const FaceParse& parse, const cv::Mat& target) {
+  cv::Mat labels = parse.labels.clone();
+  const cv::Mat glasses = part_mask(parse, is_glasses);
+  const cv::Rect box = cv::boundingRect(glasses);
+  if (box.area() == 0) return labels;
+  const cv::Mat weak = glasses(box) & (line_weight(target(box)) < 128);
+  labels(box).setTo(static_cast<uint8_t>(FacePart::Skin), weak);
+  return labels;
+}
+
+int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const FaceParse& parse) {
+  // All of it inside the parsed neighbourhood (labels are Background outside it).
+  const cv::Rect roi = cv::Rect(parse.box.x - 8, parse.box.y - 8, parse.box.width + 16, parse.box.height + 16) &
+                       cv::Rect(0, 0, out.cols, out.rows);
+  if (roi.area() == 0) return 0;
+  const cv::Mat labels = parse.labels(roi), in_region = region(roi);
+  cv::Mat glasses = labels_where(labels, is_glasses) & in_region;
+  cv::Mat area = labels_where(labels, is_front_area) & in_region;
+  // A hand or a strand over the face is an area reaching in from outside the
+  // region: specks of it, and islands inside the face (a dark patch of a
+  // brow read as hair), are the parse's noise.
+  cv::morphologyEx(area, area, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
+  area = reaching_in(area, in_region);
+  const int64_t n = cv::countNonZero(glasses) + cv::countNonZero(area);
+  if (n == 0) return 0;
+  // A pixel's grow and a 3×3 soften: a rim's anti-aliased edge comes back
+  // with it, and the new skin meets it without a step.
+  cv::Mat g, a;
+  cv::dilate(glasses, g, cv::Mat());
+  cv::dilate(area, a, cv::Mat());
+  cv::Mat alpha = cv::min(g, line_weight(target(roi)));
+  alpha = cv::max(alpha, a);
+  cv::GaussianBlur(alpha, alpha, {3, 3}, 0);
+  for (int y = 0; y < roi.height; ++y) {
+    const uint8_t* w = alpha.ptr<uint8_t>(y);
+    const cv::Vec3b* t = target.ptr<cv::Vec3b>(roi.y + y) + roi.x;
+    cv::Vec3b* o = out.ptr<cv::Vec3b>(roi.y + y) + roi.x;
+    for (int x = 0; x < roi.width; ++x) {
+      if (!w[x]) continue;
+      for (int c = 0; c < 3; ++c) o[x][c] = static_cast<uint8_t>((t[x][c] * w[x] + o[x][c] * (255 - w[x]) + 127) / 255);
+    }
+  }
+  return n;
+}
+
+}  // namespace facebooth
