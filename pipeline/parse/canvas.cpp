@@ -88,6 +88,44 @@ void resample(Canvas& c, const cv::Mat& image) {
   cv::erode(c.in_frame, c.in_frame, cv::Mat());
 }
 
+// Mean canvas Lab along a polyline drawn `thickness` wide, shifted up by
+// `dy`; L < 0 when the line leaves the frame.
+cv::Scalar line_lab(const Canvas& c, const std::vector<cv::Point>& line, int dy, int thickness, cv::Mat& scratch) {
+  std::vector<cv::Point> l = line;
+  for (auto& p : l) p.y -= dy;
+  scratch.setTo(0);
+  cv::polylines(scratch, l, false, 255, thickness);
+  scratch &= c.in_frame;
+  if (cv::countNonZero(scratch) < 4) return cv::Scalar(-1, 0, 0);
+  return cv::mean(c.lab, scratch);
+}
+
+// How far (canvas pixels, ≥ 0) a brow's dark ridge lies above its landmark
+// line: the upward shift, within 0.3 IOD, where the line is darkest against
+// what lies 0.12 IOD above and below it, if that ridge is clearly darker
+// (8 L levels) than the ridge at the landmarks. 0 when the brow is where its
+// points say. (A fringe is no such ridge: a dark one is as dark above its
+// edge, a grey one no darker than the skin.)
+int brow_lift(const Canvas& c, const std::vector<cv::Point>& line) {
+  const int thick = std::max(1, c.len(0.06)), gap = c.len(0.12), reach = c.len(0.3);
+  cv::Mat scratch = cv::Mat::zeros(c.size, CV_8U);
+  auto ridge = [&](int dy) {
+    const double mid = line_lab(c, line, dy, thick, scratch)[0];
+    const double up = line_lab(c, line, dy + gap, thick, scratch)[0];
+    const double down = line_lab(c, line, dy - gap, thick, scratch)[0];
+    if (mid < 0 || up < 0 || down < 0) return -1e9;
+    return std::min(up, down) - mid;
+  };
+  const double at_points = ridge(0);
+  int best = 0;
+  double best_ridge = at_points;
+  for (int dy = 1; dy <= reach; ++dy) {
+    const double r = ridge(dy);
+    if (r > best_ridge) best_ridge = r, best = dy;
+  }
+  return best_ridge >= at_points + 8 ? best : 0;
+}
+
 void draw_zones(Canvas& c, const Topology* topology) {
   const auto& lm = c.lm;
   c.face = cv::Mat::zeros(c.size, CV_8U);
@@ -126,12 +164,27 @@ void draw_zones(Canvas& c, const Topology* topology) {
   cv::fillPoly(c.mouth, std::vector<std::vector<cv::Point>>{poly(lm, 60, 67)}, 255);
   c.lips.setTo(0, c.mouth);
   // Brows: dlib's points run along the brow's middle; the band is ±0.1 IOD
-  // about them, a little more below (the brow's lower edge).
+  // about them, a little more below (the brow's lower edge). A raised brow
+  // sits above its points (the landmarks and the mesh lag it): the band
+  // also covers the brow's dark ridge where brow_lift finds it higher.
+  // Each band ends 0.05 IOD past the brow's outer points (the line's round
+  // caps reached the hair over a temple, a strand then read as brow).
   c.brow_band = cv::Mat::zeros(c.size, CV_8U);
   for (int from : {17, 22}) {
     std::vector<cv::Point> line = poly(lm, from, from + 4);
     for (auto& p : line) p.y += c.len(0.03);
-    cv::polylines(c.brow_band, line, false, 255, 2 * c.len(0.09) + 1);
+    cv::Mat band = cv::Mat::zeros(c.size, CV_8U);
+    cv::polylines(band, line, false, 255, 2 * c.len(0.09) + 1);
+    const int lift = brow_lift(c, line);
+    if (lift > 0) {
+      for (auto& p : line) p.y -= lift;
+      cv::polylines(band, line, false, 255, 2 * c.len(0.09) + 1);
+    }
+    int x0 = line.front().x, x1 = line.front().x;
+    for (const auto& p : line) x0 = std::min(x0, p.x), x1 = std::max(x1, p.x);
+    x0 = std::max(0, x0 - c.len(0.05));
+    x1 = std::min(c.size.width, x1 + c.len(0.05) + 1);
+    if (x1 > x0) band(cv::Rect(x0, 0, x1 - x0, c.size.height)).copyTo(c.brow_band(cv::Rect(x0, 0, x1 - x0, c.size.height)), band(cv::Rect(x0, 0, x1 - x0, c.size.height)));
   }
   c.brow_band.setTo(0, c.eyes);
 }

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include <opencv2/imgproc.hpp>
+#include <opencv2/photo.hpp>
 
 #include "pipeline/parse/parse.h"
 
@@ -154,6 +155,31 @@ int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat&
       for (int c = 0; c < 3; ++c) o[x][c] = static_cast<uint8_t>((t[x][c] * w[x] + o[x][c] * (255 - w[x]) + 127) / 255);
     }
   }
+  return n;
+}
+
+int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse& parse) {
+  if (!parse.valid || parse.box.area() == 0) return 0;
+  const int reach = std::max(2, static_cast<int>(std::lround(0.3 * parse.iod_px)));
+  const cv::Rect roi = cv::Rect(parse.box.x - reach, parse.box.y - reach, parse.box.width + 2 * reach,
+                                parse.box.height + 2 * reach) & cv::Rect(0, 0, out.cols, out.rows);
+  if (roi.area() == 0) return 0;
+  const cv::Mat in_region = region(roi);
+  if (cv::countNonZero(in_region) == 0) return 0;
+  cv::Mat near;
+  cv::dilate(in_region, near, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * reach + 1, 2 * reach + 1}));
+  cv::Mat brows = labels_where(parse.labels(roi), [](FacePart p) { return p == FacePart::Brows; }) & near & ~in_region;
+  // Specks of a brow label are the parse's noise, not a brow showing.
+  cv::morphologyEx(brows, brows, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {3, 3}));
+  const int64_t n = cv::countNonZero(brows);
+  if (n == 0) return 0;
+  cv::dilate(brows, brows, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
+  brows &= ~in_region;  // the new face is not repainted
+  const cv::Rect box = cv::boundingRect(brows);
+  const cv::Rect pad = cv::Rect(box.x - 6, box.y - 6, box.width + 12, box.height + 12) & cv::Rect(0, 0, roi.width, roi.height);
+  cv::Mat patch = out(roi)(pad), filled;
+  cv::inpaint(patch, brows(pad), filled, 3, cv::INPAINT_TELEA);
+  filled.copyTo(patch, brows(pad));
   return n;
 }
 

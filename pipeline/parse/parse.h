@@ -210,5 +210,12 @@ cv::Mat rim_labels(const FaceParse& parse, const cv::Mat& target);
 // The target's front parts inside `region` put back over `out` (a pixel
 // grown, edges softened over 3×3); returns their pixel count (before growing).
 int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const FaceParse& parse);
+// The target's own brows where they show beside the new face — its Brows
+// pixels outside `region` but within 0.3 IOD of it (a brow's tail past the
+// seam, a brow lower than the source's), specks opened away — painted over
+// from the skin around them (Telea inpainting of the label grown 2 px):
+// the source's brows are the face's only brows. Returns the pixels found.
+// O(the face box).
+int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse& parse);
 
 }  // namespace facebooth

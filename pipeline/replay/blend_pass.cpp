@@ -112,8 +112,10 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   r.uncovered = cv::countNonZero(b.region & (a.coverage == 0));
   if (parse_) {  // the target's glasses, hands and hair stay in front of the new face, whole
     target_parse = parse_target(*parse_, topology_, fp.target, a, target_.track.frames[static_cast<size_t>(p.target)].landmarks.pt);
-    if (target_parse.valid && options_.parse)
+    if (target_parse.valid && options_.parse) {
+      r.target_brows_erased = erase_target_brows(b.image, b.region, target_parse);
       r.target_front = overlay_target_front(b.image, fp.target, b.region, target_parse);
+    }
   }
   if (!foreign.empty() && options_.flicker) r.foreign_composited = cv::countNonZero(foreign & b.region);
   if (target_parse.valid && options_.flicker) {  // the fault figures, when asked for
@@ -135,6 +137,7 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
     view.active = &problem_.active[k];
     view.labels = &labels_.source[k];
     view.hard = &problem_.source_hard[k];
+    view.occluded = &s.occluded;
     view.mask = &region_.mask;
     view.gain = options_.colour == ColourMode::Auto ? &s.gain : nullptr;
     view.source_landmarks = &source_.track.frames[static_cast<size_t>(p.source)].landmarks.pt;

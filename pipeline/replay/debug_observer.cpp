@@ -40,7 +40,15 @@ void ReplayDebug::retime(const RetimedPairs& pairs) const {
 void ReplayDebug::composite(const FrameView& c, const Topology& topo, const std::vector<uint8_t>& skin) const {
   const std::string n = std::to_string(c.k);
   const AlignedFrame& a = *c.aligned;
-  write("seam_" + n + ".png", draw_seam(*c.target, topo, a.target_xy, *c.active, *c.labels, *c.hard));
+  {  // the seam, and the vertices held as occluded (magenta): the source's hair or hands there
+    cv::Mat s = draw_seam(*c.target, topo, a.target_xy, *c.active, *c.labels, *c.hard);
+    if (c.occluded)
+      for (size_t v = 0; v < c.occluded->size(); ++v)
+        if ((*c.occluded)[v])
+          cv::circle(s, cv::Point2f(a.target_xy(0, static_cast<Eigen::Index>(v)), a.target_xy(1, static_cast<Eigen::Index>(v))),
+                     2, cv::Scalar(255, 0, 255), cv::FILLED, cv::LINE_AA);
+    write("seam_" + n + ".png", s);
+  }
   write("aligned_" + n + ".png", preview_frame(*c.target, a, topo, *c.mask, true));
   write("pasted_" + n + ".png", preview_frame(*c.target, a, topo, *c.mask, false));
   {  // the same seam over the source frame (its vertices where the texture was read), with its landmarks
@@ -49,10 +57,12 @@ void ReplayDebug::composite(const FrameView& c, const Topology& topo, const std:
     write("seam_source_" + n + ".png", s);
   }
   write("membrane_" + n + ".png", draw_membrane(*c.output));
-  {  // where the aligned source is valid (white), what the composite used (green)
+  {  // where the aligned source is valid (white), what the composite used of
+     // it (green), the composite's pixels the source could not give (red)
     cv::Mat v;
     cv::cvtColor(c.input->valid, v, cv::COLOR_GRAY2BGR);
-    v.setTo(cv::Scalar(0, 200, 0), c.output->region);
+    v.setTo(cv::Scalar(0, 200, 0), c.output->region & c.input->valid);
+    v.setTo(cv::Scalar(0, 0, 230), c.output->region & ~c.input->valid);
     write("valid_" + n + ".png", v);
   }
   if (c.gain) write("colour_" + n + ".png", draw_gain(*c.target, topo, a.target_xy, *c.gain, skin));

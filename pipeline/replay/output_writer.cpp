@@ -87,6 +87,7 @@ bool OutputWriter::hold(size_t k, Composite& c) {
     uncovered_ += c.uncovered;
     source_foreign_ += c.source_foreign;
     target_front_ += c.target_front;
+    target_brows_erased_ += c.target_brows_erased;
     add_figures(k, c);
   }
   if (!tracked_[k]) {
@@ -174,6 +175,7 @@ void OutputWriter::finish(ReplayResult& result) {
     if (options_.parse) {  // per written frame: what the parse kept out of, and in front of, the new face
       result.metrics["source_foreign_px"] = static_cast<double>(source_foreign_) / n;
       result.metrics["target_front_px"] = static_cast<double>(target_front_) / n;
+      result.metrics["target_brows_erased_px"] = static_cast<double>(target_brows_erased_) / n;
     }
     if (options_.parse || options_.flicker) {  // the fault figures (the clips were parsed)
       result.metrics["source_foreign_composited_px"] = static_cast<double>(foreign_composited_) / n;

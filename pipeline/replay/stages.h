@@ -218,7 +218,8 @@ class VertexSampler {
  private:
   std::vector<int32_t> frame_core(const FrameSamples& s, const Pairing& p, const cv::Mat& target_image,
                                   const std::vector<int32_t>& source_features) const;
-  void add_foreign(FrameSamples& s, const AlignedFrame& a, const std::vector<int32_t>& guarded) const;
+  void add_foreign(FrameSamples& s, const AlignedFrame& a, const FaceParse& source_parse,
+                   const std::vector<int32_t>& guarded) const;
   const TrackedClip& source_;
   const TrackedClip& target_;
   const FaceModel& model_;
@@ -296,6 +297,7 @@ class ReplayDebug {
     const std::vector<uint8_t>* active = nullptr;
     const std::vector<uint8_t>* labels = nullptr;
     const std::vector<int32_t>* hard = nullptr;
+    const std::vector<uint8_t>* occluded = nullptr;  // held in time: these vertices stay the target's
     const std::vector<uint8_t>* mask = nullptr;
     const GainField* gain = nullptr;  // null: colour off
     const std::array<cv::Point2f, 68>* source_landmarks = nullptr;
@@ -320,6 +322,7 @@ struct Composite {
   int64_t uncovered = 0;        // composited pixels the aligned source did not cover (must be 0)
   int64_t source_foreign = 0;   // pixels of the region the source's parse kept out (its hair, occluders, background)
   int64_t target_front = 0;     // pixels of the target's glasses, hands and hair put back over the new face
+  int64_t target_brows_erased = 0;  // pixels of the target's brows beside the new face, painted over
   // Fault figures (when the clips were parsed): the source's hair, occluders
   // and background inside the composited region; the target's rims and
   // occluders kept (quality.h occluder_kept: share, worse side; NaN: none).
@@ -395,7 +398,7 @@ class OutputWriter {
   double psnr_sum_ = 0;
   int psnr_n_ = 0;
   int64_t uncovered_ = 0;
-  int64_t source_foreign_ = 0, target_front_ = 0;
+  int64_t source_foreign_ = 0, target_front_ = 0, target_brows_erased_ = 0;
   // The fault figures over the written frames, and where each is worst.
   int64_t foreign_composited_ = 0, foreign_worst_ = 0;
   int64_t foreign_worst_frame_ = -1;

@@ -120,9 +120,34 @@ FrameSamples VertexSampler::sample(const Pairing& p, const FramePair& fp, GainSo
       target_feature_core(a.source_xy, a.visible, sl, 0.5f, {source_tops.begin(), source_tops.end()});
   std::vector<int32_t> guarded = features_;
   guarded.insert(guarded.end(), source_features.begin(), source_features.end());
+  // The source's parse, when there is one, sees its brows where they are
+  // (a raised brow lies above the landmarks' and the mesh's): those vertices
+  // are guarded too, so a brow's tail that touches the temple's hair is not
+  // taken for hair from outside.
+  // The same vertices and their ring join the frame's source core: the seam
+  // runs above the brow, not across it, even where it ran lower a moment
+  // ago (the cut's edges in time hold it).
+  FaceParse source_parse;
+  std::vector<int32_t> core_features = source_features;
+  if (parse_) source_parse = parse_aligned_source(*parse_, topo, a);
+  if (source_parse.valid) {
+    std::vector<uint8_t> brow(source_parse.vertex_labels.size(), 0);
+    for (size_t v = 0; v < brow.size(); ++v)
+      if (static_cast<FacePart>(source_parse.vertex_labels[v]) == FacePart::Brows) {
+        brow[v] = 1;
+        guarded.push_back(static_cast<int32_t>(v));
+      }
+    std::vector<uint8_t> ring = brow;
+    for (const auto& e : edges_) {
+      if (brow[static_cast<size_t>(e[0])]) ring[static_cast<size_t>(e[1])] = 1;
+      if (brow[static_cast<size_t>(e[1])]) ring[static_cast<size_t>(e[0])] = 1;
+    }
+    for (size_t v = 0; v < ring.size(); ++v)
+      if (ring[v] && a.visible[v]) core_features.push_back(static_cast<int32_t>(v));
+  }
   s.occluded = judged ? occluded_from_outside(topo, edges_, source_skin, skin_, guarded)
                       : std::vector<uint8_t>(s.active.size(), 0);
-  if (parse_) add_foreign(s, a, guarded);
+  if (source_parse.valid) add_foreign(s, a, source_parse, guarded);
   for (size_t v = 0; v < s.active.size(); ++v) s.active[v] = mask[v] && a.visible[v] && sc.valid[v] && tc.valid[v];
   if (colour_ == ColourMode::Auto) s.gain = fit_gain(sc, tc, skin_);
   s.source = sc.colour;
@@ -130,18 +155,23 @@ FrameSamples VertexSampler::sample(const Pairing& p, const FramePair& fp, GainSo
   s.trusted = source_skin;
   const std::vector<uint8_t> target_skin = skin_like(tc, skin_);
   for (size_t v = 0; v < s.trusted.size(); ++v) s.trusted[v] = s.trusted[v] && target_skin[v];
+  // A seam difference where the source's parse sees anything but skin (a
+  // brow's tail at the temple, a strand) would spread over the membrane and
+  // wash the brow out: not trusted.
+  if (source_parse.valid)
+    for (size_t v = 0; v < s.trusted.size(); ++v)
+      s.trusted[v] = s.trusted[v] && static_cast<FacePart>(source_parse.vertex_labels[v]) == FacePart::Skin;
   s.xy = a.target_xy;
   s.visible = a.visible;
-  if (region_.frame_features) s.source_hard = frame_core(s, p, fp.target, source_features);
+  if (region_.frame_features) s.source_hard = frame_core(s, p, fp.target, core_features);
   return s;
 }
 
 // What the source's parse calls hair, an occluder or background at a vertex
 // takes no part in the seam, as an occluder from outside does (its own
 // brows, eyes, nose and mouth excepted: a parse never takes those away).
-void VertexSampler::add_foreign(FrameSamples& s, const AlignedFrame& a, const std::vector<int32_t>& guarded) const {
-  const FaceParse p = parse_aligned_source(*parse_, model_.topology(), a);
-  if (!p.valid) return;
+void VertexSampler::add_foreign(FrameSamples& s, const AlignedFrame& a, const FaceParse& p,
+                                const std::vector<int32_t>& guarded) const {
   std::vector<uint8_t> kept(s.occluded.size(), 0);
   for (int32_t v : guarded) kept[static_cast<size_t>(v)] = 1;
   const EyeLine eyes = eye_line(model_.topology(), a.target_xy);
