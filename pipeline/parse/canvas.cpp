@@ -231,6 +231,19 @@ cv::Mat rect_mask(const Canvas& c, double u0, double u1, double v0, double v1) {
   return m;
 }
 
+// The brows' inner four fifths (canvas columns from landmark 18 to 21 and
+// 22 to 25): a brow's outer end is where the hair over a temple crosses the
+// band, and its colour in the brow model would let a strand pass for brow.
+cv::Mat brow_core(const Canvas& c) {
+  cv::Mat m = cv::Mat::zeros(c.size, CV_8U);
+  for (const auto& [a, b] : {std::pair{18, 21}, std::pair{22, 25}}) {
+    const int x0 = std::clamp(cvRound(std::min(c.lm[static_cast<size_t>(a)].x, c.lm[static_cast<size_t>(b)].x)), 0, c.size.width);
+    const int x1 = std::clamp(cvRound(std::max(c.lm[static_cast<size_t>(a)].x, c.lm[static_cast<size_t>(b)].x)), x0, c.size.width);
+    m(cv::Rect(x0, 0, x1 - x0, c.size.height)).setTo(255);
+  }
+  return m;
+}
+
 cv::Mat ridge_map(const Canvas& c) {
   cv::Mat l;
   cv::extractChannel(c.lab, l, 0);

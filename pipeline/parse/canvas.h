@@ -47,6 +47,10 @@ Canvas make_canvas(const FaceInput& face, const Topology* topology, const ParseO
 // A canonical rectangle u ∈ [u0, u1], v ∈ [v0, v1] as a canvas mask (CV_8U 255).
 cv::Mat rect_mask(const Canvas& c, double u0, double u1, double v0, double v1);
 
+// The brows' inner four fifths: canvas columns from landmark 18 to 21 and
+// 22 to 25 (CV_8U 255). Past them a brow's outer end meets the temple's hair.
+cv::Mat brow_core(const Canvas& c);
+
 // The ridge (thin line) response of the canvas' lightness: black-hat plus
 // half the top-hat with a 0.08 IOD ellipse (CV_32F, lightness levels).
 cv::Mat ridge_map(const Canvas& c);

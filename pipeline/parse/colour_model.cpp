@@ -194,7 +194,7 @@ ParseModel build_parse_model(const std::vector<FaceInput>& faces, const Topology
     collect(c, hair_band(c), band);
     collect(c, facial_hair_zone(c), facial);
     band_total += band.size() - b0, facial_total += facial.size() - f0;
-    collect(c, c.brow_band & c.face, brows);
+    collect(c, c.brow_band & c.face & brow_core(c), brows);
     collect(c, background_zone(c), bg);
   }
   const std::vector<cv::Vec3b> hair = not_explained(band, m.skin, nullptr);

@@ -98,8 +98,18 @@ cv::Mat reaching_in(const cv::Mat& parts, const cv::Mat& region) {
 
 }  // namespace
 
-cv::Mat brow_guard(const Topology& topology, const Eigen::Matrix2Xf& xy, double iod_px, cv::Size size) {
+cv::Mat brow_guard(const Topology& topology, const Eigen::Matrix2Xf& xy, double iod_px, cv::Size size,
+                   const FaceParse* parse) {
   cv::Mat guard = cv::Mat::zeros(size, CV_8U);
+  if (parse && parse->valid && parse->labels.size() == size) {
+    // The parse's brows, grown 0.05 IOD: its band follows a raised brow and
+    // ends at the brow's outer points, so the hair over a temple beside a
+    // brow's tail is not guarded.
+    guard = labels_where(parse->labels, [](FacePart p) { return p == FacePart::Brows; });
+    const int r = std::max(1, static_cast<int>(std::lround(0.05 * iod_px)));
+    cv::dilate(guard, guard, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * r + 1, 2 * r + 1}));
+    return guard;
+  }
   const int thickness = std::max(3, static_cast<int>(std::lround(0.2 * iod_px)));
   const float lift = static_cast<float>(0.05 * iod_px);
   for (int first : {17, 22}) {

@@ -198,11 +198,16 @@ bool stays_in_front(FacePart p);
 // CV_8U, 255 where the parse's label passes `which` (labels_where: of any label image or part of one).
 cv::Mat part_mask(const FaceParse& parse, bool (*which)(FacePart));
 cv::Mat labels_where(const cv::Mat& labels, bool (*which)(FacePart));
-// Where a face's brows lie (xy: its projected mesh, e.g. align's target_xy;
-// the brow landmarks' vertices, lifted 0.05 IOD, drawn 0.2 IOD thick): a dark brow's upper edge
-// can read as hair, and taking it out would let the target's brow show
-// through (a ghost brow); the seam already keeps the brows' vertices the source's.
-cv::Mat brow_guard(const Topology& topology, const Eigen::Matrix2Xf& xy, double iod_px, cv::Size size);
+// Where a face's brows lie, never taken out of the composite: a dark
+// brow's upper edge can read as hair, and taking it out would let the
+// target's brow show through (a ghost brow). With the face's parse (of the
+// same frame size): its Brows pixels grown 0.05 IOD (the parse's band
+// follows a raised brow and ends at the brow's outer points, so the hair
+// over a temple beside a brow's tail stays out). Without: the brow
+// landmarks' vertices of xy (its projected mesh, e.g. align's target_xy),
+// lifted 0.05 IOD, drawn 0.2 IOD thick.
+cv::Mat brow_guard(const Topology& topology, const Eigen::Matrix2Xf& xy, double iod_px, cv::Size size,
+                   const FaceParse* parse = nullptr);
 // The parse's labels with its glasses reduced to their lines (the rims, the
 // lens edges: pixels more than half a thin line, as overlay_target_front
 // weighs them), the rest of the glasses label Skin: what a kept-rims figure counts.

@@ -95,6 +95,7 @@ void classify(const Canvas& c, const ParseModel& m, const cv::Mat& previous, flo
   labels = cv::Mat::zeros(c.size, CV_8U);
   unexplained = cv::Mat::zeros(c.size, CV_8U);
   const bool brow_model = !m.brows.empty();
+  const cv::Mat brows_inner = brow_core(c);
   const float lmed = m.skin.median[0], shade_shift = m.skin.typical - m.skin_shaded.typical - 1.0f;
   // The skin in shadow or light: its chroma at another lightness (within reason).
   auto skin_score = [&](const cv::Vec3b& p, float ls) {
@@ -105,7 +106,7 @@ void classify(const Canvas& c, const ParseModel& m, const cv::Mat& previous, flo
     const cv::Vec3b* lab = c.lab.ptr<cv::Vec3b>(y);
     const uint8_t *in = c.in_frame.ptr<uint8_t>(y), *face = c.face.ptr<uint8_t>(y), *eye = c.eyes.ptr<uint8_t>(y),
                   *lip = c.lips.ptr<uint8_t>(y), *mouth = c.mouth.ptr<uint8_t>(y), *band = c.brow_band.ptr<uint8_t>(y),
-                  *neck = z.neck.ptr<uint8_t>(y);
+                  *neck = z.neck.ptr<uint8_t>(y), *core = brows_inner.ptr<uint8_t>(y);
     const uint8_t* prev = previous.empty() ? nullptr : previous.ptr<uint8_t>(y);
     const float* dist = z.distance.ptr<float>(y);
     uint8_t* out = labels.ptr<uint8_t>(y);
@@ -134,7 +135,9 @@ void classify(const Canvas& c, const ParseModel& m, const cv::Mat& previous, flo
       const float skin = skin_score(p, ls);
       if (face[x]) {
         s.skin = skin;
-        s.hair = upper ? lh + hair_on_face : kNone;
+        // At a brow's outer end the hair over the temple crosses the band: there
+        // hair is as likely as brow, and the likelier colour wins.
+        s.hair = !upper ? kNone : in_band && !core[x] ? lh : lh + hair_on_face;
         s.facial = p[0] + 15 <= lmed ? lf - 0.7f : kNone;
         s.background = lb - 5.0f;
         s.brows = brow_model ? m.brows(p) : (ls < m.skin.floor ? 0.0f : kNone);

@@ -97,7 +97,7 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   if (source_parse.valid) {  // the source's hair, occluders and background never enter the target
     foreign = foreign_mask(source_parse, eye_line(topology_, a.target_xy));
     foreign.setTo(0, brow_guard(topology_, a.target_xy, inter_ocular(target_.track.frames[static_cast<size_t>(p.target)]),
-                                foreign.size()));
+                                foreign.size(), &source_parse));
     if (options_.parse) {
       r.source_foreign = cv::countNonZero(foreign & in.valid);
       in.valid.setTo(0, foreign);

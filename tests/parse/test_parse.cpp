@@ -3,6 +3,7 @@
 // under motion, and the errors.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cstdio>
 
 #include <opencv2/imgproc.hpp>
@@ -26,6 +27,15 @@ ParseModel model_of(const SyntheticOptions& o, bool mesh = true) {
     faces.push_back(in);
   }
   return build_parse_model(faces, mesh ? &synthetic_model().topology() : nullptr);
+}
+
+// Columns x0 … x1 of an image, CV_8U 255.
+cv::Mat rect_of(cv::Size size, int x0, int x1) {
+  cv::Mat m = cv::Mat::zeros(size, CV_8U);
+  x0 = std::clamp(x0, 0, size.width);
+  x1 = std::clamp(x1, x0, size.width);
+  m(cv::Rect(x0, 0, x1 - x0, size.height)).setTo(255);
+  return m;
 }
 
 }  // namespace
@@ -118,6 +128,39 @@ TEST_CASE("synthetic: the labels move with the face (frame after frame, one pars
   const FaceParse none = parser.no_face({480, 480});
   CHECK(!none.valid);
   CHECK(cv::countNonZero(none.labels) == 0);
+}
+
+TEST_CASE("synthetic: the target's brows beside the new face are painted over, nothing else") {
+  const SyntheticFace f = synthetic_face({});
+  const FaceParse p = parse_face(model_of({}), &synthetic_model().topology(), f.input);
+  // The new face covers the image's left half up to the right brow's inner
+  // end: the right brow lies beside it, within 0.3 IOD for its inner part.
+  const cv::Rect right = cv::boundingRect(f.brows & rect_of(f.image.size(), f.image.cols / 2, f.image.cols));
+  REQUIRE(right.area() > 0);
+  cv::Mat region = cv::Mat::zeros(f.image.size(), CV_8U);
+  region(cv::Rect(0, 0, right.x - 2, f.image.rows)).setTo(255);
+  cv::Mat out = f.image.clone();
+  const int64_t found = erase_target_brows(out, region, p);
+  const int reach = static_cast<int>(0.3 * f.iod);
+  const cv::Mat near_brow = f.brows & rect_of(f.image.size(), right.x, right.x + reach - 4);
+  const cv::Mat far = rect_of(f.image.size(), right.x + reach + 8, f.image.cols);
+  cv::Mat grey;
+  cv::cvtColor(out, grey, cv::COLOR_BGR2GRAY);
+  cv::Mat skin_grey;
+  cv::cvtColor(f.image, skin_grey, cv::COLOR_BGR2GRAY);
+  const double brow_before = cv::mean(skin_grey, near_brow)[0], brow_after = cv::mean(grey, near_brow)[0];
+  const double skin = cv::mean(skin_grey, f.clean_skin)[0];
+  cv::Mat changed;
+  cv::absdiff(out, f.image, changed);
+  cv::cvtColor(changed, changed, cv::COLOR_BGR2GRAY);
+  const int changed_in_region = cv::countNonZero(changed & region), changed_far = cv::countNonZero(changed & far);
+  std::printf("synthetic brow erase: %lld px found; near brow grey %.1f -> %.1f (skin %.1f); changed in region %d, far %d\n",
+              static_cast<long long>(found), brow_before, brow_after, skin, changed_in_region, changed_far);
+  CHECK(found > 20);
+  CHECK(std::abs(brow_after - skin) < 15);
+  CHECK(skin - brow_before > 30);
+  CHECK(changed_in_region == 0);
+  CHECK(changed_far == 0);
 }
 
 TEST_CASE("parse: errors name the problem") {

@@ -34,7 +34,8 @@ struct Parsed {
   ParseModel model;
 };
 
-Parsed parse_clip(const std::string& clip, int frame) {
+// mesh_only: the landmarks taken from the mesh, as the composite parses an aligned source.
+Parsed parse_clip(const std::string& clip, int frame, bool mesh_only = false) {
   VideoReader reader(media(clip));
   OnlineTracker tracker(model(), LandmarkDetector(FACEBOOTH_DLIB_LANDMARKS));
   std::vector<Frame> frames;
@@ -51,7 +52,7 @@ Parsed parse_clip(const std::string& clip, int frame) {
     in.xy = track.vertices_2d(model(), t);
     std::array<cv::Point2f, 68> lm{};
     for (size_t i = 0; i < 68; ++i) lm[i] = track.frames[t].landmarks.pt[i];
-    in.landmarks = lm;
+    if (!mesh_only) in.landmarks = lm;
     return in;
   };
   std::vector<FaceInput> seeds;
@@ -181,5 +182,18 @@ TEST_CASE("vr_4 frame 100 and d10 frame 150: clean foreheads and cheeks are skin
       CHECK(part_fraction(p.parse, region, {FacePart::Skin}) >= 0.95);
       CHECK(part_fraction(p.parse, region, {FacePart::Hair, FacePart::Occluder, FacePart::FacialHair, FacePart::Glasses}) <= 0.03);
     }
+  }
+}
+
+TEST_CASE("d10 frame 150: her raised brows are brows, the whole of them, not hair") {
+  // Her brows sit 0.2–0.3 of an eye distance above where the mesh puts
+  // them: with the mesh's landmarks (as an aligned source is parsed) the
+  // upper half of each lies outside their band.
+  const Parsed p = parse_clip("clip_lp_d10_woman_selfie_talking.mp4", 150, true);
+  for (const auto& [what, r] : {std::pair{"left brow", cv::Rect(190, 181, 36, 11)}, std::pair{"right brow", cv::Rect(290, 170, 40, 10)}}) {
+    const cv::Mat region = rects(p.image.size(), {r});
+    print_parts((std::string("d10 150 ") + what).c_str(), p.parse, region);
+    CHECK(part_fraction(p.parse, region, {FacePart::Brows}) >= 0.8);
+    CHECK(part_fraction(p.parse, region, {FacePart::Hair}) <= 0.1);
   }
 }
