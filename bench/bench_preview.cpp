@@ -13,10 +13,12 @@
 // and the camera's frames a second over the same window: tracking keeps the
 // camera's rate when they match), stream_fps (JPEG parts the client got), and
 // where the composite's time goes (mean ms per composited frame: align,
-// colour, blend, jpeg). Each line carries the 1-minute load average.
-//   bench_preview [--source CLIP] [--target CLIP] [--idle-s S] [--take-s S] [--no-composite 1]
+// colour, blend, parse, jpeg). Each line carries the 1-minute load average
+// and whether the face parse was on.
+//   bench_preview [--source CLIP] [--target CLIP] [--idle-s S] [--take-s S] [--no-composite 1] [--parse 0|1]
 // --no-composite 1: nobody opens the composite stream (the baseline: tracking
 // and the camera preview alone); composite_fps is then 0.
+// --parse 0: replay.parse = "off" (the composite without the face parse); default 1.
 // The clips made from the shared media live in a temporary folder, removed at the end.
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -107,13 +109,14 @@ int main(int argc, char** argv) {
   std::string source = shared + "/media/clip_lp_d10_woman_selfie_talking.mp4";
   std::string target = shared + "/media/clip_vr_4_woman_bluebg_talking.mp4";
   double idle_s = 6, take_s = 8;
-  bool composite = true;
+  bool composite = true, parse = true;
   for (int i = 1; i + 1 < argc; i += 2) {
     if (!std::strcmp(argv[i], "--source")) source = argv[i + 1];
     if (!std::strcmp(argv[i], "--target")) target = argv[i + 1];
     if (!std::strcmp(argv[i], "--idle-s")) idle_s = std::atof(argv[i + 1]);
     if (!std::strcmp(argv[i], "--take-s")) take_s = std::atof(argv[i + 1]);
     if (!std::strcmp(argv[i], "--no-composite")) composite = std::atoi(argv[i + 1]) == 0;
+    if (!std::strcmp(argv[i], "--parse")) parse = std::atoi(argv[i + 1]) != 0;
   }
   const fs::path dir = fs::temp_directory_path() / ("facebooth-bench-preview-" + std::to_string(getpid()));
   int rc = 0;
@@ -139,7 +142,7 @@ int main(int argc, char** argv) {
         "[camera]\nspec = \"file:" + (dir / "clips" / "camera.mp4").string() + "?pace=real&loop=1\"\n[trigger]\nspec = \"script:" +
             (dir / "presses.txt").string() + "\"\n[targets]\nfolders = [\"" + (dir / "prepared").string() +
             "\"]\n[take]\nlength_s = " + take_len + "\n[paths]\noutput = \"" + (dir / "output").string() +
-            "\"\nstate = \"" + (dir / "state").string() + "\"\n[replay]\naudio = \"none\"\n[status]\nlisten = \"127.0.0.1:" +
+            "\"\nstate = \"" + (dir / "state").string() + "\"\n[replay]\naudio = \"none\"\nparse = \"" + std::string(parse ? "on" : "off") + "\"\n[status]\nlisten = \"127.0.0.1:" +
             std::to_string(port) + "\"\n",
         "bench.toml");
     daemon::Daemon d(cfg);
@@ -197,7 +200,7 @@ int main(int argc, char** argv) {
                            nlohmann::json extra = nlohmann::json::object()) {
       nlohmann::json j = {{"bench", "preview"}, {"phase", phase}, {"metric", metric}, {"value", value},
                           {"unit", unit},      {"width", 640},    {"height", 480},    {"load_avg_1m", load1()},
-                          {"composite_watched", composite}};
+                          {"composite_watched", composite}, {"parse", parse}};
       j.update(extra);
       std::printf("%s\n", j.dump().c_str());
       std::fflush(stdout);
@@ -246,7 +249,7 @@ int main(int argc, char** argv) {
         print(phase, "tracking_fps", static_cast<double>(b.preview_frames - a.preview_frames) / dt, "fps", ctx);
       }
       // Means so far (cumulative) at the window's end.
-      for (const char* stage : {"align", "colour", "blend", "jpeg"})
+      for (const char* stage : {"align", "colour", "blend", "parse", "jpeg"})
         print(phase, (std::string("ms_") + stage).c_str(), b.ms.value(stage, 0.0), "ms");
     };
     report("idle", samples[idle_from], samples[idle_to], parts_at[idle_from], parts_at[idle_to], false);

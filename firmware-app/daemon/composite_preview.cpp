@@ -5,14 +5,20 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <optional>
 #include <vector>
+
+#include <opencv2/imgproc.hpp>
 
 #include "pipeline/align/align.h"
 #include "pipeline/blend/blend.h"
 #include "pipeline/colour/colour.h"
 #include "pipeline/common/error.h"
 #include "pipeline/media/media.h"
+#include "pipeline/parse/parse.h"
+#include "pipeline/quality/quality.h"
 #include "pipeline/replay/replay.h"
+#include "pipeline/seam/seam.h"
 
 namespace facebooth::daemon {
 
@@ -37,6 +43,33 @@ double eye_distance(const Landmarks68& lm) {
 constexpr int kRefitEvery = 4;       // composites per colour fit
 constexpr int kMaxSampleRadius = 2;  // 5×5 patches for the fit (replay: up to 13×13)
 constexpr int kValidMargin = 2;  // px of coverage not composited (align.h valid_source), as replay does
+// The parse, as replay's parse stage: a clip's model from 8 of its first 90
+// tracked frames; hair and hands are areas (32 px an eye distance), a
+// target's rims a few pixels wide (64 when it wears glasses).
+constexpr int kTargetModelFrames = 8;
+constexpr size_t kTargetModelSpan = 90;
+constexpr double kParsePxPerIod = 32, kGlassesPxPerIod = 64;
+// The visitor's model: every 2nd of their first tracked composites, 5 of
+// them (~0.5 s at 20 composites a second): their colours under this light.
+constexpr int kVisitorModelFrames = 5, kVisitorModelEvery = 2;
+
+// What of a target frame can come back in front of the new face
+// (stays_in_front), its labels cropped to their box: overlay_target_front
+// and rim_labels read nothing else, so the frame's whole parse is not kept.
+struct FrontParts {
+  cv::Rect box;    // frame pixels; empty: nothing in front (or no face)
+  cv::Mat labels;  // CV_8U FacePart values within box, Background where not in front
+};
+
+FrontParts front_parts(const FaceParse& p) {
+  FrontParts f;
+  if (!p.valid) return f;
+  cv::Mat labels = p.labels.clone();
+  labels.setTo(static_cast<uint8_t>(FacePart::Background), labels_where(labels, [](FacePart q) { return !stays_in_front(q); }));
+  f.box = cv::boundingRect(labels);
+  if (f.box.area() > 0) f.labels = labels(f.box).clone();
+  return f;
+}
 
 }  // namespace
 
@@ -52,13 +85,25 @@ struct CompositePreview::Impl {
   std::vector<double> iod;
   Eigen::VectorXf target_neutral;
 
+  // The parse (composite_preview.h): per kept target frame its front parts;
+  // the visitor's model once made from their first tracked composites.
+  bool parse = true;
+  std::vector<FrontParts> front;
+  std::vector<int32_t> core;  // default_core: foreign vertices here stay the source's
+  std::vector<FaceInput> visitor_seeds;
+  int visitor_tracked = 0;
+  std::optional<FaceParser> visitor;
+  cv::Mat labels_buffer;  // frame-sized, Background but for the front parts of the frame being composed
+  cv::Rect labels_written;  // where labels_buffer may hold some
+
   GainField gain;  // the last colour fit, and how many composites ago
   int gain_age = 0;
   // The cover scale for the last identity seen.
   Eigen::VectorXf scale_identity;
   double scale = 1;
 
-  Impl(const FaceModel& m, std::string mask_spec) : model(m), mask_name(std::move(mask_spec)) {
+  Impl(const FaceModel& m, std::string mask_spec, bool use_parse)
+      : model(m), mask_name(std::move(mask_spec)), parse(use_parse), core(default_core(m)) {
     try {
       mask = region_mask(model.topology(), mask_name);
     } catch (const Error&) {  // a painted mask belongs to one target's first frame: the preview uses the face
@@ -85,19 +130,102 @@ struct CompositePreview::Impl {
     iod.resize(f.size());
     for (size_t j = 0; j < f.size(); ++j) iod[j] = states[j].tracked ? eye_distance(states[j].landmarks) : 0;
     target_neutral = track.neutral_face(model);
+    front = target_front(track, f);
     frames = std::move(f);
     dir = folder;
     scale_identity.resize(0);
     gain = GainField();
   }
 
+  // The target's parse model from its kept frames, then each kept frame
+  // parsed once, in order, and only its front parts kept.
+  std::vector<FrontParts> target_front(const Track& track, const std::vector<cv::Mat>& f) const {
+    std::vector<FrontParts> out(f.size());
+    if (!parse) return out;
+    std::vector<size_t> tracked;
+    for (size_t t = 0; t < f.size(); ++t)
+      if (track.frames[t].tracked) tracked.push_back(t);
+    if (tracked.empty()) return out;
+    auto input = [&](size_t t) {
+      FaceInput in;
+      in.image = f[t];
+      in.xy = track.vertices_2d(model, t);
+      in.landmarks = track.frames[t].landmarks.pt;
+      return in;
+    };
+    const size_t span = std::min(tracked.size(), kTargetModelSpan);
+    const size_t n = std::min<size_t>(kTargetModelFrames, span);
+    std::vector<FaceInput> seeds;
+    for (size_t i = 0; i < n; ++i) seeds.push_back(input(tracked[i * span / n]));
+    ParseOptions po;
+    po.pixels_per_iod = kParsePxPerIod;
+    ParseModel pm = build_parse_model(seeds, &model.topology(), po);
+    if (pm.glasses) {
+      po.pixels_per_iod = kGlassesPxPerIod;
+      pm = build_parse_model(seeds, &model.topology(), po);
+    }
+    FaceParser parser(std::move(pm), &model.topology(), po);
+    for (size_t t = 0; t < f.size(); ++t) {
+      if (!track.frames[t].tracked) {
+        parser.reset();
+        continue;
+      }
+      out[t] = front_parts(parser.parse(input(t)));
+    }
+    return out;
+  }
+
+  void forget_visitor() {
+    visitor.reset();
+    visitor_seeds.clear();
+    visitor_tracked = 0;
+  }
+
+  // A tracked camera frame towards the visitor's model; the model is made
+  // when enough are in (one composite pays its build).
+  void seed_visitor(const cv::Mat& source, const FaceState& state, const AlignedFrame& a) {
+    if (visitor || visitor_tracked++ % kVisitorModelEvery != 0) return;
+    FaceInput in;
+    in.image = source.clone();  // the camera's frame is the caller's
+    in.xy = a.source_xy;
+    in.landmarks = state.landmarks.pt;
+    visitor_seeds.push_back(std::move(in));
+    if (static_cast<int>(visitor_seeds.size()) < kVisitorModelFrames) return;
+    ParseOptions po;
+    po.pixels_per_iod = kParsePxPerIod;
+    visitor.emplace(build_parse_model(visitor_seeds, &model.topology(), po), &model.topology(), po);
+    visitor_seeds.clear();
+  }
+
+  // Target frame j's front parts inside `within` (the composite's region is
+  // 0 outside it) as a frame-sized parse: what overlay_target_front and
+  // rim_labels read. They see only the region and what lies in it, so the
+  // parts outside `within` (his hair above, her shoulders) are left out:
+  // the overlay's cost is the region's box, not the hair's.
+  FaceParse front_parse(size_t j, cv::Size size, const cv::Rect& within) {
+    if (labels_buffer.size() != size) {
+      labels_buffer = cv::Mat::zeros(size, CV_8U);
+      labels_written = cv::Rect();
+    }
+    labels_buffer(labels_written).setTo(0);
+    FaceParse p;
+    p.box = front[j].box & within;
+    p.valid = true;
+    if (p.box.area() > 0) front[j].labels(p.box - front[j].box.tl()).copyTo(labels_buffer(p.box));
+    labels_written = p.box;
+    p.labels = labels_buffer;
+    return p;
+  }
+
   cv::Mat compose(const cv::Mat& source, const FaceState& state, const Eigen::VectorXf& identity, int64_t index,
-                  CompositeTiming* timing) {
+                  CompositeTiming* timing, CompositeFaults* faults) {
+    if (faults) *faults = CompositeFaults();
     if (frames.empty()) throw Error("composite preview: no target set");
     const size_t j = static_cast<size_t>(index % static_cast<int64_t>(frames.size()));
     const cv::Mat& timg = frames[j];
     const FaceState& ts = states[j];
     if (!state.tracked || !ts.tracked || source.empty() || identity.size() != model.rank(Attribute::Identity)) {
+      if (faults) faults->region = cv::Mat::zeros(timg.size(), CV_8U);
       if (timing) ++timing->passed_through;
       return timg.clone();
     }
@@ -115,8 +243,37 @@ struct CompositePreview::Impl {
     AlignOptions ao;
     ao.cover_scale = scale;
     AlignedFrame a = align_frame(topo, face, state.pose, source, ts.pose, timg.size(), ao);
-    const cv::Mat valid = valid_source(a, kValidMargin);
+    cv::Mat valid = valid_source(a, kValidMargin);
     if (timing) timing->align_ms += ms_since(t0);
+
+    // The source's foreign pixels and vertices, parsed in its own colours
+    // (before the gain) where it is composited.
+    t0 = Clock::now();
+    const bool measure = parse || faults;
+    if (measure) seed_visitor(source, state, a);
+    cv::Mat foreign;
+    std::vector<uint8_t> foreign_vertex;
+    if (measure && visitor) {
+      FaceInput in;
+      in.image = a.image;
+      in.xy = a.target_xy;
+      in.visible = a.visible;
+      const FaceParse sp = visitor->parse(in);
+      if (sp.valid) {
+        const EyeLine eyes = eye_line(topo, a.target_xy);
+        foreign = foreign_mask(sp, eyes);
+        foreign.setTo(0, brow_guard(topo, a.target_xy, iod[j], foreign.size()));
+        foreign_vertex.assign(mask.size(), 0);
+        for (size_t v = 0; v < foreign_vertex.size(); ++v) {
+          const FacePart part = static_cast<FacePart>(sp.vertex_labels[v]);
+          const auto k = static_cast<Eigen::Index>(v);
+          foreign_vertex[v] = part == FacePart::Occluder ||
+                              (part == FacePart::Hair && eyes.above(cv::Point2f(a.target_xy(0, k), a.target_xy(1, k))));
+        }
+        for (int32_t v : core) foreign_vertex[static_cast<size_t>(v)] = 0;
+      }
+    }
+    if (timing) timing->parse_ms += ms_since(t0);
 
     t0 = Clock::now();
     // Robust samples of both images over the same (valid) pixels, as replay
@@ -148,6 +305,10 @@ struct CompositePreview::Impl {
     std::vector<uint8_t> label(mask.size());
     for (size_t v = 0; v < label.size(); ++v)
       label[v] = mask[v] && !boundary[v] && a.visible[v] && sc.valid[v] && tc.valid[v];
+    if (!foreign.empty() && parse) {
+      for (size_t v = 0; v < label.size(); ++v) label[v] = label[v] && !foreign_vertex[v];
+      valid.setTo(0, foreign);
+    }
     std::vector<uint8_t> trusted = skin_like(sc, skin);
     const std::vector<uint8_t> target_skin = skin_like(tc, skin);
     for (size_t v = 0; v < trusted.size(); ++v) trusted[v] = trusted[v] && target_skin[v];
@@ -163,31 +324,62 @@ struct CompositePreview::Impl {
     bo.feather_px = static_cast<float>(std::clamp(0.06 * iod[j], 2.0, 10.0));
     in.seam_difference = seam_differences(tc.colour, source_colours, bo.membrane);
     in.seam_trusted = trusted;
-    cv::Mat out;
+    cv::Mat out, region;
+    cv::Rect region_box;  // region is 0 outside it
     try {
-      out = blend_frame(in, bo).image;
+      BlendOutput b = blend_frame(in, bo);
+      out = std::move(b.image);
+      region = std::move(b.region);
+      region_box = b.box;
     } catch (const Error&) {  // too little of the face visible for a seam: the target frame
       out = timg.clone();
+      region = cv::Mat::zeros(timg.size(), CV_8U);
     }
+    if (timing) timing->blend_ms += ms_since(t0);
+
+    t0 = Clock::now();
+    if (parse || faults) {
+      const FaceParse tp = front_parse(j, timg.size(), region_box);
+      if (parse) overlay_target_front(out, timg, region, tp);
+      if (faults) {
+        if (!foreign.empty()) {
+          faults->source_foreign = cv::countNonZero(foreign & region);
+          faults->source_foreign_mask = foreign;
+        }
+        const OccluderKept kept = occluder_kept(out, timg, rim_labels(tp, timg), region);
+        faults->target_rim_pixels = kept.pixels;
+        faults->target_rims_kept = kept.kept;
+        faults->target_rims_worst_side = kept.worst_side;
+        faults->visitor_model = static_cast<bool>(visitor);
+      }
+    }
+    if (faults) faults->region = region;
     if (timing) {
-      timing->blend_ms += ms_since(t0);
+      timing->parse_ms += ms_since(t0);
       ++timing->composited;
     }
     return out;
   }
 };
 
-CompositePreview::CompositePreview(const FaceModel& model, std::string mask)
-    : impl_(std::make_unique<Impl>(model, std::move(mask))) {}
+CompositePreview::CompositePreview(const FaceModel& model, std::string mask, bool parse)
+    : impl_(std::make_unique<Impl>(model, std::move(mask), parse)) {}
 CompositePreview::~CompositePreview() = default;
 
 void CompositePreview::set_target(const std::string& dir, int max_frames) { impl_->load(dir, max_frames); }
 const std::string& CompositePreview::target() const { return impl_->dir; }
 int CompositePreview::target_frames() const { return static_cast<int>(impl_->frames.size()); }
+size_t CompositePreview::target_parse_bytes() const {
+  if (!impl_->parse) return 0;
+  size_t n = 0;
+  for (const FrontParts& f : impl_->front) n += f.labels.total() + sizeof(FrontParts);
+  return n;
+}
+void CompositePreview::forget_visitor() { impl_->forget_visitor(); }
 
 cv::Mat CompositePreview::compose(const cv::Mat& source, const FaceState& state, const Eigen::VectorXf& identity,
-                                  int64_t index, CompositeTiming* timing) {
-  return impl_->compose(source, state, identity, index, timing);
+                                  int64_t index, CompositeTiming* timing, CompositeFaults* faults) {
+  return impl_->compose(source, state, identity, index, timing, faults);
 }
 
 }  // namespace facebooth::daemon

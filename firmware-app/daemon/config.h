@@ -82,6 +82,7 @@ struct Config {
   BlendMethod method = BlendMethod::Seam;
   ColourMode colour = ColourMode::Auto;
   MembraneKind membrane = MembraneKind::Ratio;
+  bool parse = true;  // the face parse, in the result and the live composite preview
   int core_rings = 1;  // mask face: the source keeps everything this many rings inside the outline
   int crf = 18;
 

@@ -280,6 +280,8 @@ struct Daemon::Impl {
       o.method = parse_blend_method(job.method);
       o.colour = parse_colour_mode(job.colour);
       o.membrane = parse_membrane_kind(job.membrane);
+      if (job.parse != "on" && job.parse != "off") throw Error(job.parse, "replay.parse: expected on or off");
+      o.parse = job.parse == "on";
       o.crf = job.crf;
       o.core_rings = job.core_rings;
       o.quiet = true;
@@ -378,6 +380,7 @@ struct Daemon::Impl {
     job.method = to_string(cfg.method);
     job.colour = to_string(cfg.colour);
     job.membrane = to_string(cfg.membrane);
+    job.parse = cfg.parse ? "on" : "off";
     job.crf = cfg.crf;
     job.core_rings = cfg.core_rings;
     job.created = now_iso8601();

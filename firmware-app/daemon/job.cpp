@@ -51,7 +51,7 @@ void save_job(const std::string& state_dir, const Job& j) {
                   {"take", j.take},        {"track", j.track},
                   {"target", j.target},    {"output", j.output},
                   {"options", {{"mask", j.mask}, {"retime", j.retime}, {"audio", j.audio}, {"method", j.method},
-                               {"colour", j.colour}, {"membrane", j.membrane}, {"core_rings", j.core_rings}, {"crf", j.crf}}},
+                               {"colour", j.colour}, {"membrane", j.membrane}, {"parse", j.parse}, {"core_rings", j.core_rings}, {"crf", j.crf}}},
                   {"frames", j.frames},    {"filled_frames", j.filled_frames},
                   {"tracked_live", j.tracked_live},
                   {"error", j.error},      {"created", j.created},
@@ -98,6 +98,7 @@ Job load_job(const std::string& path) {
     j.method = op.at("method").get<std::string>();
     j.colour = op.value("colour", "auto");
     j.membrane = op.value("membrane", "ratio");
+    j.parse = op.value("parse", "on");
     constexpr int64_t kMaxFrames = int64_t{1} << 40;
     j.crf = static_cast<int>(bounded_integer(op, "crf", 18, 0, 50, path));
     j.core_rings = static_cast<int>(bounded_integer(op, "core_rings", 1, 0, 20, path));

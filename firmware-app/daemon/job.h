@@ -43,7 +43,7 @@ struct Job {
   std::string target;  // prepared target folder
   std::string output;  // result video
   // Replay options as config strings (parse_* in replay.h).
-  std::string mask, retime, audio, method, colour = "auto", membrane = "ratio";
+  std::string mask, retime, audio, method, colour = "auto", membrane = "ratio", parse = "on";
   int crf = 18;
   int core_rings = 1;
   int64_t frames = 0;          // recorded

@@ -120,6 +120,7 @@ struct CompositeOffer {
   FaceState state;
   Eigen::VectorXf identity;
   int64_t index = 0;
+  int64_t visitor = 0;  // which tracking run of the kiosk's: a new one is a new visitor (their parse model)
 };
 
 std::string read_file(const std::string& path) {
@@ -178,6 +179,7 @@ struct Kiosk::Impl {
   Privacy privacy;
   bool share_configured = false;
   std::string mask;
+  bool parse = true;  // replay.parse: the composite uses the face parse
   std::string output_dir, state_dir;
   double configured_length_s = 0;
   std::string page, page_problem;
@@ -215,6 +217,9 @@ struct Kiosk::Impl {
   // The idle tracker (the kiosk thread's own).
   std::optional<OnlineTracker> idle_tracker;
   int64_t idle_index = 0, idle_lost = 0;
+  // Each fresh idle tracker (the camera started, or 2 s without a face) is a
+  // new visitor; a take's frames are the visitor's who was in front of it. Under mu.
+  int64_t visitor = 0;
   std::thread thread, composite_thread;
 
   Impl(const Config& cfg, Camera& cam, KioskTrigger& trig, const LandmarkDetector& det,
@@ -230,6 +235,7 @@ struct Kiosk::Impl {
         privacy(cfg.privacy),
         share_configured(cfg.share.enabled),
         mask(cfg.mask),
+        parse(cfg.parse),
         output_dir(cfg.output_dir),
         state_dir(cfg.state_dir),
         configured_length_s(cfg.take_length_s) {
@@ -269,7 +275,7 @@ struct Kiosk::Impl {
     if (!composite_watched()) return;
     {
       std::lock_guard lock(mu);
-      composite_offer = CompositeOffer{image, state, identity, index};
+      composite_offer = CompositeOffer{image, state, identity, index, visitor};
     }
     cv.notify_all();
   }
@@ -280,6 +286,7 @@ struct Kiosk::Impl {
     if (::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), kCompositeNice) != 0)
       std::fprintf(stderr, "faceboothd: kiosk: composite thread keeps the default priority\n");
     std::unique_ptr<CompositePreview> preview;
+    int64_t preview_visitor = -1;
     int64_t unwatched_since = steady_now_us();
     std::unique_lock lock(mu);
     while (!quit) {
@@ -305,8 +312,10 @@ struct Kiosk::Impl {
       CompositeTiming timing;
       double jpeg_ms = 0;
       try {
-        if (!preview) preview = std::make_unique<CompositePreview>(*model, mask);
+        if (!preview) preview = std::make_unique<CompositePreview>(*model, mask, parse);
         if (preview->target() != want) preview->set_target(want);
+        if (o.visitor != preview_visitor) preview->forget_visitor();
+        preview_visitor = o.visitor;
         const cv::Mat out = preview->compose(o.image, o.state, o.identity, o.index, &timing);
         const auto t0 = std::chrono::steady_clock::now();
         encoded = std::make_shared<const std::string>(jpeg(out, 75));
@@ -332,6 +341,7 @@ struct Kiosk::Impl {
       composite_timing.align_ms += timing.align_ms;
       composite_timing.colour_ms += timing.colour_ms;
       composite_timing.blend_ms += timing.blend_ms;
+      composite_timing.parse_ms += timing.parse_ms;
       composite_timing.composited += timing.composited;
       composite_timing.passed_through += timing.passed_through;
       composite_jpeg_ms += jpeg_ms;
@@ -345,6 +355,8 @@ struct Kiosk::Impl {
     if (!idle_tracker) {
       idle_tracker.emplace(*model, detector.clone());
       idle_index = idle_lost = 0;
+      std::lock_guard lock(mu);
+      ++visitor;
     }
     Frame f;
     f.image = img;
@@ -496,6 +508,7 @@ struct Kiosk::Impl {
            {{"align", composite_timing.align_ms / n},
             {"colour", composite_timing.colour_ms / n},
             {"blend", composite_timing.blend_ms / n},
+            {"parse", composite_timing.parse_ms / n},
             {"jpeg", composite_jpeg_ms / static_cast<double>(std::max<int64_t>(1, composite_seq))}}}};
       nlohmann::json ts = nlohmann::json::array();
       for (size_t i = 0; i < targets.size(); ++i)

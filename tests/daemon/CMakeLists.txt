@@ -10,9 +10,10 @@ fb_add_test(test_daemon_security
   SOURCES test_daemon_security.cpp daemon_test_util.cpp
   LIBS fb_daemon fb_fixtures fb_replay fb_media)
 # The kiosk routes (firmware-app/daemon/kiosk.h) on a loopback server with a fake camera, the live
-# composite preview (composite_preview.h); journal lines.
+# composite preview (composite_preview.h; with ../shared its face parse on real clips); journal lines.
 fb_add_test(test_kiosk
   SOURCES test_kiosk.cpp test_composite_preview.cpp test_journal.cpp daemon_test_util.cpp
+  SHARED_SOURCES test_composite_preview_shared.cpp
   LIBS fb_daemon fb_fixtures fb_replay fb_media)
 # Privacy: the [privacy] retention purge and "delete my video" (retention.h, a SIGKILL mid-purge),
 # the share links, their QR code (read back with zbarimg when installed) and the LAN listener (share.h).

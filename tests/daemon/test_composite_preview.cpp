@@ -144,6 +144,60 @@ TEST_CASE("composite preview: the source face in the target frame, the target el
   CHECK(timing.blend_ms > 0);
 }
 
+TEST_CASE("composite preview: the face parse with a model per visitor and nothing of the source's foreign parts composited", "[daemon][kiosk]") {
+  const test::FixtureClips& clips = test::fixture_clips(320, 320, 90);
+  const std::vector<cv::Mat> source = decode(clips.source);
+  const Track target_track = Track::load((std::filesystem::path(clips.prepared) / "target.json").string(), &model());
+  const std::vector<cv::Mat> target = decode(prepared_clip_path(clips.prepared, target_track.video));
+  OnlineTracker tracker(model(), LandmarkDetector(FACEBOOTH_DLIB_LANDMARKS));
+  CompositePreview on(model()), off(model(), "face", false);
+  on.set_target(clips.prepared);
+  off.set_target(clips.prepared);
+  // Each kept frame's front parts, cropped: at most a byte a pixel of the
+  // kept frames (a third of the frames' own bytes), once, in set_target.
+  CHECK(on.target_parse_bytes() > 0);
+  CHECK(on.target_parse_bytes() <= static_cast<size_t>(on.target_frames()) * (320 * 320 + 64));
+  CHECK(off.target_parse_bytes() == 0);
+
+  int tracked = 0, first_model = -1, after_forget = -1;
+  CompositeTiming timing;
+  for (size_t i = 0; i < 40; ++i) {
+    Frame f;
+    f.image = source[i];
+    f.index = static_cast<int64_t>(i);
+    f.pts_us = static_cast<int64_t>(i) * 33'333;
+    const FaceState s = tracker.push(f);
+    if (!s.tracked) continue;
+    ++tracked;
+    if (i == 25) on.forget_visitor();  // a new visitor: the model is made again from the next frames
+    CompositeFaults fa, fb;
+    const cv::Mat a = on.compose(source[i], s, tracker.identity(), f.index, &timing, &fa);
+    const cv::Mat b = off.compose(source[i], s, tracker.identity(), f.index, nullptr, &fb);
+    const cv::Mat& t = target[i % target.size()];
+    REQUIRE(a.size() == t.size());
+    REQUIRE(fa.region.size() == t.size());
+    // Outside the composite's region both are the target bit for bit.
+    cv::Mat diff, grey;
+    cv::absdiff(a, t, diff);
+    cv::cvtColor(diff, grey, cv::COLOR_BGR2GRAY);
+    CHECK(cv::countNonZero(grey & (fa.region == 0)) == 0);
+    CHECK(cv::countNonZero(fa.region) > 0);
+    if (fa.visitor_model) {
+      if (first_model < 0) first_model = tracked;
+      if (i > 25 && after_forget < 0) after_forget = tracked;
+      CHECK(fa.source_foreign == 0);  // what the source's parse calls foreign never enters the region
+      CHECK(fb.source_foreign >= 0);  // measured with the parse off too
+    } else {
+      CHECK(fa.source_foreign == -1);
+    }
+  }
+  INFO("visitor model from tracked composite " << first_model << ", after forget_visitor from " << after_forget);
+  // 5 seeds, every 2nd tracked composite: the model from the 9th on.
+  CHECK(first_model == 9);
+  CHECK(after_forget > 0);
+  CHECK(timing.parse_ms > 0);
+}
+
 TEST_CASE("kiosk composite routes: 503 without a model, and with one frames while watched", "[daemon][kiosk]") {
   const test::FixtureClips& clips = test::fixture_clips(320, 320, 90);
   Config cfg;
