@@ -69,6 +69,7 @@ TEST_CASE("config: defaults of every optional key", "[daemon][config]") {
   CHECK(c.crf == 18);
   CHECK(c.core_rings == 1);
   CHECK(c.membrane == MembraneKind::Ratio);
+  CHECK(c.parse);
   CHECK(c.audio_capture.empty());
   CHECK(c.status.kind == StatusEndpoint::Kind::None);
 }
@@ -91,6 +92,7 @@ retime = "off"
 audio = "source"
 method = "classic"
 membrane = "additive"
+parse = "off"
 core_rings = 3
 crf = 23
 [audio]
@@ -112,6 +114,7 @@ listen = "localhost:8631"
   CHECK(c.crf == 23);
   CHECK(c.core_rings == 3);
   CHECK(c.membrane == MembraneKind::Additive);
+  CHECK_FALSE(c.parse);
   CHECK(c.audio_capture == "test:440");
   CHECK(c.status.kind == StatusEndpoint::Kind::Tcp);
   CHECK(c.status.host == "127.0.0.1");
@@ -141,6 +144,7 @@ TEST_CASE("config: one-line errors name the file, the line and the key", "[daemo
       {kMinimal + "[replay]\ncrf = 51\n", "replay.crf: 51 is out of range [0, 50]"},
       {kMinimal + "[replay]\ncore_rings = -1\n", "replay.core_rings: -1 is out of range [0, 20]"},
       {kMinimal + "[replay]\nmembrane = \"soft\"\n", "replay.membrane: 'soft' is not valid"},
+      {kMinimal + "[replay]\nparse = \"yes\"\n", "replay.parse: 'yes' is not valid (expected on or off)"},
       {kMinimal + "[audio]\ncapture = \"pulse:x\"\n", "audio.capture: 'pulse:x' is neither"},
       {kMinimal + "[audio]\ncapture = \"test:abc\"\n", "audio.capture: test:<hz>"},
       {kMinimal + "[status]\nlisten = \"0.0.0.0:80\"\n", "status.listen: '0.0.0.0:80': only the loopback"},
@@ -284,6 +288,7 @@ TEST_CASE("job records: round trip, unfinished, unique ids", "[daemon][job]") {
   j.crf = 20;
   j.core_rings = 4;
   j.membrane = "additive";
+  j.parse = "off";
   j.frames = 91;
   j.filled_frames = 2;
   j.tracked_live = 80;
@@ -298,6 +303,7 @@ TEST_CASE("job records: round trip, unfinished, unique ids", "[daemon][job]") {
   CHECK(k.crf == 20);
   CHECK(k.core_rings == 4);
   CHECK(k.membrane == "additive");
+  CHECK(k.parse == "off");
   CHECK(k.frames == 91);
   CHECK(k.filled_frames == 2);
   CHECK(k.tracked_live == 80);
