@@ -44,10 +44,12 @@
 //   source side is composed as without the parse. forget_visitor() (a new
 //   visitor: the kiosk's tracker started afresh) drops it and its parser;
 //   the next tracked composites build a new one. set_target keeps it.
-// Cost (bench_preview, 640×480): the parse adds the source's parse (~3 ms),
-//   the front overlay (~1 ms) and, once a visitor, the model build (~0.1 s in
-//   one composite); set_target ~5 ms more a kept frame. Memory: the front
-//   labels, target_parse_bytes() (docs/daemon.md has figures).
+// Cost (bench_preview, 640×480, a loaded 2-core machine): the parse adds
+//   11–13 ms a composite (the source's parse, its masks, the front overlay,
+//   whose cost is the region's box) beside 15–17 ms of align, colour and
+//   blend (11–13 ms without it); once a visitor, their model's build (~15
+//   ms, in one composite); set_target ~3 ms more a kept frame. Memory: the
+//   front labels, target_parse_bytes() (docs/daemon.md has figures).
 // Timing: compose() adds each stage's wall time into `timing` (if given).
 // Faults: compose(…, faults) also fills CompositeFaults — the composite's
 //   region, the source's foreign pixels in it, the target's rims kept — for
