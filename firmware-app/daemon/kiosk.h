@@ -53,12 +53,13 @@
 //   frames with an OnlineTracker (instead of the HOG search above; the hint
 //   then comes from its landmarks; the tracker starts afresh when the camera
 //   starts and after 2 s without a face, so each visitor gets an identity of
-//   their own, and the composite a parse model of their colours). The target frame is the take's (or the idle) frame index
-//   modulo the target's kept frames; the target is loaded when the composite
-//   is first watched and again when the active target changes, and let go
-//   after 60 s unwatched. state: preview.composite = {available, frames,
-//   composited, passed_through, target, error, ms: {align, colour, blend,
-//   parse, jpeg} (means per composited frame)}, preview.tracked_frames (this take's
+//   their own, and the composite a parse model of their colours). The
+//   target frame is the take's (or the idle) frame index modulo the target's
+//   kept frames; the target is loaded when the composite is first watched
+//   and again when the active target changes, and let go after 60 s
+//   unwatched. state: preview.composite = {available, frames, composited,
+//   passed_through, target, error, ms: {align, colour, blend, parse, jpeg}
+//   (means per composited frame)}, preview.tracked_frames (this take's
 //   tracked states so far), preview.recorded_frames (frames offered).
 // - Face hint: "none" (no face), "closer" (face narrower than 18 % of the
 //   frame), "turn" (the nose more than 25 % of the eye distance off the eyes'
