@@ -262,7 +262,7 @@ struct CompositePreview::Impl {
       if (sp.valid) {
         const EyeLine eyes = eye_line(topo, a.target_xy);
         foreign = foreign_mask(sp, eyes);
-        foreign.setTo(0, brow_guard(topo, a.target_xy, iod[j], foreign.size()));
+        foreign.setTo(0, brow_guard(topo, a.target_xy, iod[j], foreign.size(), &sp));
         foreign_vertex.assign(mask.size(), 0);
         for (size_t v = 0; v < foreign_vertex.size(); ++v) {
           const FacePart part = static_cast<FacePart>(sp.vertex_labels[v]);
