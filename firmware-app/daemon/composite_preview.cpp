@@ -340,7 +340,10 @@ struct CompositePreview::Impl {
     t0 = Clock::now();
     if (parse || faults) {
       const FaceParse tp = front_parse(j, timg.size(), region_box);
-      if (parse) overlay_target_front(out, timg, region, tp);
+      if (parse) {
+        overlay_target_beard(out, timg, region, tp, topo, a.target_xy);
+        overlay_target_front(out, timg, region, tp);
+      }
       if (faults) {
         if (!foreign.empty()) {
           faults->source_foreign = cv::countNonZero(foreign & region);

@@ -43,7 +43,7 @@ cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes) {
 }
 
 bool stays_in_front(FacePart p) {
-  return p == FacePart::Glasses || p == FacePart::Occluder || p == FacePart::Hair;
+  return p == FacePart::Glasses || p == FacePart::Occluder || p == FacePart::Hair || p == FacePart::FacialHair;
 }
 
 cv::Mat labels_where(const cv::Mat& labels, bool (*which)(FacePart)) {
@@ -156,6 +156,46 @@ int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat&
   cv::Mat alpha = cv::min(g, line_weight(target(roi)));
   alpha = cv::max(alpha, a);
   cv::GaussianBlur(alpha, alpha, {3, 3}, 0);
+  for (int y = 0; y < roi.height; ++y) {
+    const uint8_t* w = alpha.ptr<uint8_t>(y);
+    const cv::Vec3b* t = target.ptr<cv::Vec3b>(roi.y + y) + roi.x;
+    cv::Vec3b* o = out.ptr<cv::Vec3b>(roi.y + y) + roi.x;
+    for (int x = 0; x < roi.width; ++x) {
+      if (!w[x]) continue;
+      for (int c = 0; c < 3; ++c) o[x][c] = static_cast<uint8_t>((t[x][c] * w[x] + o[x][c] * (255 - w[x]) + 127) / 255);
+    }
+  }
+  return n;
+}
+
+int64_t overlay_target_beard(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const FaceParse& parse,
+                             const Topology& topology, const Eigen::Matrix2Xf& xy) {
+  if (!parse.valid || parse.box.area() == 0 || parse.iod_px <= 0) return 0;
+  const cv::Rect roi = parse.box & cv::Rect(0, 0, out.cols, out.rows);
+  if (roi.area() == 0) return 0;
+  cv::Mat beard = labels_where(parse.labels(roi), [](FacePart p) { return p == FacePart::FacialHair; }) & region(roi);
+  if (cv::countNonZero(beard) == 0) return 0;
+  // Not over the new face's lips and open mouth (the source's, where it
+  // was aligned): a moustache stays above them, a goatee below.
+  cv::Mat lips = cv::Mat::zeros(roi.size(), CV_8U);
+  std::vector<cv::Point> outer;
+  for (int l = 48; l < 60; ++l) {
+    const auto v = static_cast<Eigen::Index>(topology.landmarks[static_cast<size_t>(l)]);
+    outer.emplace_back(cvRound(xy(0, v)) - roi.x, cvRound(xy(1, v)) - roi.y);
+  }
+  cv::fillPoly(lips, std::vector<std::vector<cv::Point>>{outer}, 255);
+  const int grow = std::max(1, static_cast<int>(std::lround(0.04 * parse.iod_px)));
+  cv::dilate(lips, lips, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * grow + 1, 2 * grow + 1}));
+  beard &= ~lips;
+  // Stubble's specks are the parse's noise; a beard is an area.
+  cv::morphologyEx(beard, beard, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {3, 3}));
+  const int64_t n = cv::countNonZero(beard);
+  if (n == 0) return 0;
+  // A beard's edge is soft: it fades into the new skin over ~0.03 IOD.
+  cv::Mat alpha;
+  const double sigma = std::max(0.8, 0.03 * parse.iod_px);
+  cv::GaussianBlur(beard, alpha, cv::Size(), sigma);
+  alpha = cv::min(alpha, region(roi));
   for (int y = 0; y < roi.height; ++y) {
     const uint8_t* w = alpha.ptr<uint8_t>(y);
     const cv::Vec3b* t = target.ptr<cv::Vec3b>(roi.y + y) + roi.x;

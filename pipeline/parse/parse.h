@@ -193,7 +193,7 @@ EyeLine eye_line(const Topology& topology, const Eigen::Matrix2Xf& xy);
 // below it a "hair" label is mostly the dark rim of the aligned face or a
 // shadowed jaw the parse misreads).
 cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes);
-// What of the target stays in front of the new face: its glasses, hands, hair over the face.
+// What of the target stays in front of the new face: its glasses, hands, hair over the face, its beard.
 bool stays_in_front(FacePart p);
 // CV_8U, 255 where the parse's label passes `which` (labels_where: of any label image or part of one).
 cv::Mat part_mask(const FaceParse& parse, bool (*which)(FacePart));
@@ -215,6 +215,14 @@ cv::Mat rim_labels(const FaceParse& parse, const cv::Mat& target);
 // The target's front parts inside `region` put back over `out` (a pixel
 // grown, edges softened over 3×3); returns their pixel count (before growing).
 int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const FaceParse& parse);
+// The target's facial hair inside `region` put back over the new face, so a
+// bearded target keeps his beard instead of a clean-shaven patch ringed by
+// it: its FacialHair pixels less the new face's lips (the outer lip
+// landmarks of xy — the aligned source's projected mesh, align's
+// target_xy — grown 0.04 IOD), specks opened away, faded in over ~0.03 IOD.
+// Returns the pixels put back. O(the face box).
+int64_t overlay_target_beard(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const FaceParse& parse,
+                             const Topology& topology, const Eigen::Matrix2Xf& xy);
 // The target's own brows where they show beside the new face — its Brows
 // pixels outside `region` but within 0.3 IOD of it (a brow's tail past the
 // seam, a brow lower than the source's), specks opened away — painted over

@@ -114,6 +114,7 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
     target_parse = parse_target(*parse_, topology_, fp.target, a, target_.track.frames[static_cast<size_t>(p.target)].landmarks.pt);
     if (target_parse.valid && options_.parse) {
       r.target_brows_erased = erase_target_brows(b.image, b.region, target_parse);
+      r.target_beard = overlay_target_beard(b.image, fp.target, b.region, target_parse, topology_, a.target_xy);
       r.target_front = overlay_target_front(b.image, fp.target, b.region, target_parse);
     }
   }
