@@ -7,11 +7,16 @@
 // One JSON object per pair × method:
 //   {"bench":"quality","metric":"wall_seconds","value":…,"unit":"s","pair":"d10->vr_4","method":"seam",
 //    "identity":{…},"artefacts_per_frame":…,"uncovered_total":…,"flicker":…,"seam_visibility":…,
-//    "psnr_background":…,"psnr_face_vs_target":… (self pair only),"worst_frames":{…},"replay_metrics":{…}}
+//    "psnr_background":…,"psnr_face_vs_target":… (self pair only),"parse_figures":{"available":…},
+//    "source_hair":{…},"occluders_kept":{…},"brows":{…},"specks":{…},"worst_frames":{…},"replay_metrics":{…}}
 // replay_metrics carry the parse's fault figures (replay.h, ReplayOptions::flicker):
 // source_foreign_composited_px (the source's hair in the composite) and
 // target_occluder_kept / _worst_side (the target's glasses rims and hands kept);
 // --parse off renders without the parse in the composite (the figures still measured).
+// The evaluator's own parse figures (quality.h, parse_figures.h), from the
+// result's pixels: "source_hair" (the source's hair on the target's skin),
+// "occluders_kept", "brows" (missing against the source's, the target's
+// showing), "specks", each with its worst frame in worst_frames.
 // (worst frames: look at them with `facebooth eval RESULT … --debug DIR`, --keep keeps the results)
 // value = replay + evaluation seconds of that pair × method (tracking excluded,
 // reported once per clip as metric "track_seconds").
@@ -179,6 +184,7 @@ int main(int argc, char** argv) try {
                           {"seam_visibility", q.at("seam_visibility").at("mean")},
                           {"psnr_background", q.at("psnr_background").at("pooled")},
                           {"psnr_background_min", q.at("psnr_background").at("min")},
+                          {"parse_figures", q.at("parse")},
                           {"worst_frames",
                            {{"artefacts", r.artefacts_worst_frame}, {"uncovered", r.uncovered_worst_frame},
                             {"seam", r.seam_worst_frame}, {"background", r.psnr_background_worst_frame},
@@ -186,8 +192,15 @@ int main(int argc, char** argv) try {
                             {"source_foreign", rr.metrics.count("source_foreign_worst_frame")
                                                    ? rr.metrics.at("source_foreign_worst_frame") : -1.0},
                             {"target_occluder", rr.metrics.count("target_occluder_worst_frame")
-                                                    ? rr.metrics.at("target_occluder_worst_frame") : -1.0}}},
+                                                    ? rr.metrics.at("target_occluder_worst_frame") : -1.0},
+                            {"source_hair", r.parse.source_hair.worst_frame},
+                            {"occluders_kept", r.parse.occluder_worst_side.worst_frame},
+                            {"brows_missing", r.parse.brow_presence.worst_frame},
+                            {"brows_showing", r.parse.brows_showing.worst_frame},
+                            {"specks", r.parse.specks.worst_frame}}},
                           {"replay_metrics", rr.metrics}};
+      for (const char* k : {"source_hair", "occluders_kept", "brows", "specks"})  // the parse figures (eval's)
+        if (q.contains(k)) j[k] = q.at(k);
       if (p.first == p.second) j["psnr_face_vs_target"] = q.at("psnr_face_vs_target");
       std::printf("%s\n", j.dump().c_str());
       std::fflush(stdout);

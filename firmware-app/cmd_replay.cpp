@@ -203,7 +203,7 @@ void run_align(const AlignArgs& a) {
 
 struct EvalArgs {
   CommonArgs c;
-  std::string result, target, source, debug;
+  std::string result, target, source, debug, parse = "on";
   int stride = 5;  // a descriptor costs ~0.17 s: a 10 s clip takes ~15 s of them at 5, ~55 s at 1
   bool json = false;
 };
@@ -212,6 +212,7 @@ struct EvalArgs {
 // when given, only colours the artefact reference and gives the reference
 // descriptor: no source frame is matched to a result frame.
 void run_eval(const EvalArgs& a) {
+  if (a.parse != "on" && a.parse != "off") throw Error("--parse " + a.parse, "expected on or off");
   const FaceModel model = a.c.load_model();
   const LandmarkDetector detector(a.c.predictor);
   TrackedClip target = load_target(a.target, model, detector, a.c.quiet);
@@ -229,6 +230,7 @@ void run_eval(const EvalArgs& a) {
   QualityOptions o;
   o.identity_stride = a.stride;
   o.debug_dir = a.debug;
+  o.parse = a.parse == "on";
   const QualityClip t{target.video, &target.track, nullptr, std::nullopt};
   const QualityClip s{source ? source->video : "", source ? &source->track : nullptr, nullptr, std::nullopt};
   QualityReport r = evaluate_result(a.result, t, source ? &s : nullptr, model, net ? &*net : nullptr, o);
@@ -258,6 +260,31 @@ void run_eval(const EvalArgs& a) {
   std::printf("  seam visibility %s levels (worst %s at frame %lld); flicker %s; PSNR face %s dB, background %s dB\n",
               f(r.seam_visibility).c_str(), f(r.seam_visibility_max).c_str(), static_cast<long long>(r.seam_worst_frame),
               f(r.flicker).c_str(), f(r.psnr_face).c_str(), f(r.psnr_background).c_str());
+  const ParseFigures& p = r.parse;
+  if (!p.available) {
+    std::printf("  parse figures: unavailable (%s)\n", p.note.c_str());
+    return;
+  }
+  auto n = [](int64_t v) { return static_cast<long long>(v); };
+  std::printf("  source hair on the target's skin: mean %s, max %s of the skin (%lld px) at frame %lld; %lld frames over %.2f\n",
+              f(p.source_hair.mean).c_str(), f(p.source_hair.worst).c_str(), n(p.source_hair_max_px),
+              n(p.source_hair.worst_frame), n(p.source_hair.faulty_frames), ParseFigures::kHairFault);
+  if (p.occluder_kept.frames)
+    std::printf("  target's glasses and hands kept: mean %s, worse side min %s at frame %lld; %lld of %lld frames under %.2f\n",
+                f(p.occluder_kept.mean).c_str(), f(p.occluder_worst_side.worst).c_str(),
+                n(p.occluder_worst_side.worst_frame), n(p.occluder_worst_side.faulty_frames), n(p.occluder_kept.frames),
+                ParseFigures::kKeptFault);
+  else
+    std::printf("  target's glasses and hands kept: none in front of the face\n");
+  std::printf("  brows: presence (against the source's %s L levels) mean %s, min %s at frame %lld, %lld frames under %.2f "
+              "(missing); the target's showing mean %s, max %s at frame %lld, %lld frames over %.2f (doubled)\n",
+              f(p.source_brows).c_str(), f(p.brow_presence.mean).c_str(), f(p.brow_presence.worst).c_str(),
+              n(p.brow_presence.worst_frame), n(p.brow_presence.faulty_frames), ParseFigures::kPresenceFault,
+              f(p.brows_showing.mean).c_str(), f(p.brows_showing.worst).c_str(), n(p.brows_showing.worst_frame),
+              n(p.brows_showing.faulty_frames), ParseFigures::kShowingFault);
+  std::printf("  specks: %s a frame (%lld in all), max %s at frame %lld; %lld frames with %lld or more\n",
+              f(p.specks.mean).c_str(), n(p.specks_total), f(p.specks.worst).c_str(), n(p.specks.worst_frame),
+              n(p.specks.faulty_frames), n(ParseFigures::kSpecksFault));
 }
 
 }  // namespace
@@ -325,15 +352,22 @@ void add_replay_commands(CLI::App& app) {
   {
     auto a = std::make_shared<EvalArgs>();
     CLI::App* cmd = app.add_subcommand(
-        "eval", "How believable a result is: identity, artefacts, holes, seam visibility, flicker, PSNR");
+        "eval",
+        "How believable a result is: identity, artefacts, holes, seam visibility, flicker, PSNR; with --source the "
+        "parse's faults (source hair, target glasses kept, brows missing or doubled, specks)");
     cmd->add_option("RESULT", a->result, "result video (one frame per target frame)")->required();
     cmd->add_option("--target", a->target, "target video or prepared folder")->required();
     cmd->add_option("--source", a->source, "source video: identity figures and its face colours for the artefacts");
     cmd->add_option("--stride", a->stride,
                     "face descriptor every Nth frame (default 5, ~0.17 s each; 0: no identity figures)")
         ->check(CLI::NonNegativeNumber);
+    cmd->add_option("--parse", a->parse,
+                    "on (with --source: parse both clips for the source's hair, the target's glasses, the brows, "
+                    "specks; ~10 ms a frame) | off");
     cmd->add_flag("--json", a->json, "one JSON line");
-    cmd->add_option("--debug", a->debug, "folder for PNGs of the worst frames (artefacts, holes, seam, background)");
+    cmd->add_option("--debug", a->debug,
+                    "folder for PNGs of the worst frames (artefacts, holes, seam, background, flicker, and the parse "
+                    "figures' with the counted pixels marked)");
     add_common(cmd, a->c);
     cmd->callback([a] { run_eval(*a); });
   }

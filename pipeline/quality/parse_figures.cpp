@@ -1,5 +1,8 @@
-// Figures that read the face parse (quality.h): source hair in the
-// composited skin, the target's occluders kept, brow presence, specks.
+// The parse figures (parse_figures.h): source hair in the composited skin,
+// the target's occluders kept, brow presence and the target's brows
+// showing, specks.
+#include "pipeline/quality/parse_figures.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -7,7 +10,6 @@
 
 #include "pipeline/common/error.h"
 #include "pipeline/common/lab_tables.h"
-#include "pipeline/quality/quality.h"
 
 namespace facebooth {
 
@@ -19,6 +21,11 @@ void check_same(const cv::Mat& image, const cv::Mat& mask, const char* what) {
     throw Error("quality", std::string(what) + ": a mask or label map is not CV_8U of the frame's size");
 }
 
+void check_target(const cv::Mat& result, const cv::Mat& target, const char* what) {
+  if (target.size() != result.size() || target.type() != CV_8UC3)
+    throw Error("quality", std::string(what) + ": the target is not 8-bit BGR of the result's size");
+}
+
 cv::Mat lab_of(const cv::Mat& bgr) {
   prepare_lab_tables();
   cv::Mat lab;
@@ -26,13 +33,22 @@ cv::Mat lab_of(const cv::Mat& bgr) {
   return lab;
 }
 
+void prepare_marks(cv::Mat* marks, cv::Size size) {
+  if (marks && (marks->size() != size || marks->type() != CV_8U)) *marks = cv::Mat::zeros(size, CV_8U);
+}
+
 constexpr uint8_t kSkin = static_cast<uint8_t>(FacePart::Skin);
+constexpr uint8_t kBrows = static_cast<uint8_t>(FacePart::Brows);
 
 double percentile(std::vector<float> v, double q) {
   if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
   const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size())));
   std::nth_element(v.begin(), v.begin() + static_cast<long>(k), v.end());
   return v[k];
+}
+
+int max_diff(const cv::Vec3b& a, const cv::Vec3b& b) {
+  return std::max({std::abs(a[0] - b[0]), std::abs(a[1] - b[1]), std::abs(a[2] - b[2])});
 }
 
 // Every class of the model that has one leaves this colour below its floor.
@@ -51,59 +67,149 @@ std::vector<cv::Point> points(const std::array<cv::Point2f, 68>& lm, int from, i
   return p;
 }
 
-// The skin's log density at this colour, lightness aside (shaded skin is
-// skin), on the scale of the skin's own model.
-float shaded(const ParseModel& m, const cv::Vec3b& p) {
-  if (m.skin_shaded.empty()) return m.skin(p);
-  return std::max(m.skin(p), m.skin_shaded(p) + m.skin.typical - m.skin_shaded.typical);
+struct Eyes {
+  cv::Point2f left, right, up;  // eye centres; unit normal of their line towards the forehead
+  double iod = 0;
+};
+Eyes eyes_of(const std::array<cv::Point2f, 68>& lm) {
+  Eyes e;
+  for (int i = 0; i < 6; ++i)
+    e.left += lm[static_cast<size_t>(36 + i)] / 6.0f, e.right += lm[static_cast<size_t>(42 + i)] / 6.0f;
+  const cv::Point2f d = e.right - e.left;
+  e.iod = std::hypot(d.x, d.y);
+  if (e.iod > 0) e.up = cv::Point2f(static_cast<float>(d.y / e.iod), static_cast<float>(-d.x / e.iod));
+  return e;
+}
+
+cv::Mat ellipse_kernel(double radius) {
+  const int r = std::max(1, cvRound(radius));
+  return cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * r + 1, 2 * r + 1});
+}
+
+
+}  // namespace
+
+namespace {
+
+constexpr int kRelL = 16, kRelA = 64, kRelB = 64;
+
+// Eye centres, their line and 0.2 IOD around the eyes: the source's irises and lids lie there.
+cv::Mat eye_zone(cv::Size size, const std::array<cv::Point2f, 68>& lm) {
+  const Eyes e = eyes_of(lm);
+  cv::Mat m = cv::Mat::zeros(size, CV_8U);
+  cv::fillPoly(m, std::vector<std::vector<cv::Point>>{points(lm, 36, 41, {0, 0}), points(lm, 42, 47, {0, 0})}, 255);
+  cv::dilate(m, m, ellipse_kernel(0.2 * std::max(e.iod, 4.0)));
+  for (const cv::Point2f& c : {e.left, e.right})
+    cv::circle(m, {cvRound(c.x), cvRound(c.y)}, std::max(2, cvRound(0.25 * e.iod)), 255, cv::FILLED);
+  return m;
 }
 
 }  // namespace
 
-PartCount source_hair_in_skin(const cv::Mat& result, const cv::Mat& target_labels, const cv::Mat& region,
-                              const ParseModel& source, const ParseModel& target, double margin) {
-  check_same(result, target_labels, "source hair");
-  check_same(result, region, "source hair");
-  PartCount out;
-  const cv::Rect roi = cv::boundingRect(region);
-  if (roi.empty() || source.skin.empty() || target.skin.empty()) return out;
-  const cv::Mat lab = lab_of(result(roi));
-  // The target's skin less its one-pixel edge: there the target's own hair
-  // and brows blend into it.
-  cv::Mat target_skin = target_labels(roi) == kSkin;
-  cv::erode(target_skin, target_skin, cv::Mat());
-  int64_t skin = 0;
-  for (int y = 0; y < roi.height; ++y) {
-    const uint8_t* r = region.ptr<uint8_t>(y + roi.y) + roi.x;
-    const uint8_t* l = target_skin.ptr<uint8_t>(y);
-    const cv::Vec3b* p = lab.ptr<cv::Vec3b>(y);
-    for (int x = 0; x < roi.width; ++x) {
-      if (!r[x] || !l[x]) continue;
-      ++skin;
-      if (source.hair.empty()) continue;
-      // Skin at any lightness (either clip's), hair within ±64 levels of it.
-      const float s = std::max(shaded(source, p[x]), shaded(target, p[x]));
-      for (int dl : {0, -16, 16, -32, 32, -48, 48, -64, 64}) {
-        cv::Vec3b q = p[x];
-        q[0] = static_cast<uint8_t>(std::clamp(q[0] + dl, 0, 255));
-        const float h = source.hair(q);
-        if (h >= source.hair.floor && h > s + margin) {
-          ++out.pixels;
-          break;
-        }
-      }
+HairMap::Frame HairMap::frame_of(const std::array<cv::Point2f, 68>& lm) {
+  const Eyes e = eyes_of(lm);
+  Frame f;
+  f.iod = static_cast<float>(e.iod);
+  if (!(e.iod >= 4)) return f;
+  f.mid = (e.left + e.right) * 0.5f;
+  f.along = (e.right - e.left) * (1.0f / f.iod);
+  f.up = e.up;
+  return f;
+}
+
+float HairMap::share(const Frame& f, cv::Point2f p) const {
+  if (!(f.iod >= 4) || faces_ == 0) return 0;
+  const cv::Point2f d = p - f.mid;
+  const float u = d.dot(f.along) / f.iod, v = -d.dot(f.up) / f.iod;
+  const int iu = static_cast<int>(std::floor((u + 2.0f) * 20)), iv = static_cast<int>(std::floor((v + 2.5f) * 20));
+  if (iu < 0 || iu >= kU || iv < 0 || iv >= kV) return 0;
+  const size_t i = static_cast<size_t>(iv * kU + iu);
+  return all_[i] > 0 ? hair_[i] / all_[i] : 0.0f;
+}
+
+void HairMap::add(const cv::Mat& labels, cv::Rect box, const std::array<cv::Point2f, 68>& lm) {
+  if (labels.type() != CV_8U) throw Error("quality", "hair map: the labels are not CV_8U");
+  const Frame f = frame_of(lm);
+  if (!(f.iod >= 4)) return;
+  box &= cv::Rect(0, 0, labels.cols, labels.rows);
+  for (int y = box.y; y < box.y + box.height; ++y) {
+    const uint8_t* l = labels.ptr<uint8_t>(y);
+    for (int x = box.x; x < box.x + box.width; ++x) {
+      const cv::Point2f d = cv::Point2f(static_cast<float>(x), static_cast<float>(y)) - f.mid;
+      const float u = d.dot(f.along) / f.iod, v = -d.dot(f.up) / f.iod;
+      const int iu = static_cast<int>(std::floor((u + 2.0f) * 20)), iv = static_cast<int>(std::floor((v + 2.5f) * 20));
+      if (iu < 0 || iu >= kU || iv < 0 || iv >= kV) continue;
+      const size_t i = static_cast<size_t>(iv * kU + iu);
+      all_[i] += 1;
+      hair_[i] += l[x] == static_cast<uint8_t>(FacePart::Hair);
     }
   }
-  out.fraction = skin ? static_cast<double>(out.pixels) / static_cast<double>(skin) : 0.0;
+  ++faces_;
+}
+
+PartCount source_hair_in_skin(const cv::Mat& result, const cv::Mat& target, const cv::Mat& target_labels,
+                              const cv::Mat& region, const std::array<cv::Point2f, 68>& landmarks,
+                              const HairMap& source_hair, cv::Mat* marks) {
+  check_same(result, target_labels, "source hair");
+  check_same(result, region, "source hair");
+  check_target(result, target, "source hair");
+  prepare_marks(marks, result.size());
+  PartCount out;
+  const cv::Rect roi = cv::boundingRect(region);
+  if (roi.empty() || source_hair.empty()) return out;
+  const HairMap::Frame frame = HairMap::frame_of(landmarks);
+  // The target's skin less its one-pixel edge (there the target's own hair
+  // and brows blend into it) and less the eyes.
+  cv::Mat target_skin = (target_labels(roi) == kSkin) & (region(roi) != 0);
+  cv::erode(target_skin, target_skin, cv::Mat());
+  target_skin.setTo(0, eye_zone(result.size(), landmarks)(roi));
+  const cv::Mat lab = lab_of(result(roi));
+  struct Px {
+    cv::Point p;
+    float share;
+  };
+  std::vector<Px> changed;
+  std::vector<float> hl, ha, hb, sl, sa, sb;
+  int64_t looked = 0;
+  for (int y = 0; y < roi.height; ++y) {
+    const cv::Vec3b* a = result.ptr<cv::Vec3b>(y + roi.y) + roi.x;
+    const cv::Vec3b* b = target.ptr<cv::Vec3b>(y + roi.y) + roi.x;
+    const uint8_t* s = target_skin.ptr<uint8_t>(y);
+    for (int x = 0; x < roi.width; ++x) {
+      if (!s[x]) continue;
+      ++looked;
+      if (max_diff(a[x], b[x]) <= 12) continue;
+      const float h = source_hair.share(frame, {static_cast<float>(x + roi.x), static_cast<float>(y + roi.y)});
+      changed.push_back({{x, y}, h});
+      const cv::Vec3b q = lab.at<cv::Vec3b>(y, x);
+      if (h >= 0.5f) hl.push_back(q[0]), ha.push_back(q[1]), hb.push_back(q[2]);
+      else if (h < 0.1f) sl.push_back(q[0]), sa.push_back(q[1]), sb.push_back(q[2]);
+    }
+  }
+  if (hl.size() < 20 || sl.size() < 20) return out;
+  const cv::Vec3f mh(static_cast<float>(percentile(hl, 0.5)), static_cast<float>(percentile(ha, 0.5)),
+                     static_cast<float>(percentile(hb, 0.5)));
+  const cv::Vec3f ms(static_cast<float>(percentile(sl, 0.5)), static_cast<float>(percentile(sa, 0.5)),
+                     static_cast<float>(percentile(sb, 0.5)));
+  if (cv::norm(mh - ms) < 6) return out;  // where the source's hair lies the result shows its skin
+  for (const Px& c : changed) {
+    if (c.share < 0.25f) continue;
+    const cv::Vec3b q = lab.at<cv::Vec3b>(c.p);
+    const cv::Vec3f v(q[0], q[1], q[2]);
+    if (cv::norm(v - mh) >= cv::norm(v - ms)) continue;
+    ++out.pixels;
+    if (marks) marks->at<uint8_t>(c.p.y + roi.y, c.p.x + roi.x) = 255;
+  }
+  out.fraction = looked ? static_cast<double>(out.pixels) / static_cast<double>(looked) : 0.0;
   return out;
 }
 
 OccluderKept occluder_kept(const cv::Mat& result, const cv::Mat& target, const cv::Mat& target_labels,
-                           const cv::Mat& region, const std::vector<FacePart>& parts, int tolerance) {
+                           const cv::Mat& region, const std::vector<FacePart>& parts, int tolerance, cv::Mat* marks) {
   check_same(result, target_labels, "occluder kept");
   check_same(result, region, "occluder kept");
-  if (target.size() != result.size() || target.type() != CV_8UC3)
-    throw Error("quality", "occluder kept: the target is not 8-bit BGR of the result's size");
+  check_target(result, target, "occluder kept");
+  prepare_marks(marks, result.size());
   bool want[kFacePartCount] = {};
   for (FacePart p : parts) want[static_cast<int>(p)] = true;
   std::vector<cv::Point> px;
@@ -116,9 +222,8 @@ OccluderKept occluder_kept(const cv::Mat& result, const cv::Mat& target, const c
     for (int x = 0; x < result.cols; ++x) {
       if (!r[x] || l[x] >= kFacePartCount || !want[l[x]]) continue;
       px.emplace_back(x, y);
-      int d = 0;
-      for (int c = 0; c < 3; ++c) d = std::max(d, std::abs(a[x][c] - b[x][c]));
-      kept.push_back(d <= tolerance);
+      kept.push_back(max_diff(a[x], b[x]) <= tolerance);
+      if (marks && !kept.back()) marks->at<uint8_t>(y, x) = 255;
     }
   }
   OccluderKept out;
@@ -139,25 +244,22 @@ OccluderKept occluder_kept(const cv::Mat& result, const cv::Mat& target, const c
 
 BrowPresence brow_presence(const cv::Mat& image, const std::array<cv::Point2f, 68>& lm, const cv::Mat& labels) {
   check_same(image, labels, "brow presence");
-  cv::Point2f le(0, 0), re(0, 0);
-  for (int i = 0; i < 6; ++i) le += lm[static_cast<size_t>(36 + i)] / 6.0f, re += lm[static_cast<size_t>(42 + i)] / 6.0f;
-  const cv::Point2f d = re - le;
-  const double iod = std::hypot(d.x, d.y);
+  const Eyes e = eyes_of(lm);
   BrowPresence out;
-  if (!(iod >= 4)) return out;
-  const cv::Point2f up(static_cast<float>(d.y / iod), static_cast<float>(-d.x / iod));  // towards the forehead
+  if (!(e.iod >= 4)) return out;
+  const double iod = e.iod;
   auto band_of = [&](double shift, double half) {
     cv::Mat m = cv::Mat::zeros(image.size(), CV_8U);
-    const cv::Point2f s = up * static_cast<float>(shift * iod);
+    const cv::Point2f s = e.up * static_cast<float>(shift * iod);
     for (int from : {17, 22})
       cv::polylines(m, points(lm, from, from + 4, s), false, 255, 2 * std::max(1, cvRound(half * iod)) + 1);
     return m;
   };
   const cv::Mat band = band_of(-0.03, 0.09), above = band_of(0.32, 0.125);
   cv::Mat near, eyes = cv::Mat::zeros(image.size(), CV_8U);
-  cv::dilate(band, near, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * cvRound(0.3 * iod) + 1, 2 * cvRound(0.3 * iod) + 1}));
+  cv::dilate(band, near, ellipse_kernel(0.3 * iod));
   cv::fillPoly(eyes, std::vector<std::vector<cv::Point>>{points(lm, 36, 41, {0, 0}), points(lm, 42, 47, {0, 0})}, 255);
-  cv::dilate(eyes, eyes, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * cvRound(0.15 * iod) + 1, 2 * cvRound(0.15 * iod) + 1}));
+  cv::dilate(eyes, eyes, ellipse_kernel(0.15 * iod));
   const cv::Rect roi = cv::boundingRect(near | above);
   if (roi.empty()) return out;
   const cv::Mat lab = lab_of(image(roi));
@@ -176,34 +278,161 @@ BrowPresence brow_presence(const cv::Mat& image, const std::array<cv::Point2f, 6
   return out;
 }
 
-Specks count_specks(const cv::Mat& result, const cv::Mat& region, const ParseModel& source, const ParseModel& target,
-                    int contrast, int max_area) {
-  check_same(result, region, "specks");
+std::array<double, 2> brow_areas(const cv::Mat& image, const std::array<cv::Point2f, 68>& lm, const cv::Mat& labels,
+                                 double ratio, cv::Mat* marks) {
+  check_same(image, labels, "brow areas");
+  prepare_marks(marks, image.size());
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  std::array<double, 2> out{nan, nan};
+  const HairMap::Frame f = HairMap::frame_of(lm);
+  if (!(f.iod >= 4)) return out;
+  auto uv = [&](cv::Point2f p) {
+    const cv::Point2f d = p - f.mid;
+    return cv::Point2f(d.dot(f.along) / f.iod, -d.dot(f.up) / f.iod);
+  };
+  auto px = [&](float u, float v) {
+    const cv::Point2f p = f.mid + f.along * (u * f.iod) - f.up * (v * f.iod);
+    return cv::Point(cvRound(p.x), cvRound(p.y));
+  };
+  const cv::Mat lab = lab_of(image);
+  for (int side = 0; side < 2; ++side) {
+    const int from = side == 0 ? 17 : 22, eye = side == 0 ? 36 : 42;
+    float u0 = 1e9f, u1 = -1e9f, vb = 0, ve = 1e9f;
+    for (int i = from; i < from + 5; ++i) {
+      const cv::Point2f q = uv(lm[static_cast<size_t>(i)]);
+      u0 = std::min(u0, q.x), u1 = std::max(u1, q.x), vb += q.y / 5;
+    }
+    for (int i = eye; i < eye + 6; ++i) ve = std::min(ve, uv(lm[static_cast<size_t>(i)]).y);
+    u0 -= 0.15f, u1 += 0.15f;
+    const float top = vb - 0.7f, bottom = ve - 0.1f;
+    if (!(bottom > top)) continue;
+    cv::Mat zone = cv::Mat::zeros(image.size(), CV_8U);
+    const std::vector<cv::Point> q = {px(u0, top), px(u1, top), px(u1, bottom), px(u0, bottom)};
+    cv::fillConvexPoly(zone, q, 255);
+    const cv::Rect roi = cv::boundingRect(zone);
+    if (roi.empty()) continue;
+    std::vector<float> skin;
+    for (int y = roi.y; y < roi.y + roi.height; ++y)
+      for (int x = roi.x; x < roi.x + roi.width; ++x)
+        if (zone.at<uint8_t>(y, x) && labels.at<uint8_t>(y, x) == kSkin) skin.push_back(lab.at<cv::Vec3b>(y, x)[0]);
+    if (skin.size() < 20) continue;
+    const double dark = ratio * percentile(skin, 0.5);
+    double n = 0;
+    for (int y = roi.y; y < roi.y + roi.height; ++y)
+      for (int x = roi.x; x < roi.x + roi.width; ++x) {
+        const uint8_t l = labels.at<uint8_t>(y, x);
+        if (!zone.at<uint8_t>(y, x) || (l != kSkin && l != kBrows) || lab.at<cv::Vec3b>(y, x)[0] >= dark) continue;
+        n += 1;
+        if (marks) marks->at<uint8_t>(y, x) = 255;
+      }
+    out[static_cast<size_t>(side)] = n / (static_cast<double>(f.iod) * f.iod);
+  }
+  return out;
+}
+
+double target_brows_showing(const cv::Mat& result, const cv::Mat& target, const std::array<cv::Point2f, 68>& lm,
+                            const cv::Mat& target_labels, cv::Mat* marks) {
+  check_same(result, target_labels, "brows showing");
+  check_target(result, target, "brows showing");
+  prepare_marks(marks, result.size());
+  const Eyes e = eyes_of(lm);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  if (!(e.iod >= 4)) return nan;
+  double worst = nan;
+  for (int from : {17, 22}) {
+    // The side's brow band, generous (the parse's Brows lie along it).
+    cv::Mat band = cv::Mat::zeros(result.size(), CV_8U);
+    cv::polylines(band, points(lm, from, from + 4, e.up * static_cast<float>(0.05 * e.iod)), false, 255,
+                  2 * std::max(1, cvRound(0.2 * e.iod)) + 1);
+    const cv::Rect roi = cv::boundingRect(band);
+    if (roi.empty()) continue;
+    const cv::Mat brow = (target_labels(roi) == kBrows) & band(roi);
+    if (cv::countNonZero(brow) == 0) continue;
+    cv::Mat ring;
+    cv::dilate(brow, ring, ellipse_kernel(0.25 * e.iod));
+    ring &= (target_labels(roi) == kSkin);
+    const cv::Mat lab = lab_of(target(roi));
+    std::vector<float> skin_l;
+    for (int y = 0; y < roi.height; ++y)
+      for (int x = 0; x < roi.width; ++x)
+        if (ring.at<uint8_t>(y, x)) skin_l.push_back(lab.at<cv::Vec3b>(y, x)[0]);
+    if (skin_l.size() < 10) continue;
+    const double skin = percentile(skin_l, 0.5);
+    double nb = 0, kb = 0, nr = 0, kr = 0;
+    for (int y = 0; y < roi.height; ++y) {
+      const cv::Vec3b* a = result.ptr<cv::Vec3b>(y + roi.y) + roi.x;
+      const cv::Vec3b* b = target.ptr<cv::Vec3b>(y + roi.y) + roi.x;
+      for (int x = 0; x < roi.width; ++x) {
+        const bool kept = max_diff(a[x], b[x]) <= 6;
+        if (brow.at<uint8_t>(y, x) && lab.at<cv::Vec3b>(y, x)[0] <= skin - 8) {
+          nb += 1, kb += kept;
+          if (kept && marks) marks->at<uint8_t>(y + roi.y, x + roi.x) = 255;
+        } else if (ring.at<uint8_t>(y, x)) {
+          nr += 1, kr += kept;
+        }
+      }
+    }
+    if (nb < 10 || nr < 10) continue;
+    const double v = kb / nb - kr / nr;
+    if (!(v <= worst)) worst = v;
+  }
+  return worst;
+}
+
+cv::Mat speck_zone(const cv::Mat& target_labels, const cv::Mat& region, const std::array<cv::Point2f, 68>& lm) {
+  if (target_labels.type() != CV_8U || region.type() != CV_8U || region.size() != target_labels.size())
+    throw Error("quality", "speck zone: the labels and the region are not CV_8U of one size");
+  cv::Mat zone = (target_labels == kSkin) & (region != 0);
+  cv::erode(zone, zone, cv::Mat(), {-1, -1}, 2);
+  const Eyes e = eyes_of(lm);
+  cv::Mat features = cv::Mat::zeros(zone.size(), CV_8U);
+  cv::fillPoly(features,
+               std::vector<std::vector<cv::Point>>{points(lm, 36, 41, {0, 0}), points(lm, 42, 47, {0, 0}), points(lm, 48, 59, {0, 0})},
+               255);
+  cv::dilate(features, features, ellipse_kernel(0.15 * std::max(e.iod, 4.0)));
+  zone.setTo(0, features);
+  return zone;
+}
+
+Specks count_specks(const cv::Mat& result, const cv::Mat& target, const cv::Mat& zone, const ParseModel& source,
+                    const ParseModel& target_model, int contrast, int max_area, cv::Mat* marks) {
+  check_same(result, zone, "specks");
+  check_target(result, target, "specks");
+  prepare_marks(marks, result.size());
   Specks out;
-  const cv::Rect roi = cv::boundingRect(region);
-  if (roi.empty() || source.skin.empty() || target.skin.empty()) return out;
-  const cv::Mat bgr = result(roi);
+  const cv::Rect box = cv::boundingRect(zone);
+  if (box.empty() || source.skin.empty() || target_model.skin.empty()) return out;
+  const cv::Rect roi = cv::Rect(box.x - 2, box.y - 2, box.width + 4, box.height + 4) & cv::Rect(0, 0, result.cols, result.rows);
+  const cv::Mat bgr = result(roi), tgt = target(roi);
   const cv::Mat lab = lab_of(bgr);
-  cv::Mat median;
+  cv::Mat median, target_median;
   cv::medianBlur(bgr, median, 5);
+  cv::medianBlur(tgt, target_median, 5);
   cv::Mat far = cv::Mat::zeros(roi.size(), CV_8U);
   for (int y = 0; y < roi.height; ++y) {
-    const uint8_t* r = region.ptr<uint8_t>(y + roi.y) + roi.x;
+    const uint8_t* z = zone.ptr<uint8_t>(y + roi.y) + roi.x;
     for (int x = 0; x < roi.width; ++x) {
-      if (!r[x]) continue;
+      if (!z[x]) continue;
+      if (max_diff(bgr.at<cv::Vec3b>(y, x), median.at<cv::Vec3b>(y, x)) <= contrast) continue;
+      if (2 * max_diff(tgt.at<cv::Vec3b>(y, x), target_median.at<cv::Vec3b>(y, x)) > contrast) continue;
       const cv::Vec3b p = lab.at<cv::Vec3b>(y, x);
-      if (!unexplained(source, p) || !unexplained(target, p)) continue;
-      int d = 0;
-      for (int c = 0; c < 3; ++c) d = std::max(d, std::abs(bgr.at<cv::Vec3b>(y, x)[c] - median.at<cv::Vec3b>(y, x)[c]));
-      if (d > contrast) far.at<uint8_t>(y, x) = 255;
+      if (!unexplained(source, p) || !unexplained(target_model, p)) continue;
+      far.at<uint8_t>(y, x) = 255;
     }
   }
   cv::Mat comp, stats, centroids;
   const int n = cv::connectedComponentsWithStats(far, comp, stats, centroids, 8, CV_32S);
+  std::vector<uint8_t> small(static_cast<size_t>(n), 0);
   for (int k = 1; k < n; ++k) {
     const int a = stats.at<int>(k, cv::CC_STAT_AREA);
-    if (a <= max_area) ++out.specks, out.pixels += a;
+    if (a > max_area) continue;
+    small[static_cast<size_t>(k)] = 1;
+    ++out.specks, out.pixels += a;
   }
+  if (marks && out.specks)
+    for (int y = 0; y < roi.height; ++y)
+      for (int x = 0; x < roi.width; ++x)
+        if (small[static_cast<size_t>(comp.at<int>(y, x))]) marks->at<uint8_t>(y + roi.y, x + roi.x) = 255;
   return out;
 }
 

@@ -404,7 +404,7 @@ nlohmann::json to_json(const QualityReport& r) {
   } else {
     id["note"] = r.identity_note;
   }
-  return {{"frames", r.frames},
+  nlohmann::json out = {{"frames", r.frames},
           {"face_frames", r.face_frames},
           {"flicker", num(r.flicker)},
           {"flicker_worst_frame", r.flicker_worst_frame},
@@ -421,6 +421,28 @@ nlohmann::json to_json(const QualityReport& r) {
           {"psnr_background",
            {{"pooled", num(r.psnr_background)}, {"min", num(r.psnr_background_min)},
             {"worst_frame", r.psnr_background_worst_frame}}}};
+  const ParseFigures& p = r.parse;
+  out["parse"] = {{"available", p.available}};
+  if (!p.available) {
+    out["parse"]["note"] = p.note;
+    return out;
+  }
+  out["parse"]["frames"] = p.per_frame.size();
+  out["source_hair"] = {{"mean_fraction", num(p.source_hair.mean)}, {"max_fraction", num(p.source_hair.worst)},
+                        {"max_px", p.source_hair_max_px}, {"worst_frame", p.source_hair.worst_frame},
+                        {"faulty_frames", p.source_hair.faulty_frames}};
+  out["occluders_kept"] = {{"target_glasses", p.target_glasses}, {"frames", p.occluder_kept.frames},
+                           {"mean", num(p.occluder_kept.mean)}, {"worst_side_min", num(p.occluder_worst_side.worst)},
+                           {"worst_frame", p.occluder_worst_side.worst_frame},
+                           {"faulty_frames", p.occluder_worst_side.faulty_frames}};
+  out["brows"] = {{"source_contrast", num(p.source_brows)},
+                  {"presence_mean", num(p.brow_presence.mean)}, {"presence_min", num(p.brow_presence.worst)},
+                  {"missing_worst_frame", p.brow_presence.worst_frame}, {"missing_frames", p.brow_presence.faulty_frames},
+                  {"target_showing_mean", num(p.brows_showing.mean)}, {"target_showing_max", num(p.brows_showing.worst)},
+                  {"showing_worst_frame", p.brows_showing.worst_frame}, {"doubled_frames", p.brows_showing.faulty_frames}};
+  out["specks"] = {{"per_frame", num(p.specks.mean)}, {"total", p.specks_total}, {"max", num(p.specks.worst)},
+                   {"worst_frame", p.specks.worst_frame}, {"faulty_frames", p.specks.faulty_frames}};
+  return out;
 }
 
 }  // namespace facebooth

@@ -69,14 +69,26 @@
 //     flicker_worst_frame: the result frame whose step from the one before
 //     flickers most above the target's own (FlickerMeter::worst_frame), −1
 //     without flicker.
+//   - parse figures (evaluate_result with a source and options.parse;
+//     parse_figures.h): each clip's ParseModel from 8 frames of its first
+//     3 s (as replay makes them; the target at 64 px an eye distance when it
+//     wears glasses, else both at 32), 16 source faces spread over the clip
+//     parsed for the source's brow contrast, every tracked target frame
+//     parsed in order; per result face frame the source's hair on the
+//     target's skin, the target's occluders kept, brow presence and the
+//     target's brows showing, specks — QualityReport::parse, each with its
+//     worst frame and its faulty frames.
 //   to_json(): nested objects, NaN as null; the keys `flicker` and
 //   `psnr_face_vs_target` are the ones eval printed before.
 // Cost (the loaded 2-core dev machine): evaluate_result without descriptors
 //   ≈ 40 ms a frame at 700×700 (both videos decoded, the flicker flow at half
 //   size, the pixel work on the face's bounding box); a descriptor ≈ 0.17 s
 //   (0.19 s one by one, batching is no faster), so identity_stride 1 more
-//   than doubles it — eval defaults to 5, the daemon to 10. Memory: a few KB
-//   a frame (sparse histograms, descriptors).
+//   than doubles it — eval defaults to 5, the daemon to 10. The parse
+//   figures add ≈ 8–15 ms a result frame (a target parse, the figures on the
+//   face's box) and ≈ 0.5 s for the models and the source's faces. Memory: a
+//   few KB a frame (sparse histograms, descriptors), the 16 source faces'
+//   boxes while the source streams.
 // Errors: facebooth::Error "quality: <problem>" for wrong types or sizes;
 //   evaluate_result: Error("<video>: <problem>") for unreadable or mismatched clips.
 // Thread-safety: a QualityMeter is one stream's state; distinct meters
@@ -99,6 +111,7 @@
 #include "pipeline/identity/identity.h"
 #include "pipeline/model/model.h"
 #include "pipeline/parse/parse.h"
+#include "pipeline/quality/parse_figures.h"
 #include "pipeline/track/track.h"
 
 namespace facebooth {
@@ -111,8 +124,12 @@ struct QualityOptions {
   int changed_level = 8;            // |result − target| above this in any channel: changed (seam)
   bool flicker = true;              // false: skip the optical flow (flicker = NaN)
   std::function<void(double fraction)> on_progress;  // evaluate_result: after each result frame (e.g. a watchdog)
+  // evaluate_result with a source: the parse figures (parse_figures.h).
+  bool parse = true;
   // evaluate_result: PNGs of the worst frames (artefacts, uncovered, seam,
-  // background) drawn by QualityMeter::draw, as <kind>_<frame>.png; empty: none.
+  // background) drawn by QualityMeter::draw, and of the parse figures'
+  // (source_hair, occluders, brows_missing, brows_showing, specks) drawn by
+  // ParseMeter, as <kind>_<frame>.png; empty: none.
   std::string debug_dir;
 };
 
@@ -153,6 +170,8 @@ struct QualityReport {
   double psnr_background = kNaN;           // pooled over frames
   double psnr_background_min = kNaN;       // worst frame
   int64_t psnr_background_worst_frame = -1;
+
+  ParseFigures parse;  // available only with a source (note says why not)
 };
 
 nlohmann::json to_json(const QualityReport& r);
@@ -217,71 +236,6 @@ class QualityMeter {
   int64_t bg_worst_ = -1;
 };
 
-// Figures that read the face parse (pipeline/parse) of the inputs: faults a
-// colour histogram cannot see — the source's hair pasted onto the target's
-// forehead, the target's glasses or hand half gone, brows missing or
-// doubled, specks. Each takes frames and label maps (FaceParse::labels of
-// the target frame the result was composited into) and the clips'
-// ParseModels; pure; O(region pixels). Errors: Error "quality: …" for
-// mismatched sizes or types.
-//
-// Source hair inside the composited skin: pixels of `region` (CV_8U, ≠ 0:
-// where the composite may have changed the target, e.g. its face mask) that
-// the target's parse calls Skin (less that skin's one-pixel edge, where the
-// target's own hair blends in) but whose result colour the SOURCE's hair
-// model explains (≥ its floor) better than both clips' skin models by
-// `margin` (log density), at the pixel's lightness or ±16 levels of it (a
-// colour transfer moves lightness, not greyness). 0 when the source has no
-// hair model. fraction = pixels / the target-skin pixels of the region.
-struct PartCount {
-  int64_t pixels = 0;
-  double fraction = 0;
-};
-PartCount source_hair_in_skin(const cv::Mat& result, const cv::Mat& target_labels, const cv::Mat& region,
-                              const ParseModel& source, const ParseModel& target, double margin = 1.0);
-
-// The target's occluders kept: of the target pixels labelled one of `parts`
-// (default glasses and other occluders) inside `region`, the share whose
-// result colour is within `tolerance` levels (every BGR channel) of the
-// target's; `worst_side` the smaller share of the two halves left and right
-// of the parts' median column (a rim kept on one side only is half there).
-// NaN when no such pixel.
-struct OccluderKept {
-  int64_t pixels = 0;
-  double kept = std::numeric_limits<double>::quiet_NaN();
-  double worst_side = std::numeric_limits<double>::quiet_NaN();
-};
-OccluderKept occluder_kept(const cv::Mat& result, const cv::Mat& target, const cv::Mat& target_labels,
-                           const cv::Mat& region, const std::vector<FacePart>& parts = {FacePart::Glasses, FacePart::Occluder},
-                           int tolerance = 24);
-
-// How strongly brows show, in CIE L levels (8-bit): `brows` = the median
-// lightness of the skin beside the brows (labels Skin within 0.3 IOD of the
-// band along landmarks 17–26, above the eyes) less the 20th percentile
-// lightness in that band; `above` = the same skin's median less the 20th
-// percentile of the band 0.2–0.45 IOD above it (a second, target pair of
-// brows, or a dark band where the forehead fades). For a result, the target
-// frame's landmarks and labels (the face sits where the target's was);
-// compare with brow_presence() of the source frame: brows ≪ the source's =
-// missing, above ≫ the source's = doubled. NaN without skin or band pixels.
-struct BrowPresence {
-  double brows = std::numeric_limits<double>::quiet_NaN();
-  double above = std::numeric_limits<double>::quiet_NaN();
-};
-BrowPresence brow_presence(const cv::Mat& image, const std::array<cv::Point2f, 68>& landmarks, const cv::Mat& labels);
-
-// Specks: isolated pixels far from both faces' colours — inside `region`,
-// a pixel that no class of either model explains (each class's log density
-// below its floor) and that differs from its 5 × 5 median by more than
-// `contrast` levels in some channel, in a connected blob of such pixels of
-// at most `max_area` pixels. Counts the blobs and their pixels.
-struct Specks {
-  int64_t specks = 0;
-  int64_t pixels = 0;
-};
-Specks count_specks(const cv::Mat& result, const cv::Mat& region, const ParseModel& source, const ParseModel& target,
-                    int contrast = 24, int max_area = 16);
-
 // `count` indices spread evenly over the tracked frames (all of them when fewer).
 std::vector<size_t> reference_frames(const Track& track, int count);
 
@@ -303,7 +257,7 @@ struct QualityClip {
 std::optional<FaceDescriptor> reference_descriptor(const QualityClip& clip, const FaceDescriptorNet& net, int count = 10);
 
 // The whole report of a result video against its target (and source, when
-// given: identity and the source's face colours). Every source and target
+// given: identity, the source's face colours and the parse figures). Every source and target
 // face colours the references; reference_frames() of each clip give its mean
 // descriptor. Result frame k is target frame k, or result_to_target[k] when a
 // map is given (retime target→source: RetimeMap::map; needs target.frames).

@@ -30,24 +30,45 @@ cv::Mat face_region(const FaceParse& p) { return p.labels != static_cast<int>(Fa
 
 }  // namespace
 
-TEST_CASE("source hair in skin: a fringe pasted onto a clean forehead is counted, the clean target is not") {
+// A composite's new skin: the target's skin moved by a few levels (another
+// person's, colour-matched), inside the face region.
+cv::Mat new_skin(const cv::Mat& target, const cv::Mat& region) {
+  cv::Mat out = target.clone();
+  cv::Mat shifted;
+  cv::add(target, cv::Scalar(14, 10, -16), shifted);
+  shifted.copyTo(out, region);
+  return out;
+}
+
+TEST_CASE("source hair in skin: a fringe pasted onto a new face is counted, a new face without it is not") {
   SyntheticOptions src_o;
   src_o.fringe = true;
-  const ParseModel source = model_of(src_o);
-  const ParseModel target = model_of({});
   const SyntheticFace src = synthetic_face(src_o), tgt = synthetic_face({});
+  const ParseModel source = model_of(src_o), target = model_of({});
+  HairMap hair;
+  const FaceParse sp = parse_face(source, &synthetic_model().topology(), src.input);
+  hair.add(sp.labels, sp.box, *src.input.landmarks);
+  REQUIRE_FALSE(hair.empty());
   const FaceParse tp = parse_face(target, &synthetic_model().topology(), tgt.input);
   const cv::Mat region = face_region(tp);
-  const PartCount clean = source_hair_in_skin(tgt.image, tp.labels, region, source, target);
-  cv::Mat pasted = tgt.image.clone();
+  const auto& lm = *tgt.input.landmarks;
+  const cv::Mat clean = new_skin(tgt.image, region);
+  cv::Mat pasted = clean.clone();
   src.image.copyTo(pasted, src.fringe);
-  const PartCount bad = source_hair_in_skin(pasted, tp.labels, region, source, target);
+  cv::Mat marks;
+  const PartCount none = source_hair_in_skin(tgt.image, tgt.image, tp.labels, region, lm, hair);
+  const PartCount skin = source_hair_in_skin(clean, tgt.image, tp.labels, region, lm, hair);
+  const PartCount bad = source_hair_in_skin(pasted, tgt.image, tp.labels, region, lm, hair, &marks);
   const int fringe_on_skin = cv::countNonZero(src.fringe & (tp.labels == static_cast<int>(FacePart::Skin)));
-  std::printf("source hair in skin: clean %lld px (%.4f), pasted fringe %lld px of %d (%.4f)\n",
-              static_cast<long long>(clean.pixels), clean.fraction, static_cast<long long>(bad.pixels), fringe_on_skin, bad.fraction);
-  CHECK(clean.pixels <= 20);
-  CHECK(static_cast<double>(bad.pixels) >= 0.9 * fringe_on_skin);
+  std::printf("source hair in skin: unchanged %lld px, new skin %lld px (%.4f), pasted fringe %lld px of %d (%.4f)\n",
+              static_cast<long long>(none.pixels), static_cast<long long>(skin.pixels), skin.fraction,
+              static_cast<long long>(bad.pixels), fringe_on_skin, bad.fraction);
+  CHECK(none.pixels == 0);
+  CHECK(skin.pixels == 0);
+  CHECK(static_cast<double>(bad.pixels) >= 0.8 * fringe_on_skin);
   CHECK(bad.pixels <= fringe_on_skin + 20);
+  CHECK(cv::countNonZero(marks) == bad.pixels);
+  CHECK(cv::countNonZero(marks & ~src.fringe) <= 20);  // the marks lie on the fringe
 }
 
 TEST_CASE("occluder kept: whole rims are kept, rims erased on one side are half there") {
@@ -76,7 +97,7 @@ TEST_CASE("occluder kept: whole rims are kept, rims erased on one side are half 
   CHECK(std::isnan(nothing.kept));
 }
 
-TEST_CASE("brow presence: drawn brows show, removed brows do not, a second pair above is seen") {
+TEST_CASE("brow presence and areas: drawn brows show, removed brows do not, a second pair above is seen") {
   const SyntheticFace f = synthetic_face({});
   const FaceParse p = parse_face(model_of({}), &synthetic_model().topology(), f.input);
   const auto& lm = *f.input.landmarks;
@@ -97,15 +118,51 @@ TEST_CASE("brow presence: drawn brows show, removed brows do not, a second pair 
   CHECK(std::abs(with.above) <= 8);
   CHECK(without.brows <= 10);
   CHECK(two.above >= 50);
+  const auto a_with = brow_areas(f.image, lm, p.labels), a_without = brow_areas(bare, lm, p.labels),
+             a_two = brow_areas(doubled, lm, p.labels);
+  const double iod2 = f.iod * f.iod;
+  std::printf("brow areas (IOD²): drawn %.4f %.4f (brows %.4f), removed %.4f %.4f, doubled %.4f %.4f\n", a_with[0],
+              a_with[1], cv::countNonZero(f.brows) / iod2, a_without[0], a_without[1], a_two[0], a_two[1]);
+  for (size_t i = 0; i < 2; ++i) {
+    CHECK(a_with[i] >= 0.01);
+    CHECK(a_without[i] <= 0.1 * a_with[i]);
+    CHECK(a_two[i] >= 1.6 * a_with[i]);
+  }
+}
+
+TEST_CASE("target brows showing: the target's brows kept over a new face are seen, new brows and the same face are not") {
+  const SyntheticFace f = synthetic_face({});
+  const FaceParse p = parse_face(model_of({}), &synthetic_model().topology(), f.input);
+  const auto& lm = *f.input.landmarks;
+  const cv::Mat region = face_region(p);
+  // A new face with the target's brows left as they were.
+  cv::Mat kept = new_skin(f.image, region);
+  f.image.copyTo(kept, f.brows);
+  // A new face with its own brows: the new skin, the brows a little darker and 4 px higher.
+  cv::Mat own = new_skin(f.image, region);
+  cv::Mat grown, higher;
+  cv::dilate(f.brows, grown, cv::Mat(), {-1, -1}, 2);
+  own.setTo(cv::Scalar(139, 160, 189), grown);
+  cv::warpAffine(f.brows, higher, cv::Matx23d(1, 0, 0, 0, 1, -4), f.brows.size());
+  own.setTo(cv::Scalar(40, 48, 66), higher);
+  cv::Mat marks;
+  const double same = target_brows_showing(f.image, f.image, lm, p.labels);
+  const double showing = target_brows_showing(kept, f.image, lm, p.labels, &marks);
+  const double fresh = target_brows_showing(own, f.image, lm, p.labels);
+  std::printf("target brows showing: same face %.3f, kept over a new face %.3f, new brows %.3f\n", same, showing, fresh);
+  CHECK(std::abs(same) <= 0.05);
+  CHECK(showing >= 0.8);
+  CHECK(fresh <= 0.1);
+  CHECK(cv::countNonZero(marks & f.brows) >= 0.8 * cv::countNonZero(marks));
 }
 
 TEST_CASE("specks: isolated off-colour pixels on the skin are counted one by one, a clean face has none") {
   const SyntheticFace f = synthetic_face({});
   const ParseModel m = model_of({});
   const FaceParse p = parse_face(m, &synthetic_model().topology(), f.input);
-  cv::Mat skin = p.labels == static_cast<int>(FacePart::Skin);
-  cv::erode(skin, skin, cv::Mat(), {-1, -1}, 2);  // the skin itself, not its edges against the eyes and lips
-  const Specks clean = count_specks(f.image, skin, m, m);
+  const cv::Mat skin = speck_zone(p.labels, face_region(p), *f.input.landmarks);
+  REQUIRE(cv::countNonZero(skin) > 10000);
+  const Specks clean = count_specks(f.image, f.image, skin, m, m);
   cv::Mat specked = f.image.clone();
   int placed = 0;
   for (int y = 0; y < 480 && placed < 20; y += 9)
@@ -116,10 +173,15 @@ TEST_CASE("specks: isolated off-colour pixels on the skin are counted one by one
       }
     }
   REQUIRE(placed == 20);
-  const Specks bad = count_specks(specked, skin, m, m);
+  cv::Mat marks;
+  const Specks bad = count_specks(specked, f.image, skin, m, m, 24, 16, &marks);
+  // A speck the target has at the same place is its own (a mole): not counted.
+  const Specks own = count_specks(specked, specked, skin, m, m);
   std::printf("specks: clean %lld, with 20 placed %lld (%lld px)\n", static_cast<long long>(clean.specks),
               static_cast<long long>(bad.specks), static_cast<long long>(bad.pixels));
   CHECK(clean.specks == 0);
   CHECK(bad.specks == 20);
   CHECK(bad.pixels == 80);
+  CHECK(cv::countNonZero(marks) == 80);
+  CHECK(own.specks == 0);
 }

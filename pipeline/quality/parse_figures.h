@@ -1,0 +1,219 @@
+// facebooth quality, parse figures: faults of a composite of two people
+// that a colour histogram cannot see, read with the face parse
+// (pipeline/parse) of both clips — the source's hair pasted onto the
+// target's skin, the target's glasses or hand half gone, the target's brows
+// showing beside the new face's or no brows at all, isolated specks.
+//
+// Takes: a result frame, the target frame it was composited into with that
+//   frame's parse labels (FaceParse::labels by the target clip's model),
+//   the face region (CV_8U, ≠ 0: where the composite may differ from the
+//   target, e.g. face_region_mask()), the target's 68 landmarks, and both
+//   clips' ParseModels. ParseMeter streams them: the source's faces first
+//   (their brows' contrast), then each result frame beside its target frame.
+// Guarantees (each figure per result frame; the meter keeps the worst):
+//   - source hair: of the target-Skin pixels of the region (less the skin's
+//     1-px edge, the eyes and 0.2 IOD around them), those the composite
+//     changed (some BGR channel > 12 levels off the target) where the
+//     source's face has hair (HairMap share ≥ 0.25 at the target's eyes) and
+//     that look like it: nearer (CIE Lab) the result's own colour where the
+//     source's hair lies (share ≥ 0.5) than the result's new skin (share <
+//     0.1), the two ≥ 6 levels apart. A colour transfer and a membrane move
+//     hair and skin alike, so the result's own two colours are compared, not
+//     the source's. fraction = pixels / the target-skin pixels looked at. 0
+//     when the source has no hair on its face or none of it changed the result.
+//   - occluders kept: of the target's glasses-line (rim_labels()) and other
+//     occluder pixels of the region, the share the result shows within
+//     `tolerance` levels of the target; worst_side: the smaller share of
+//     the halves left and right of their median column. NaN without them.
+//   - brows: presence = the result's brow contrast (brow_presence() at the
+//     target's landmarks and labels, the larger of the band along the brow
+//     landmarks and the band above it, so a raised brow counts) over the
+//     source's own (the median of brow_presence().brows over its faces): ≪ 1
+//     = brows missing or pale. target_showing = for each side, the share of
+//     the target's dark brow pixels (labelled Brows, ≥ 8 L levels below the
+//     skin around them) the result shows unchanged (every channel within 6
+//     levels of the target) less the same share of the target's skin within
+//     0.25 IOD around them; the larger side. ≈ 0 for a clean composite (the
+//     new brows differ from the target's as much as the new skin does) and
+//     for the same person (all unchanged); → 1 where the target's brow shows
+//     beside a new face (a doubled brow).
+//   - specks: in the skin zone (target Skin less 2 px, away from the eyes
+//     and mouth), blobs of ≤ `max_area` pixels (8-connected) where the
+//     result is > `contrast` levels off its 5 × 5 median (some channel), the
+//     target at the same pixel is not (≤ contrast / 2: not the target's own
+//     mole or pore), and no class of either clip's model explains the
+//     colour (each below its floor). Counts blobs and pixels.
+//   `marks` (optional, CV_8U frame-sized, set to 255): the pixels counted.
+// Cost: O(region pixels) a frame plus a 5 × 5 median of the face's box;
+//   ParseMeter adds one FaceParser::parse of the target frame (3–7 ms).
+// Errors: facebooth::Error "quality: <figure>: <problem>" for mismatched
+//   sizes or types.
+// Thread-safety: the functions are pure; a ParseMeter is one stream's state.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <limits>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "pipeline/parse/parse.h"
+
+namespace facebooth {
+
+// Where a face has hair on and around it, in face coordinates (u along the
+// eye line, v down it, in eye distances, the eye centres at (∓0.5, 0); as
+// the parse's canvas): per cell of 0.05 IOD over u ∈ [−2, 2), v ∈ [−2.5, 1),
+// the share of the added faces' pixels the parse labelled Hair. A fringe
+// keeps its place on the face while she talks, so the share says where the
+// source's hair lies in any of its frames, or in a result, at the target's eyes.
+class HairMap {
+ public:
+  void add(const cv::Mat& labels, cv::Rect box, const std::array<cv::Point2f, 68>& landmarks);
+  bool empty() const { return faces_ == 0; }
+  // The share at a frame pixel of a face with these landmarks (0 off the map).
+  struct Frame {
+    cv::Point2f mid, along, up;
+    float iod = 0;
+  };
+  static Frame frame_of(const std::array<cv::Point2f, 68>& landmarks);
+  float share(const Frame& f, cv::Point2f p) const;
+
+ private:
+  static constexpr int kU = 80, kV = 70;
+  std::vector<float> hair_ = std::vector<float>(kU * kV, 0.0f), all_ = std::vector<float>(kU * kV, 0.0f);
+  int faces_ = 0;
+};
+
+struct PartCount {
+  int64_t pixels = 0;
+  double fraction = 0;
+};
+PartCount source_hair_in_skin(const cv::Mat& result, const cv::Mat& target, const cv::Mat& target_labels,
+                              const cv::Mat& region, const std::array<cv::Point2f, 68>& landmarks,
+                              const HairMap& source_hair, cv::Mat* marks = nullptr);
+
+struct OccluderKept {
+  int64_t pixels = 0;
+  double kept = std::numeric_limits<double>::quiet_NaN();
+  double worst_side = std::numeric_limits<double>::quiet_NaN();
+};
+OccluderKept occluder_kept(const cv::Mat& result, const cv::Mat& target, const cv::Mat& target_labels,
+                           const cv::Mat& region, const std::vector<FacePart>& parts = {FacePart::Glasses, FacePart::Occluder},
+                           int tolerance = 24, cv::Mat* marks = nullptr);
+
+// How strongly brows show, in CIE L levels (8-bit): `brows` = the median
+// lightness of the skin beside the brows (labels Skin within 0.3 IOD of the
+// band along landmarks 17–26, above the eyes) less the 20th percentile
+// lightness in that band; `above` = the same skin's median less the 20th
+// percentile of the band 0.2–0.45 IOD above it. NaN without skin or band pixels.
+struct BrowPresence {
+  double brows = std::numeric_limits<double>::quiet_NaN();
+  double above = std::numeric_limits<double>::quiet_NaN();
+};
+BrowPresence brow_presence(const cv::Mat& image, const std::array<cv::Point2f, 68>& landmarks, const cv::Mat& labels);
+
+// The dark of each brow, in IOD²: in a zone above each eye (the brow
+// landmarks' span grown 0.15 IOD along the eye line, from 0.1 IOD above the
+// eye's top to 0.7 IOD above the brow line: a raised brow stays in it), the
+// pixels labelled Skin or Brows whose lightness is below `ratio` × the zone's
+// Skin median. [0] the image's left brow (landmarks 17–21), [1] the right.
+std::array<double, 2> brow_areas(const cv::Mat& image, const std::array<cv::Point2f, 68>& landmarks, const cv::Mat& labels,
+                                 double ratio = 0.88, cv::Mat* marks = nullptr);
+
+// The target's brows shown unchanged beside a changed face (target_showing above); NaN without brow pixels.
+double target_brows_showing(const cv::Mat& result, const cv::Mat& target, const std::array<cv::Point2f, 68>& landmarks,
+                            const cv::Mat& target_labels, cv::Mat* marks = nullptr);
+
+// The skin zone the specks are looked for in: target Skin inside `region`
+// less 2 px, less the eyes and the mouth (landmarks 36–47, 48–59) grown by 0.15 IOD.
+cv::Mat speck_zone(const cv::Mat& target_labels, const cv::Mat& region, const std::array<cv::Point2f, 68>& landmarks);
+struct Specks {
+  int64_t specks = 0;
+  int64_t pixels = 0;
+};
+Specks count_specks(const cv::Mat& result, const cv::Mat& target, const cv::Mat& zone, const ParseModel& source,
+                    const ParseModel& target_model, int contrast = 24, int max_area = 16, cv::Mat* marks = nullptr);
+
+// A figure over a result: mean and worst over the frames it was measured on.
+struct FigureStat {
+  static constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  int64_t frames = 0;         // frames measured (a finite value)
+  double mean = kNaN, worst = kNaN;
+  int64_t worst_frame = -1;   // result frame
+  int64_t faulty_frames = 0;  // frames past the figure's fault level (ParseFigures)
+};
+
+// The parse figures of a whole result, with the levels that call a frame
+// faulty (measured on the shared clips: docs/benchmarks.md, bench_quality).
+struct ParseFigures {
+  static constexpr double kHairFault = 0.02;       // source_hair.fraction above: hair pasted on the skin
+  static constexpr double kKeptFault = 0.5;        // occluder worst side below: a rim half gone
+  static constexpr double kPresenceFault = 0.5;    // brow presence below: brows missing or pale
+  static constexpr double kShowingFault = 0.35;    // target brows showing above: a doubled brow
+  static constexpr int64_t kSpecksFault = 3;       // specks in a frame at or above
+  static constexpr int64_t kMinOccluderPixels = 50;  // fewer target rim/occluder pixels: not judged
+  bool available = false;
+  std::string note;            // why not, when !available
+  bool target_glasses = false;  // the target's parse model found glasses
+  double source_brows = std::numeric_limits<double>::quiet_NaN();  // the source's brow contrast (L levels)
+  FigureStat source_hair;      // fraction; worst = max
+  int64_t source_hair_max_px = 0;
+  FigureStat occluder_kept;    // kept share; worst = min
+  FigureStat occluder_worst_side;  // worst = min
+  FigureStat brow_presence;    // result / source contrast; worst = min
+  FigureStat brows_showing;    // target_showing; worst = max
+  FigureStat specks;           // blobs a frame; worst = max
+  int64_t specks_total = 0;
+  // Per measured result frame (the figures as the meter saw them), for benches.
+  struct Frame {
+    int64_t index = 0;
+    double source_hair = 0;
+    int64_t source_hair_px = 0;
+    double occluder_kept = std::numeric_limits<double>::quiet_NaN(), occluder_worst_side = std::numeric_limits<double>::quiet_NaN();
+    double brow_presence = std::numeric_limits<double>::quiet_NaN(), brows_showing = std::numeric_limits<double>::quiet_NaN();
+    int64_t specks = 0;
+    double brow_area[2] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
+  };
+  std::vector<Frame> per_frame;
+  double source_brow_area[2] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
+};
+
+// The parse figures over a stream of result frames.
+class ParseMeter {
+ public:
+  // topology: the tracked mesh's (must outlive the meter). target_options:
+  // the resolution the target is parsed at (64 px/IOD for glasses).
+  // draw: keep a drawing of each figure's worst frame (drawings()).
+  ParseMeter(ParseModel source, ParseModel target, const Topology* topology, ParseOptions source_options,
+             ParseOptions target_options, bool draw);
+  // A source face (its frame, landmarks, mesh): parsed, its brow contrast kept.
+  void add_source(const FaceInput& face);
+  // Result frame `index` composited into `target` (its frame, landmarks and
+  // mesh), `region` its face region. Parses the target frame (in order:
+  // call target_lost() where its face is not tracked).
+  void add_result(int64_t index, const cv::Mat& result, const FaceInput& target, const cv::Mat& region);
+  void target_lost() { target_parser_.reset(); }
+  ParseFigures finish() const;
+  // The worst frames drawn: kind ("source_hair", "occluders", "brows_missing",
+  // "brows_showing", "specks") → (frame, the result with the counted pixels marked).
+  const std::map<std::string, std::pair<int64_t, cv::Mat>>& drawings() const { return drawn_; }
+
+ private:
+  void keep_drawing(const std::string& kind, int64_t index, const cv::Mat& result, const cv::Mat& marks,
+                    const cv::Scalar& colour, const cv::Mat& region);
+  FaceParser source_parser_, target_parser_;
+  HairMap source_hair_;
+  bool draw_;
+  std::vector<double> source_brows_;
+  std::vector<double> source_areas_[2];
+  double source_brows_median_ = std::numeric_limits<double>::quiet_NaN();  // once the results begin
+  std::vector<ParseFigures::Frame> frames_;
+  std::map<std::string, std::pair<int64_t, cv::Mat>> drawn_;
+  std::map<std::string, double> drawn_value_;
+};
+
+}  // namespace facebooth
