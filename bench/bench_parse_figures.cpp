@@ -2,8 +2,9 @@
 // `facebooth eval` measures them, frame by frame: result frame t against
 // target frame t (retime source→target or off). One JSON line with the
 // figures (to_json's "source_hair", "occluders_kept", "brows", "specks"),
-// the eval seconds, and with --frames one line per measured frame.
-//   bench_parse_figures RESULT --target T --source S [--frames] [--debug DIR]
+// the eval seconds (with --cost also without the parse), and with --frames
+// one line per measured frame.
+//   bench_parse_figures RESULT --target T --source S [--frames] [--cost] [--debug DIR]
 // T: a video or a folder from `facebooth prepare`; S: the source video (tracked here).
 #include <chrono>
 #include <cstdio>
@@ -26,7 +27,7 @@ nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlo
 int main(int argc, char** argv) try {
   if (argc < 2) throw Error("bench_parse_figures", "usage: RESULT --target T --source S [--frames] [--debug DIR]");
   std::string target_arg, source_arg, debug;
-  bool per_frame = false;
+  bool per_frame = false, cost = false;
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> std::string {
@@ -37,7 +38,8 @@ int main(int argc, char** argv) try {
     else if (a == "--source") source_arg = value();
     else if (a == "--debug") debug = value();
     else if (a == "--frames") per_frame = true;
-    else throw Error(a, "unknown option (--target, --source, --frames, --debug)");
+    else if (a == "--cost") cost = true;
+    else throw Error(a, "unknown option (--target, --source, --frames, --cost, --debug)");
   }
   if (target_arg.empty() || source_arg.empty()) throw Error("bench_parse_figures", "needs --target and --source");
   const FaceModel model = FaceModel::load(FaceModel::default_path());
@@ -53,18 +55,18 @@ int main(int argc, char** argv) try {
   o.debug_dir = debug;
   const QualityClip t{target.video, &target.track, nullptr, std::nullopt};
   const QualityClip s{source.video, &source.track, nullptr, std::nullopt};
-  // The evaluation without the parse, then with it: the difference is the parse figures' cost.
+  // --cost: the evaluation without the parse first; the difference is the parse figures' cost.
   auto run = [&](bool parse) {
     o.parse = parse;
     const auto t0 = std::chrono::steady_clock::now();
     QualityReport r = evaluate_result(argv[1], t, &s, model, nullptr, o);
     return std::make_pair(r, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   };
-  const auto [plain, plain_s] = run(false);
+  const double plain_s = cost ? run(false).second : std::nan("");
   const auto [r, parse_s] = run(true);
   const nlohmann::json q = to_json(r);
   nlohmann::json j = {{"bench", "parse_figures"}, {"result", argv[1]}, {"frames", r.frames},
-                      {"eval_seconds", parse_s}, {"eval_seconds_without_parse", plain_s},
+                      {"eval_seconds", parse_s}, {"eval_seconds_without_parse", num(plain_s)},
                       {"parse", q.at("parse")},
                       {"source_brow_area", {num(r.parse.source_brow_area[0]), num(r.parse.source_brow_area[1])}}};
   for (const char* k : {"source_hair", "occluders_kept", "brows", "specks"})
@@ -75,7 +77,8 @@ int main(int argc, char** argv) try {
       const nlohmann::json l = {{"frame", f.index}, {"source_hair", f.source_hair}, {"source_hair_px", f.source_hair_px},
                                 {"occluder_kept", num(f.occluder_kept)}, {"occluder_worst_side", num(f.occluder_worst_side)},
                                 {"brow_presence", num(f.brow_presence)}, {"brows_showing", num(f.brows_showing)},
-                                {"specks", f.specks}, {"brow_area", {num(f.brow_area[0]), num(f.brow_area[1])}}};
+                                {"specks", f.specks}, {"brow_area", {num(f.brow_area[0]), num(f.brow_area[1])}},
+                                {"brow_dark_ratio", num(f.brow_dark_ratio)}};
       std::printf("%s\n", l.dump().c_str());
     }
   return 0;

@@ -81,9 +81,12 @@ Eyes eyes_of(const std::array<cv::Point2f, 68>& lm) {
   return e;
 }
 
-cv::Mat ellipse_kernel(double radius) {
-  const int r = std::max(1, cvRound(radius));
-  return cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * r + 1, 2 * r + 1});
+// The mask grown by `radius` px (a disc): a distance transform, O(pixels)
+// at any radius, where a dilation by a disc costs by its area.
+cv::Mat grown(const cv::Mat& mask, double radius) {
+  cv::Mat d;
+  cv::distanceTransform(mask == 0, d, cv::DIST_L2, 3);
+  return d <= static_cast<float>(std::max(1.0, radius));
 }
 
 
@@ -98,7 +101,7 @@ cv::Mat eye_zone(cv::Size size, const std::array<cv::Point2f, 68>& lm) {
   const Eyes e = eyes_of(lm);
   cv::Mat m = cv::Mat::zeros(size, CV_8U);
   cv::fillPoly(m, std::vector<std::vector<cv::Point>>{points(lm, 36, 41, {0, 0}), points(lm, 42, 47, {0, 0})}, 255);
-  cv::dilate(m, m, ellipse_kernel(0.2 * std::max(e.iod, 4.0)));
+  m = grown(m, 0.2 * std::max(e.iod, 4.0));
   for (const cv::Point2f& c : {e.left, e.right})
     cv::circle(m, {cvRound(c.x), cvRound(c.y)}, std::max(2, cvRound(0.25 * e.iod)), 255, cv::FILLED);
   return m;
@@ -132,8 +135,15 @@ void HairMap::add(const cv::Mat& labels, cv::Rect box, const std::array<cv::Poin
   const Frame f = frame_of(lm);
   if (!(f.iod >= 4)) return;
   box &= cv::Rect(0, 0, labels.cols, labels.rows);
+  // The brows' band is not hair: a dark brow's upper edge can read as hair,
+  // and the new brows belong in the result.
+  cv::Mat brows = cv::Mat::zeros(labels.size(), CV_8U);
+  for (int from : {17, 22})
+    cv::polylines(brows, points(lm, from, from + 4, f.up * (0.05f * f.iod)), false, 255,
+                  2 * std::max(1, cvRound(0.15 * f.iod)) + 1);
   for (int y = box.y; y < box.y + box.height; ++y) {
     const uint8_t* l = labels.ptr<uint8_t>(y);
+    const uint8_t* g = brows.ptr<uint8_t>(y);
     for (int x = box.x; x < box.x + box.width; ++x) {
       const cv::Point2f d = cv::Point2f(static_cast<float>(x), static_cast<float>(y)) - f.mid;
       const float u = d.dot(f.along) / f.iod, v = -d.dot(f.up) / f.iod;
@@ -141,7 +151,7 @@ void HairMap::add(const cv::Mat& labels, cv::Rect box, const std::array<cv::Poin
       if (iu < 0 || iu >= kU || iv < 0 || iv >= kV) continue;
       const size_t i = static_cast<size_t>(iv * kU + iu);
       all_[i] += 1;
-      hair_[i] += l[x] == static_cast<uint8_t>(FacePart::Hair);
+      hair_[i] += l[x] == static_cast<uint8_t>(FacePart::Hair) && !g[x];
     }
   }
   ++faces_;
@@ -257,9 +267,9 @@ BrowPresence brow_presence(const cv::Mat& image, const std::array<cv::Point2f, 6
   };
   const cv::Mat band = band_of(-0.03, 0.09), above = band_of(0.32, 0.125);
   cv::Mat near, eyes = cv::Mat::zeros(image.size(), CV_8U);
-  cv::dilate(band, near, ellipse_kernel(0.3 * iod));
+  near = grown(band, 0.3 * iod);
   cv::fillPoly(eyes, std::vector<std::vector<cv::Point>>{points(lm, 36, 41, {0, 0}), points(lm, 42, 47, {0, 0})}, 255);
-  cv::dilate(eyes, eyes, ellipse_kernel(0.15 * iod));
+  eyes = grown(eyes, 0.15 * iod);
   const cv::Rect roi = cv::boundingRect(near | above);
   if (roi.empty()) return out;
   const cv::Mat lab = lab_of(image(roi));
@@ -348,9 +358,18 @@ double target_brows_showing(const cv::Mat& result, const cv::Mat& target, const 
     if (roi.empty()) continue;
     const cv::Mat brow = (target_labels(roi) == kBrows) & band(roi);
     if (cv::countNonZero(brow) == 0) continue;
-    cv::Mat ring;
-    cv::dilate(brow, ring, ellipse_kernel(0.25 * e.iod));
-    ring &= (target_labels(roi) == kSkin);
+    // The skin around the brow on the eyes' side of the brow line: a
+    // composite gives it the new face (above it the target's own forehead
+    // may stay, where the source's hair was kept out).
+    cv::Mat ring = grown(brow, 0.25 * e.iod) & (target_labels(roi) == kSkin);
+    {
+      cv::Point2f c(0, 0);
+      for (int i = from; i < from + 5; ++i) c += lm[static_cast<size_t>(i)] / 5.0f;
+      for (int y = 0; y < roi.height; ++y)
+        for (int x = 0; x < roi.width; ++x)
+          if ((cv::Point2f(static_cast<float>(x + roi.x), static_cast<float>(y + roi.y)) - c).dot(e.up) > 0)
+            ring.at<uint8_t>(y, x) = 0;
+    }
     const cv::Mat lab = lab_of(target(roi));
     std::vector<float> skin_l;
     for (int y = 0; y < roi.height; ++y)
@@ -389,7 +408,9 @@ cv::Mat speck_zone(const cv::Mat& target_labels, const cv::Mat& region, const st
   cv::fillPoly(features,
                std::vector<std::vector<cv::Point>>{points(lm, 36, 41, {0, 0}), points(lm, 42, 47, {0, 0}), points(lm, 48, 59, {0, 0})},
                255);
-  cv::dilate(features, features, ellipse_kernel(0.15 * std::max(e.iod, 4.0)));
+  features = grown(features, 0.15 * std::max(e.iod, 4.0));
+  // The nostrils, just above the nose's base (31–35): the new face's lie where the target's were skin.
+  cv::polylines(features, points(lm, 31, 35, {0, 0}), false, 255, 2 * std::max(1, cvRound(0.15 * e.iod)) + 1);
   zone.setTo(0, features);
   return zone;
 }

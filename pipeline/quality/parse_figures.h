@@ -33,12 +33,15 @@
 //     the target's dark brow pixels (labelled Brows, ≥ 8 L levels below the
 //     skin around them) the result shows unchanged (every channel within 6
 //     levels of the target) less the same share of the target's skin within
-//     0.25 IOD around them; the larger side. ≈ 0 for a clean composite (the
+//     0.25 IOD around them on the eyes' side of the brow line; the larger side. ≈ 0 for a clean composite (the
 //     new brows differ from the target's as much as the new skin does) and
 //     for the same person (all unchanged); → 1 where the target's brow shows
-//     beside a new face (a doubled brow).
-//   - specks: in the skin zone (target Skin less 2 px, away from the eyes
-//     and mouth), blobs of ≤ `max_area` pixels (8-connected) where the
+//     beside a new face (a doubled brow). dark_ratio = brow_areas() of the
+//     result at the target's landmarks over the source's own (the median
+//     over its faces), the mean of the two sides: ≈ 1 for the source's brows
+//     alone, ≫ 1 where the target's brows or a smudge darken the zone too.
+//   - specks: in the skin zone (speck_zone(): target Skin less 2 px, away
+//     from the eyes, nostrils and mouth), blobs of ≤ `max_area` pixels (8-connected) where the
 //     result is > `contrast` levels off its 5 × 5 median (some channel), the
 //     target at the same pixel is not (≤ contrast / 2: not the target's own
 //     mole or pore), and no class of either clip's model explains the
@@ -67,7 +70,8 @@ namespace facebooth {
 // Where a face has hair on and around it, in face coordinates (u along the
 // eye line, v down it, in eye distances, the eye centres at (∓0.5, 0); as
 // the parse's canvas): per cell of 0.05 IOD over u ∈ [−2, 2), v ∈ [−2.5, 1),
-// the share of the added faces' pixels the parse labelled Hair. A fringe
+// the share of the added faces' pixels the parse labelled Hair (outside a
+// band 0.3 IOD wide along the brow landmarks, lifted 0.05 IOD). A fringe
 // keeps its place on the face while she talks, so the share says where the
 // source's hair lies in any of its frames, or in a result, at the target's eyes.
 class HairMap {
@@ -129,7 +133,9 @@ double target_brows_showing(const cv::Mat& result, const cv::Mat& target, const 
                             const cv::Mat& target_labels, cv::Mat* marks = nullptr);
 
 // The skin zone the specks are looked for in: target Skin inside `region`
-// less 2 px, less the eyes and the mouth (landmarks 36–47, 48–59) grown by 0.15 IOD.
+// less 2 px, less the eyes and the mouth (landmarks 36–47, 48–59) grown by
+// 0.15 IOD and the nostrils (0.15 IOD about the nose's base, 31–35): the new
+// face's own small dark features need not lie where the target's were.
 cv::Mat speck_zone(const cv::Mat& target_labels, const cv::Mat& region, const std::array<cv::Point2f, 68>& landmarks);
 struct Specks {
   int64_t specks = 0;
@@ -154,6 +160,7 @@ struct ParseFigures {
   static constexpr double kKeptFault = 0.5;        // occluder worst side below: a rim half gone
   static constexpr double kPresenceFault = 0.5;    // brow presence below: brows missing or pale
   static constexpr double kShowingFault = 0.35;    // target brows showing above: a doubled brow
+  static constexpr double kDarkFault = 1.5;        // brow dark area over the source's above: two brows' worth
   static constexpr int64_t kSpecksFault = 3;       // specks in a frame at or above
   static constexpr int64_t kMinOccluderPixels = 50;  // fewer target rim/occluder pixels: not judged
   bool available = false;
@@ -166,6 +173,7 @@ struct ParseFigures {
   FigureStat occluder_worst_side;  // worst = min
   FigureStat brow_presence;    // result / source contrast; worst = min
   FigureStat brows_showing;    // target_showing; worst = max
+  FigureStat brows_dark;       // brow_areas() of the result over the source's, mean of the sides; worst = max
   FigureStat specks;           // blobs a frame; worst = max
   int64_t specks_total = 0;
   // Per measured result frame (the figures as the meter saw them), for benches.
@@ -177,6 +185,7 @@ struct ParseFigures {
     double brow_presence = std::numeric_limits<double>::quiet_NaN(), brows_showing = std::numeric_limits<double>::quiet_NaN();
     int64_t specks = 0;
     double brow_area[2] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
+    double brow_dark_ratio = std::numeric_limits<double>::quiet_NaN();
   };
   std::vector<Frame> per_frame;
   double source_brow_area[2] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
@@ -199,7 +208,7 @@ class ParseMeter {
   void target_lost() { target_parser_.reset(); }
   ParseFigures finish() const;
   // The worst frames drawn: kind ("source_hair", "occluders", "brows_missing",
-  // "brows_showing", "specks") → (frame, the result with the counted pixels marked).
+  // "brows_showing", "brows_dark", "specks") → (frame, the result with the counted pixels marked).
   const std::map<std::string, std::pair<int64_t, cv::Mat>>& drawings() const { return drawn_; }
 
  private:
@@ -210,6 +219,7 @@ class ParseMeter {
   bool draw_;
   std::vector<double> source_brows_;
   std::vector<double> source_areas_[2];
+  double source_area_median_[2] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
   double source_brows_median_ = std::numeric_limits<double>::quiet_NaN();  // once the results begin
   std::vector<ParseFigures::Frame> frames_;
   std::map<std::string, std::pair<int64_t, cv::Mat>> drawn_;
