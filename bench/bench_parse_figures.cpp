@@ -67,8 +67,7 @@ int main(int argc, char** argv) try {
   const nlohmann::json q = to_json(r);
   nlohmann::json j = {{"bench", "parse_figures"}, {"result", argv[1]}, {"frames", r.frames},
                       {"eval_seconds", parse_s}, {"eval_seconds_without_parse", num(plain_s)},
-                      {"parse", q.at("parse")},
-                      {"source_brow_area", {num(r.parse.source_brow_area[0]), num(r.parse.source_brow_area[1])}}};
+                      {"parse", q.at("parse")}};
   for (const char* k : {"source_hair", "occluders_kept", "brows", "specks"})
     if (q.contains(k)) j[k] = q.at(k);
   std::printf("%s\n", j.dump().c_str());
@@ -77,8 +76,7 @@ int main(int argc, char** argv) try {
       const nlohmann::json l = {{"frame", f.index}, {"source_hair", f.source_hair}, {"source_hair_px", f.source_hair_px},
                                 {"occluder_kept", num(f.occluder_kept)}, {"occluder_worst_side", num(f.occluder_worst_side)},
                                 {"brow_presence", num(f.brow_presence)}, {"brows_showing", num(f.brows_showing)},
-                                {"specks", f.specks}, {"brow_area", {num(f.brow_area[0]), num(f.brow_area[1])}},
-                                {"brow_dark_ratio", num(f.brow_dark_ratio)}};
+                                {"specks", f.specks}};
       std::printf("%s\n", l.dump().c_str());
     }
   return 0;

@@ -279,12 +279,9 @@ void run_eval(const EvalArgs& a) {
   std::printf("  brows missing: presence against the source's (%s L levels) mean %s, min %s at frame %lld; %lld frames under %.2f\n",
               f(p.source_brows).c_str(), f(p.brow_presence.mean).c_str(), f(p.brow_presence.worst).c_str(),
               n(p.brow_presence.worst_frame), n(p.brow_presence.faulty_frames), ParseFigures::kPresenceFault);
-  std::printf("  brows doubled: the target's showing mean %s, max %s at frame %lld, %lld frames over %.2f; dark area "
-              "against the source's mean %s, max %s at frame %lld, %lld frames over %.2f\n",
+  std::printf("  brows doubled: the target's showing mean %s, max %s at frame %lld; %lld frames over %.2f\n",
               f(p.brows_showing.mean).c_str(), f(p.brows_showing.worst).c_str(), n(p.brows_showing.worst_frame),
-              n(p.brows_showing.faulty_frames), ParseFigures::kShowingFault, f(p.brows_dark.mean).c_str(),
-              f(p.brows_dark.worst).c_str(), n(p.brows_dark.worst_frame), n(p.brows_dark.faulty_frames),
-              ParseFigures::kDarkFault);
+              n(p.brows_showing.faulty_frames), ParseFigures::kShowingFault);
   std::printf("  specks: %s a frame (%lld in all), max %s at frame %lld; %lld frames with %lld or more\n",
               f(p.specks.mean).c_str(), n(p.specks_total), f(p.specks.worst).c_str(), n(p.specks.worst_frame),
               n(p.specks.faulty_frames), n(ParseFigures::kSpecksFault));

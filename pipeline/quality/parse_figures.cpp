@@ -83,10 +83,18 @@ Eyes eyes_of(const std::array<cv::Point2f, 68>& lm) {
 
 // The mask grown by `radius` px (a disc): a distance transform, O(pixels)
 // at any radius, where a dilation by a disc costs by its area.
+// Only the mask's box grown by the radius is transformed.
 cv::Mat grown(const cv::Mat& mask, double radius) {
+  const float r = static_cast<float>(std::max(1.0, radius));
+  cv::Mat out = cv::Mat::zeros(mask.size(), CV_8U);
+  const cv::Rect b = cv::boundingRect(mask);
+  if (b.empty()) return out;
+  const int g = static_cast<int>(std::ceil(r)) + 1;
+  const cv::Rect box = cv::Rect(b.x - g, b.y - g, b.width + 2 * g, b.height + 2 * g) & cv::Rect(0, 0, mask.cols, mask.rows);
   cv::Mat d;
-  cv::distanceTransform(mask == 0, d, cv::DIST_L2, 3);
-  return d <= static_cast<float>(std::max(1.0, radius));
+  cv::distanceTransform(mask(box) == 0, d, cv::DIST_L2, 3);
+  out(box).setTo(255, d <= r);
+  return out;
 }
 
 
@@ -288,58 +296,6 @@ BrowPresence brow_presence(const cv::Mat& image, const std::array<cv::Point2f, 6
   return out;
 }
 
-std::array<double, 2> brow_areas(const cv::Mat& image, const std::array<cv::Point2f, 68>& lm, const cv::Mat& labels,
-                                 double ratio, cv::Mat* marks) {
-  check_same(image, labels, "brow areas");
-  prepare_marks(marks, image.size());
-  const double nan = std::numeric_limits<double>::quiet_NaN();
-  std::array<double, 2> out{nan, nan};
-  const HairMap::Frame f = HairMap::frame_of(lm);
-  if (!(f.iod >= 4)) return out;
-  auto uv = [&](cv::Point2f p) {
-    const cv::Point2f d = p - f.mid;
-    return cv::Point2f(d.dot(f.along) / f.iod, -d.dot(f.up) / f.iod);
-  };
-  auto px = [&](float u, float v) {
-    const cv::Point2f p = f.mid + f.along * (u * f.iod) - f.up * (v * f.iod);
-    return cv::Point(cvRound(p.x), cvRound(p.y));
-  };
-  const cv::Mat lab = lab_of(image);
-  for (int side = 0; side < 2; ++side) {
-    const int from = side == 0 ? 17 : 22, eye = side == 0 ? 36 : 42;
-    float u0 = 1e9f, u1 = -1e9f, vb = 0, ve = 1e9f;
-    for (int i = from; i < from + 5; ++i) {
-      const cv::Point2f q = uv(lm[static_cast<size_t>(i)]);
-      u0 = std::min(u0, q.x), u1 = std::max(u1, q.x), vb += q.y / 5;
-    }
-    for (int i = eye; i < eye + 6; ++i) ve = std::min(ve, uv(lm[static_cast<size_t>(i)]).y);
-    u0 -= 0.15f, u1 += 0.15f;
-    const float top = vb - 0.7f, bottom = ve - 0.1f;
-    if (!(bottom > top)) continue;
-    cv::Mat zone = cv::Mat::zeros(image.size(), CV_8U);
-    const std::vector<cv::Point> q = {px(u0, top), px(u1, top), px(u1, bottom), px(u0, bottom)};
-    cv::fillConvexPoly(zone, q, 255);
-    const cv::Rect roi = cv::boundingRect(zone);
-    if (roi.empty()) continue;
-    std::vector<float> skin;
-    for (int y = roi.y; y < roi.y + roi.height; ++y)
-      for (int x = roi.x; x < roi.x + roi.width; ++x)
-        if (zone.at<uint8_t>(y, x) && labels.at<uint8_t>(y, x) == kSkin) skin.push_back(lab.at<cv::Vec3b>(y, x)[0]);
-    if (skin.size() < 20) continue;
-    const double dark = ratio * percentile(skin, 0.5);
-    double n = 0;
-    for (int y = roi.y; y < roi.y + roi.height; ++y)
-      for (int x = roi.x; x < roi.x + roi.width; ++x) {
-        const uint8_t l = labels.at<uint8_t>(y, x);
-        if (!zone.at<uint8_t>(y, x) || (l != kSkin && l != kBrows) || lab.at<cv::Vec3b>(y, x)[0] >= dark) continue;
-        n += 1;
-        if (marks) marks->at<uint8_t>(y, x) = 255;
-      }
-    out[static_cast<size_t>(side)] = n / (static_cast<double>(f.iod) * f.iod);
-  }
-  return out;
-}
-
 double target_brows_showing(const cv::Mat& result, const cv::Mat& target, const std::array<cv::Point2f, 68>& lm,
                             const cv::Mat& target_labels, cv::Mat* marks) {
   check_same(result, target_labels, "brows showing");
@@ -408,7 +364,10 @@ cv::Mat speck_zone(const cv::Mat& target_labels, const cv::Mat& region, const st
   cv::fillPoly(features,
                std::vector<std::vector<cv::Point>>{points(lm, 36, 41, {0, 0}), points(lm, 42, 47, {0, 0}), points(lm, 48, 59, {0, 0})},
                255);
-  features = grown(features, 0.15 * std::max(e.iod, 4.0));
+  features = grown(features, 0.2 * std::max(e.iod, 4.0));
+  // The new face's eyes opened wider than the target's (a surprised source).
+  for (const cv::Point2f& c : {e.left, e.right})
+    cv::circle(features, {cvRound(c.x), cvRound(c.y)}, std::max(2, cvRound(0.35 * e.iod)), 255, cv::FILLED);
   // The nostrils, just above the nose's base (31–35): the new face's lie where the target's were skin.
   cv::polylines(features, points(lm, 31, 35, {0, 0}), false, 255, 2 * std::max(1, cvRound(0.15 * e.iod)) + 1);
   zone.setTo(0, features);

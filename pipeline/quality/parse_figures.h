@@ -36,10 +36,7 @@
 //     0.25 IOD around them on the eyes' side of the brow line; the larger side. ≈ 0 for a clean composite (the
 //     new brows differ from the target's as much as the new skin does) and
 //     for the same person (all unchanged); → 1 where the target's brow shows
-//     beside a new face (a doubled brow). dark_ratio = brow_areas() of the
-//     result at the target's landmarks over the source's own (the median
-//     over its faces), the mean of the two sides: ≈ 1 for the source's brows
-//     alone, ≫ 1 where the target's brows or a smudge darken the zone too.
+//     beside a new face (a doubled brow).
 //   - specks: in the skin zone (speck_zone(): target Skin less 2 px, away
 //     from the eyes, nostrils and mouth), blobs of ≤ `max_area` pixels (8-connected) where the
 //     result is > `contrast` levels off its 5 × 5 median (some channel), the
@@ -120,21 +117,13 @@ struct BrowPresence {
 };
 BrowPresence brow_presence(const cv::Mat& image, const std::array<cv::Point2f, 68>& landmarks, const cv::Mat& labels);
 
-// The dark of each brow, in IOD²: in a zone above each eye (the brow
-// landmarks' span grown 0.15 IOD along the eye line, from 0.1 IOD above the
-// eye's top to 0.7 IOD above the brow line: a raised brow stays in it), the
-// pixels labelled Skin or Brows whose lightness is below `ratio` × the zone's
-// Skin median. [0] the image's left brow (landmarks 17–21), [1] the right.
-std::array<double, 2> brow_areas(const cv::Mat& image, const std::array<cv::Point2f, 68>& landmarks, const cv::Mat& labels,
-                                 double ratio = 0.88, cv::Mat* marks = nullptr);
-
 // The target's brows shown unchanged beside a changed face (target_showing above); NaN without brow pixels.
 double target_brows_showing(const cv::Mat& result, const cv::Mat& target, const std::array<cv::Point2f, 68>& landmarks,
                             const cv::Mat& target_labels, cv::Mat* marks = nullptr);
 
 // The skin zone the specks are looked for in: target Skin inside `region`
 // less 2 px, less the eyes and the mouth (landmarks 36–47, 48–59) grown by
-// 0.15 IOD and the nostrils (0.15 IOD about the nose's base, 31–35): the new
+// 0.2 IOD, 0.35 IOD about each eye centre (a source's eyes opened wider) and the nostrils (0.15 IOD about the nose's base, 31–35): the new
 // face's own small dark features need not lie where the target's were.
 cv::Mat speck_zone(const cv::Mat& target_labels, const cv::Mat& region, const std::array<cv::Point2f, 68>& landmarks);
 struct Specks {
@@ -156,11 +145,10 @@ struct FigureStat {
 // The parse figures of a whole result, with the levels that call a frame
 // faulty (measured on the shared clips: docs/benchmarks.md, bench_quality).
 struct ParseFigures {
-  static constexpr double kHairFault = 0.02;       // source_hair.fraction above: hair pasted on the skin
+  static constexpr double kHairFault = 0.05;       // source_hair.fraction above: hair pasted on the skin
   static constexpr double kKeptFault = 0.5;        // occluder worst side below: a rim half gone
   static constexpr double kPresenceFault = 0.5;    // brow presence below: brows missing or pale
   static constexpr double kShowingFault = 0.35;    // target brows showing above: a doubled brow
-  static constexpr double kDarkFault = 1.5;        // brow dark area over the source's above: two brows' worth
   static constexpr int64_t kSpecksFault = 3;       // specks in a frame at or above
   static constexpr int64_t kMinOccluderPixels = 50;  // fewer target rim/occluder pixels: not judged
   bool available = false;
@@ -173,7 +161,6 @@ struct ParseFigures {
   FigureStat occluder_worst_side;  // worst = min
   FigureStat brow_presence;    // result / source contrast; worst = min
   FigureStat brows_showing;    // target_showing; worst = max
-  FigureStat brows_dark;       // brow_areas() of the result over the source's, mean of the sides; worst = max
   FigureStat specks;           // blobs a frame; worst = max
   int64_t specks_total = 0;
   // Per measured result frame (the figures as the meter saw them), for benches.
@@ -184,11 +171,8 @@ struct ParseFigures {
     double occluder_kept = std::numeric_limits<double>::quiet_NaN(), occluder_worst_side = std::numeric_limits<double>::quiet_NaN();
     double brow_presence = std::numeric_limits<double>::quiet_NaN(), brows_showing = std::numeric_limits<double>::quiet_NaN();
     int64_t specks = 0;
-    double brow_area[2] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
-    double brow_dark_ratio = std::numeric_limits<double>::quiet_NaN();
   };
   std::vector<Frame> per_frame;
-  double source_brow_area[2] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
 };
 
 // The parse figures over a stream of result frames.
@@ -208,7 +192,7 @@ class ParseMeter {
   void target_lost() { target_parser_.reset(); }
   ParseFigures finish() const;
   // The worst frames drawn: kind ("source_hair", "occluders", "brows_missing",
-  // "brows_showing", "brows_dark", "specks") → (frame, the result with the counted pixels marked).
+  // "brows_showing", "specks") → (frame, the result with the counted pixels marked).
   const std::map<std::string, std::pair<int64_t, cv::Mat>>& drawings() const { return drawn_; }
 
  private:
@@ -218,8 +202,6 @@ class ParseMeter {
   HairMap source_hair_;
   bool draw_;
   std::vector<double> source_brows_;
-  std::vector<double> source_areas_[2];
-  double source_area_median_[2] = {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
   double source_brows_median_ = std::numeric_limits<double>::quiet_NaN();  // once the results begin
   std::vector<ParseFigures::Frame> frames_;
   std::map<std::string, std::pair<int64_t, cv::Mat>> drawn_;

@@ -50,9 +50,6 @@ void ParseMeter::add_source(const FaceInput& face) {
   source_hair_.add(p.labels, p.box, *face.landmarks);
   const double b = brow_presence(face.image, *face.landmarks, p.labels).brows;
   if (std::isfinite(b)) source_brows_.push_back(b);
-  const std::array<double, 2> areas = brow_areas(face.image, *face.landmarks, p.labels);
-  for (size_t i = 0; i < 2; ++i)
-    if (std::isfinite(areas[i])) source_areas_[i].push_back(areas[i]);
 }
 
 void ParseMeter::keep_drawing(const std::string& kind, int64_t index, const cv::Mat& result, const cv::Mat& marks,
@@ -79,8 +76,6 @@ void ParseMeter::add_result(int64_t index, const cv::Mat& result, const FaceInpu
     throw Error("quality", "parse figures: the result, the target and the region are not of one size");
   if (std::isnan(source_brows_median_) && !source_brows_.empty()) {
     source_brows_median_ = median(source_brows_);
-    for (size_t i = 0; i < 2; ++i)
-      if (!source_areas_[i].empty()) source_area_median_[i] = median(source_areas_[i]);
   }
   const FaceParse p = target_parser_.parse(target);
   if (!p.valid) return;
@@ -114,16 +109,6 @@ void ParseMeter::add_result(int64_t index, const cv::Mat& result, const FaceInpu
   const double shown = std::max(std::isfinite(b.brows) ? b.brows : -1e9, std::isfinite(b.above) ? b.above : -1e9);
   if (shown > -1e9 && source_brows_median_ >= 4) f.brow_presence = shown / source_brows_median_;
   f.brows_showing = target_brows_showing(res, tgt, lm, labels, sm);
-  cv::Mat dark_marks;
-  const std::array<double, 2> areas = brow_areas(res, lm, labels, 0.88, draw_ ? &dark_marks : nullptr);
-  f.brow_area[0] = areas[0], f.brow_area[1] = areas[1];
-  {
-    double sum = 0;
-    int n = 0;
-    for (size_t i = 0; i < 2; ++i)
-      if (std::isfinite(areas[i]) && source_area_median_[i] >= 0.01) sum += areas[i] / source_area_median_[i], ++n;
-    if (n) f.brow_dark_ratio = sum / n;
-  }
 
   const Specks specks = count_specks(res, tgt, speck_zone(labels, reg, lm), source_parser_.model(), target_parser_.model(),
                                      24, 16, pm);
@@ -147,7 +132,6 @@ void ParseMeter::add_result(int64_t index, const cv::Mat& result, const FaceInpu
   if (worse("occluders", -f.occluder_worst_side)) keep_drawing("occluders", index, result, full(kept_marks), {0, 0, 255}, region);
   if (worse("brows_missing", -f.brow_presence)) keep_drawing("brows_missing", index, result, cv::Mat(), {0, 0, 0}, region);
   if (worse("brows_showing", f.brows_showing)) keep_drawing("brows_showing", index, result, full(showing_marks), {0, 255, 255}, region);
-  if (worse("brows_dark", f.brow_dark_ratio)) keep_drawing("brows_dark", index, result, full(dark_marks), {255, 255, 0}, region);
   if (worse("specks", static_cast<double>(f.specks))) keep_drawing("specks", index, result, full(speck_marks), {255, 0, 255}, region);
 }
 
@@ -157,8 +141,6 @@ ParseFigures ParseMeter::finish() const {
   r.target_glasses = target_parser_.model().glasses;
   r.source_brows = source_brows_.empty() ? std::numeric_limits<double>::quiet_NaN() : median(source_brows_);
   r.per_frame = frames_;
-  for (size_t i = 0; i < 2; ++i)
-    if (!source_areas_[i].empty()) r.source_brow_area[i] = median(source_areas_[i]);
   using F = ParseFigures::Frame;
   r.source_hair = stat_of(frames_, &F::source_hair, false, ParseFigures::kHairFault);
   for (const auto& f : frames_) r.source_hair_max_px = std::max(r.source_hair_max_px, f.source_hair_px);
@@ -166,7 +148,6 @@ ParseFigures ParseMeter::finish() const {
   r.occluder_worst_side = stat_of(frames_, &F::occluder_worst_side, true, ParseFigures::kKeptFault);
   r.brow_presence = stat_of(frames_, &F::brow_presence, true, ParseFigures::kPresenceFault);
   r.brows_showing = stat_of(frames_, &F::brows_showing, false, ParseFigures::kShowingFault);
-  r.brows_dark = stat_of(frames_, &F::brow_dark_ratio, false, ParseFigures::kDarkFault);
   FigureStat s;
   double sum = 0;
   for (const auto& f : frames_) {

@@ -439,9 +439,7 @@ nlohmann::json to_json(const QualityReport& r) {
                   {"presence_mean", num(p.brow_presence.mean)}, {"presence_min", num(p.brow_presence.worst)},
                   {"missing_worst_frame", p.brow_presence.worst_frame}, {"missing_frames", p.brow_presence.faulty_frames},
                   {"target_showing_mean", num(p.brows_showing.mean)}, {"target_showing_max", num(p.brows_showing.worst)},
-                  {"showing_worst_frame", p.brows_showing.worst_frame}, {"showing_frames", p.brows_showing.faulty_frames},
-                  {"dark_ratio_mean", num(p.brows_dark.mean)}, {"dark_ratio_max", num(p.brows_dark.worst)},
-                  {"dark_worst_frame", p.brows_dark.worst_frame}, {"dark_frames", p.brows_dark.faulty_frames}};
+                  {"showing_worst_frame", p.brows_showing.worst_frame}, {"doubled_frames", p.brows_showing.faulty_frames}};
   out["specks"] = {{"per_frame", num(p.specks.mean)}, {"total", p.specks_total}, {"max", num(p.specks.worst)},
                    {"worst_frame", p.specks.worst_frame}, {"faulty_frames", p.specks.faulty_frames}};
   return out;

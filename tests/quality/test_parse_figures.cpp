@@ -97,7 +97,7 @@ TEST_CASE("occluder kept: whole rims are kept, rims erased on one side are half 
   CHECK(std::isnan(nothing.kept));
 }
 
-TEST_CASE("brow presence and areas: drawn brows show, removed brows do not, a second pair above is seen") {
+TEST_CASE("brow presence: drawn brows show, removed brows do not, a second pair above is seen") {
   const SyntheticFace f = synthetic_face({});
   const FaceParse p = parse_face(model_of({}), &synthetic_model().topology(), f.input);
   const auto& lm = *f.input.landmarks;
@@ -118,16 +118,6 @@ TEST_CASE("brow presence and areas: drawn brows show, removed brows do not, a se
   CHECK(std::abs(with.above) <= 8);
   CHECK(without.brows <= 10);
   CHECK(two.above >= 50);
-  const auto a_with = brow_areas(f.image, lm, p.labels), a_without = brow_areas(bare, lm, p.labels),
-             a_two = brow_areas(doubled, lm, p.labels);
-  const double iod2 = f.iod * f.iod;
-  std::printf("brow areas (IOD²): drawn %.4f %.4f (brows %.4f), removed %.4f %.4f, doubled %.4f %.4f\n", a_with[0],
-              a_with[1], cv::countNonZero(f.brows) / iod2, a_without[0], a_without[1], a_two[0], a_two[1]);
-  for (size_t i = 0; i < 2; ++i) {
-    CHECK(a_with[i] >= 0.01);
-    CHECK(a_without[i] <= 0.1 * a_with[i]);
-    CHECK(a_two[i] >= 1.6 * a_with[i]);
-  }
 }
 
 TEST_CASE("target brows showing: the target's brows kept over a new face are seen, new brows and the same face are not") {

@@ -5,11 +5,15 @@
 // frames, as they look (frames looked at: the fringe covers vr_4's forehead
 // in every frame of the parse-off result; the parse-on one shows her own
 // forehead, a grey smudge left over the brows). Tracks both clips and runs
-// two replays: a couple of minutes on the 2-core machine.
+// three replays: a few minutes on the 2-core machine. d10 into vr_4: her
+// brows, raised above vr_4's, come out as a dark blob and a pale patch and
+// the tail of vr_4's own brow stays by the temple (frames 140–160).
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <string>
 
 #include <unistd.h>
@@ -44,39 +48,79 @@ const ParseFigures::Frame& frame(const QualityReport& r, int64_t k) {
   return r.parse.per_frame.front();
 }
 
+
+// Each clip tracked once for the tests below.
+TrackedClip& clip(const std::string& file) {
+  static std::map<std::string, TrackedClip> clips;
+  auto it = clips.find(file);
+  if (it == clips.end()) {
+    const LandmarkDetector detector(FACEBOOTH_DLIB_LANDMARKS);
+    it = clips.emplace(file, load_target(media(file), model(), detector, true)).first;
+  }
+  return it->second;
+}
+
+QualityReport composite(const TempDir& dir, const std::string& source_file, const std::string& target_file, bool parse) {
+  TrackedClip& source = clip(source_file);
+  TrackedClip& target = clip(target_file);
+  ReplayOptions o;
+  o.quiet = true;
+  o.parse = parse;
+  const std::string out = (dir.p / (std::string(parse ? "on" : "off") + ".mp4")).string();
+  replay(source, target, out, o, model());
+  QualityOptions q;
+  q.identity_stride = 0;
+  q.flicker = false;
+  const QualityClip t{target.video, &target.track, nullptr, std::nullopt};
+  const QualityClip s{source.video, &source.track, nullptr, std::nullopt};
+  QualityReport r = evaluate_result(out, t, &s, model(), nullptr, q);
+  fs::remove(out);
+  REQUIRE(r.parse.available);
+  return r;
+}
+
+const std::string kLwbsza = "clip_grid_lwbsza_olderwoman_bluebg_talking_lowres.mpg";
+const std::string kVr4 = "clip_vr_4_woman_bluebg_talking.mp4";
+const std::string kD10 = "clip_lp_d10_woman_selfie_talking.mp4";
+
 }  // namespace
 
 TEST_CASE("parse figures on lwbsza into vr_4: the fringe of the composite without the parse is seen, not with it", "[shared]") {
   TempDir dir;
-  const LandmarkDetector detector(FACEBOOTH_DLIB_LANDMARKS);
-  TrackedClip source = load_source(media("clip_grid_lwbsza_olderwoman_bluebg_talking_lowres.mpg"), model(), detector, nullptr, true);
-  TrackedClip target = load_target(media("clip_vr_4_woman_bluebg_talking.mp4"), model(), detector, true);
-  auto composite = [&](bool parse) {
-    ReplayOptions o;
-    o.quiet = true;
-    o.parse = parse;
-    const std::string out = (dir.p / (parse ? "on.mp4" : "off.mp4")).string();
-    replay(source, target, out, o, model());
-    QualityOptions q;
-    q.identity_stride = 0;
-    q.flicker = false;
-    const QualityClip t{target.video, &target.track, nullptr, std::nullopt};
-    const QualityClip s{source.video, &source.track, nullptr, std::nullopt};
-    return evaluate_result(out, t, &s, model(), nullptr, q);
-  };
-  const QualityReport off = composite(false), on = composite(true);
-  REQUIRE(off.parse.available);
-  REQUIRE(on.parse.available);
+  const QualityReport off = composite(dir, kLwbsza, kVr4, false), on = composite(dir, kLwbsza, kVr4, true);
   for (int64_t k : {24, 44, 100, 154}) {
     const auto& a = frame(off, k);
     const auto& b = frame(on, k);
-    std::printf("lwbsza -> vr_4 frame %lld: source hair off %.4f (%lld px), on %.4f (%lld px); specks off %lld, on %lld\n",
+    std::printf("lwbsza -> vr_4 frame %lld: source hair off %.4f (%lld px), on %.4f (%lld px); specks off %lld, on %lld; "
+                "brows showing on %.3f\n",
                 static_cast<long long>(k), a.source_hair, static_cast<long long>(a.source_hair_px), b.source_hair,
-                static_cast<long long>(b.source_hair_px), static_cast<long long>(a.specks), static_cast<long long>(b.specks));
+                static_cast<long long>(b.source_hair_px), static_cast<long long>(a.specks), static_cast<long long>(b.specks),
+                b.brows_showing);
     CHECK(a.source_hair > 0.07);
     CHECK(b.source_hair < 0.03);
+    CHECK(b.specks <= 1);
   }
   CHECK(off.parse.source_hair.faulty_frames >= 0.9 * static_cast<double>(off.parse.source_hair.frames));
   CHECK(on.parse.source_hair.faulty_frames == 0);
   CHECK(on.parse.source_hair.mean < 0.3 * off.parse.source_hair.mean);
+  CHECK(on.parse.specks.faulty_frames == 0);
+  CHECK(on.parse.brows_showing.faulty_frames == 0);
+}
+
+TEST_CASE("parse figures on d10 into vr_4: her raised brows leave the target's showing and her own pale", "[shared]") {
+  TempDir dir;
+  const QualityReport r = composite(dir, kD10, kVr4, true);
+  for (int64_t k : {144, 145, 148}) {
+    const auto& f = frame(r, k);
+    std::printf("d10 -> vr_4 frame %lld: brow presence %.3f, target brows showing %.3f, specks %lld\n",
+                static_cast<long long>(k), f.brow_presence, f.brows_showing, static_cast<long long>(f.specks));
+    CHECK(f.brow_presence < ParseFigures::kPresenceFault);
+    CHECK(f.specks <= 1);
+  }
+  double showing = -1;
+  for (int64_t k = 140; k <= 160; ++k) showing = std::max(showing, frame(r, k).brows_showing);
+  CHECK(showing > ParseFigures::kShowingFault);
+  CHECK(r.parse.brow_presence.faulty_frames >= 10);
+  CHECK(r.parse.brows_showing.faulty_frames >= 10);
+  CHECK(r.parse.source_hair.faulty_frames == 0);  // d10 has no fringe
 }
