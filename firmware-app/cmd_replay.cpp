@@ -276,7 +276,7 @@ void run_eval(const EvalArgs& a) {
                 ParseFigures::kKeptFault);
   else
     std::printf("  target's glasses and hands kept: none in front of the face\n");
-  std::printf("  brows missing: presence against the source's (%s L levels) mean %s, min %s at frame %lld; %lld frames under %.2f\n",
+  std::printf("  brows missing: presence against the source's (contrast %s) mean %s, min %s at frame %lld; %lld frames under %.2f\n",
               f(p.source_brows).c_str(), f(p.brow_presence.mean).c_str(), f(p.brow_presence.worst).c_str(),
               n(p.brow_presence.worst_frame), n(p.brow_presence.faulty_frames), ParseFigures::kPresenceFault);
   std::printf("  brows doubled: the target's showing mean %s, max %s at frame %lld; %lld frames over %.2f\n",

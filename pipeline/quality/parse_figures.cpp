@@ -296,6 +296,61 @@ BrowPresence brow_presence(const cv::Mat& image, const std::array<cv::Point2f, 6
   return out;
 }
 
+double brow_contrast(const cv::Mat& image, const std::array<cv::Point2f, 68>& lm, const cv::Mat& labels) {
+  check_same(image, labels, "brow contrast");
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const HairMap::Frame f = HairMap::frame_of(lm);
+  if (!(f.iod >= 4)) return nan;
+  auto uv = [&](cv::Point2f p) {
+    const cv::Point2f d = p - f.mid;
+    return cv::Point2f(d.dot(f.along) / f.iod, -d.dot(f.up) / f.iod);
+  };
+  constexpr int kStrips = 8;
+  double weakest = nan;
+  for (int side = 0; side < 2; ++side) {
+    const int from = side == 0 ? 17 : 22, eye = side == 0 ? 36 : 42;
+    float u0 = 1e9f, u1 = -1e9f, vb = 0, ve = 1e9f;
+    for (int i = from; i < from + 5; ++i) {
+      const cv::Point2f q = uv(lm[static_cast<size_t>(i)]);
+      u0 = std::min(u0, q.x), u1 = std::max(u1, q.x), vb += q.y / 5;
+    }
+    for (int i = eye; i < eye + 6; ++i) ve = std::min(ve, uv(lm[static_cast<size_t>(i)]).y);
+    const float top = vb - 0.45f, bottom = ve - 0.1f;
+    if (!(bottom > top) || !(u1 > u0)) continue;
+    // The side's box in the frame: the zone's corners.
+    cv::Rect box;
+    for (float u : {u0, u1})
+      for (float v : {top, bottom}) {
+        const cv::Point2f p = f.mid + f.along * (u * f.iod) - f.up * (v * f.iod);
+        box |= cv::Rect(cvFloor(p.x), cvFloor(p.y), 2, 2);
+      }
+    box &= cv::Rect(0, 0, image.cols, image.rows);
+    if (box.empty()) continue;
+    const cv::Mat lab = lab_of(image(box));
+    std::vector<float> skin, strip[kStrips];
+    for (int y = 0; y < box.height; ++y)
+      for (int x = 0; x < box.width; ++x) {
+        const cv::Point2f q = uv(cv::Point2f(static_cast<float>(x + box.x), static_cast<float>(y + box.y)));
+        if (q.x < u0 || q.x >= u1 || q.y < top || q.y > bottom) continue;
+        const uint8_t l = labels.at<uint8_t>(y + box.y, x + box.x);
+        if (l != kSkin && l != kBrows) continue;
+        const float light = lab.at<cv::Vec3b>(y, x)[0];
+        if (l == kSkin) skin.push_back(light);
+        strip[std::min(kStrips - 1, static_cast<int>((q.x - u0) / (u1 - u0) * kStrips))].push_back(light);
+      }
+    if (skin.size() < 20) continue;
+    const double ref = percentile(skin, 0.5);
+    if (!(ref > 0)) continue;
+    std::vector<float> c;
+    for (const auto& s : strip)
+      if (s.size() >= 5) c.push_back(static_cast<float>(1.0 - percentile(s, 0.1) / ref));
+    if (c.size() < kStrips / 2) continue;
+    const double v = percentile(c, 0.5);
+    if (!(v >= weakest)) weakest = v;
+  }
+  return weakest;
+}
+
 double target_brows_showing(const cv::Mat& result, const cv::Mat& target, const std::array<cv::Point2f, 68>& lm,
                             const cv::Mat& target_labels, cv::Mat* marks) {
   check_same(result, target_labels, "brows showing");

@@ -7,10 +7,11 @@
 // Takes: a result frame, the target frame it was composited into with that
 //   frame's parse labels (FaceParse::labels by the target clip's model),
 //   the face region (CV_8U, ≠ 0: where the composite may differ from the
-//   target, e.g. face_region_mask()), the target's 68 landmarks, and both
-//   clips' ParseModels. ParseMeter streams them: the source's faces first
-//   (their brows' contrast), then each result frame beside its target frame.
-// Guarantees (each figure per result frame; the meter keeps the worst):
+//   target, e.g. face_region_mask()), the target's 68 landmarks, and from
+//   the source: its HairMap and ParseModel. ParseMeter streams them: some
+//   source faces first (its hair map, its brows' contrast), then each result
+//   frame beside its target frame (parsed there, in order).
+// Guarantees (each figure per result frame; the meter keeps mean and worst):
 //   - source hair: of the target-Skin pixels of the region (less the skin's
 //     1-px edge, the eyes and 0.2 IOD around them), those the composite
 //     changed (some BGR channel > 12 levels off the target) where the
@@ -18,34 +19,38 @@
 //     that look like it: nearer (CIE Lab) the result's own colour where the
 //     source's hair lies (share ≥ 0.5) than the result's new skin (share <
 //     0.1), the two ≥ 6 levels apart. A colour transfer and a membrane move
-//     hair and skin alike, so the result's own two colours are compared, not
-//     the source's. fraction = pixels / the target-skin pixels looked at. 0
-//     when the source has no hair on its face or none of it changed the result.
+//     the pasted hair as they move the skin, so the result's own two colours
+//     are compared, not the source's (her grey fringe on pale skin came out
+//     beige, no longer the colour of her hair). fraction = pixels / the
+//     target-skin pixels looked at; 0 when the source has no hair on its
+//     face or none of it changed the result.
 //   - occluders kept: of the target's glasses-line (rim_labels()) and other
 //     occluder pixels of the region, the share the result shows within
 //     `tolerance` levels of the target; worst_side: the smaller share of
-//     the halves left and right of their median column. NaN without them.
-//   - brows: presence = the result's brow contrast (brow_presence() at the
-//     target's landmarks and labels, the larger of the band along the brow
-//     landmarks and the band above it, so a raised brow counts) over the
-//     source's own (the median of brow_presence().brows over its faces): ≪ 1
-//     = brows missing or pale. target_showing = for each side, the share of
+//     the halves left and right of their median column. NaN without them
+//     (the meter: fewer than max(50, 0.02 IOD²) pixels).
+//   - brows: presence = the result's brow_contrast() (at the target's
+//     landmarks and labels) over the source's own (the median over its
+//     faces): ≪ 1 = brows missing, pale or patchy. target_showing = for each side, the share of
 //     the target's dark brow pixels (labelled Brows, ≥ 8 L levels below the
 //     skin around them) the result shows unchanged (every channel within 6
 //     levels of the target) less the same share of the target's skin within
-//     0.25 IOD around them on the eyes' side of the brow line; the larger side. ≈ 0 for a clean composite (the
-//     new brows differ from the target's as much as the new skin does) and
-//     for the same person (all unchanged); → 1 where the target's brow shows
-//     beside a new face (a doubled brow).
+//     0.25 IOD around them on the eyes' side of the brow line; the larger
+//     side. ≈ 0 for a clean composite (the new brows differ from the
+//     target's as much as the new skin does) and for the same person (all
+//     unchanged); → 1 where the target's brow shows beside a new face (a
+//     doubled brow). A target brow blended under the new one, not kept pixel
+//     for pixel, is not seen.
 //   - specks: in the skin zone (speck_zone(): target Skin less 2 px, away
-//     from the eyes, nostrils and mouth), blobs of ≤ `max_area` pixels (8-connected) where the
-//     result is > `contrast` levels off its 5 × 5 median (some channel), the
-//     target at the same pixel is not (≤ contrast / 2: not the target's own
-//     mole or pore), and no class of either clip's model explains the
-//     colour (each below its floor). Counts blobs and pixels.
+//     from the eyes, nostrils and mouth), blobs of ≤ `max_area` pixels
+//     (8-connected) where the result is > `contrast` levels off its 5 × 5
+//     median (some channel), the target at the same pixel is not (≤
+//     contrast / 2: not the target's own mole or pore), and no class of
+//     either clip's model explains the colour (each below its floor).
 //   `marks` (optional, CV_8U frame-sized, set to 255): the pixels counted.
-// Cost: O(region pixels) a frame plus a 5 × 5 median of the face's box;
-//   ParseMeter adds one FaceParser::parse of the target frame (3–7 ms).
+// Cost: O(face box) a frame (distance transforms for every grown mask, a
+//   5 × 5 median); ParseMeter adds one FaceParser::parse of the target frame
+//   (3–7 ms). Measured: bench_parse_figures --cost, docs/benchmarks.md.
 // Errors: facebooth::Error "quality: <figure>: <problem>" for mismatched
 //   sizes or types.
 // Thread-safety: the functions are pure; a ParseMeter is one stream's state.
@@ -117,6 +122,16 @@ struct BrowPresence {
 };
 BrowPresence brow_presence(const cv::Mat& image, const std::array<cv::Point2f, 68>& landmarks, const cv::Mat& labels);
 
+// How dark the brows are against the skin, as a share of its lightness,
+// the weaker side: each side's brow span (landmarks 17–21, 22–26) cut into 8
+// strips across the eye line; in each, from 0.1 IOD above the eye's top to
+// 0.45 IOD above the brow line (a raised brow stays in it), the 10th
+// percentile lightness of the pixels labelled Skin or Brows against the
+// median of the Skin ones of the whole side; a side's contrast = the median
+// of its strips' (a patchy brow loses strips), 1 − dark / skin. NaN without
+// enough skin.
+double brow_contrast(const cv::Mat& image, const std::array<cv::Point2f, 68>& landmarks, const cv::Mat& labels);
+
 // The target's brows shown unchanged beside a changed face (target_showing above); NaN without brow pixels.
 double target_brows_showing(const cv::Mat& result, const cv::Mat& target, const std::array<cv::Point2f, 68>& landmarks,
                             const cv::Mat& target_labels, cv::Mat* marks = nullptr);
@@ -150,11 +165,11 @@ struct ParseFigures {
   static constexpr double kPresenceFault = 0.5;    // brow presence below: brows missing or pale
   static constexpr double kShowingFault = 0.35;    // target brows showing above: a doubled brow
   static constexpr int64_t kSpecksFault = 3;       // specks in a frame at or above
-  static constexpr int64_t kMinOccluderPixels = 50;  // fewer target rim/occluder pixels: not judged
+  static constexpr int64_t kMinOccluderPixels = 50;  // fewer target rim/occluder pixels (or 0.02 IOD²): not judged
   bool available = false;
   std::string note;            // why not, when !available
   bool target_glasses = false;  // the target's parse model found glasses
-  double source_brows = std::numeric_limits<double>::quiet_NaN();  // the source's brow contrast (L levels)
+  double source_brows = std::numeric_limits<double>::quiet_NaN();  // the source's brow_contrast()
   FigureStat source_hair;      // fraction; worst = max
   int64_t source_hair_max_px = 0;
   FigureStat occluder_kept;    // kept share; worst = min
@@ -183,7 +198,7 @@ class ParseMeter {
   // draw: keep a drawing of each figure's worst frame (drawings()).
   ParseMeter(ParseModel source, ParseModel target, const Topology* topology, ParseOptions source_options,
              ParseOptions target_options, bool draw);
-  // A source face (its frame, landmarks, mesh): parsed, its brow contrast kept.
+  // A source face (its frame, landmarks, mesh): parsed, its hair and brow contrast kept.
   void add_source(const FaceInput& face);
   // Result frame `index` composited into `target` (its frame, landmarks and
   // mesh), `region` its face region. Parses the target frame (in order:

@@ -48,7 +48,7 @@ void ParseMeter::add_source(const FaceInput& face) {
   const FaceParse p = source_parser_.parse(face);
   if (!p.valid) return;
   source_hair_.add(p.labels, p.box, *face.landmarks);
-  const double b = brow_presence(face.image, *face.landmarks, p.labels).brows;
+  const double b = brow_contrast(face.image, *face.landmarks, p.labels);
   if (std::isfinite(b)) source_brows_.push_back(b);
 }
 
@@ -103,11 +103,12 @@ void ParseMeter::add_result(int64_t index, const cv::Mat& result, const FaceInpu
   f.source_hair = hair.fraction, f.source_hair_px = hair.pixels;
 
   const OccluderKept kept = occluder_kept(res, tgt, rim_labels(rims, tgt), reg, {FacePart::Glasses, FacePart::Occluder}, 24, km);
-  if (kept.pixels >= ParseFigures::kMinOccluderPixels) f.occluder_kept = kept.kept, f.occluder_worst_side = kept.worst_side;
+  // A few stray pixels the parse called an occluder are not judged.
+  const double min_pixels = std::max<double>(ParseFigures::kMinOccluderPixels, 0.02 * p.iod_px * p.iod_px);
+  if (static_cast<double>(kept.pixels) >= min_pixels) f.occluder_kept = kept.kept, f.occluder_worst_side = kept.worst_side;
 
-  const BrowPresence b = brow_presence(res, lm, labels);
-  const double shown = std::max(std::isfinite(b.brows) ? b.brows : -1e9, std::isfinite(b.above) ? b.above : -1e9);
-  if (shown > -1e9 && source_brows_median_ >= 4) f.brow_presence = shown / source_brows_median_;
+  const double shown = brow_contrast(res, lm, labels);
+  if (std::isfinite(shown) && source_brows_median_ >= 0.05) f.brow_presence = shown / source_brows_median_;
   f.brows_showing = target_brows_showing(res, tgt, lm, labels, sm);
 
   const Specks specks = count_specks(res, tgt, speck_zone(labels, reg, lm), source_parser_.model(), target_parser_.model(),

@@ -97,7 +97,7 @@ TEST_CASE("occluder kept: whole rims are kept, rims erased on one side are half 
   CHECK(std::isnan(nothing.kept));
 }
 
-TEST_CASE("brow presence: drawn brows show, removed brows do not, a second pair above is seen") {
+TEST_CASE("brow presence and contrast: drawn brows show, removed brows or one of them do not, a second pair above is seen") {
   const SyntheticFace f = synthetic_face({});
   const FaceParse p = parse_face(model_of({}), &synthetic_model().topology(), f.input);
   const auto& lm = *f.input.landmarks;
@@ -118,6 +118,18 @@ TEST_CASE("brow presence: drawn brows show, removed brows do not, a second pair 
   CHECK(std::abs(with.above) <= 8);
   CHECK(without.brows <= 10);
   CHECK(two.above >= 50);
+  // The contrast the meter compares with the source's: the weaker side, by strips.
+  const double c_with = brow_contrast(f.image, lm, p.labels), c_without = brow_contrast(bare, lm, p.labels);
+  cv::Mat one = f.image.clone();
+  cv::Mat right = cv::Mat::zeros(grown.size(), CV_8U);
+  const int cut = cvRound((lm[21].x + lm[22].x) / 2);
+  grown(cv::Rect(cut, 0, grown.cols - cut, grown.rows)).copyTo(right(cv::Rect(cut, 0, grown.cols - cut, grown.rows)));
+  one.setTo(cv::Scalar(125, 150, 205), right);
+  const double c_one = brow_contrast(one, lm, p.labels);
+  std::printf("brow contrast: drawn %.3f, removed %.3f, one brow gone %.3f\n", c_with, c_without, c_one);
+  CHECK(c_with >= 0.3);
+  CHECK(c_without <= 0.05);
+  CHECK(c_one <= 0.1 * c_with);
 }
 
 TEST_CASE("target brows showing: the target's brows kept over a new face are seen, new brows and the same face are not") {

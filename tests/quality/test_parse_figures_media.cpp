@@ -110,7 +110,7 @@ TEST_CASE("parse figures on lwbsza into vr_4: the fringe of the composite withou
 TEST_CASE("parse figures on d10 into vr_4: her raised brows leave the target's showing and her own pale", "[shared]") {
   TempDir dir;
   const QualityReport r = composite(dir, kD10, kVr4, true);
-  for (int64_t k : {144, 145, 148}) {
+  for (int64_t k : {149, 150, 151}) {
     const auto& f = frame(r, k);
     std::printf("d10 -> vr_4 frame %lld: brow presence %.3f, target brows showing %.3f, specks %lld\n",
                 static_cast<long long>(k), f.brow_presence, f.brows_showing, static_cast<long long>(f.specks));
