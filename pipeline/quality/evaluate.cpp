@@ -233,17 +233,24 @@ QualityReport evaluate_result(const std::string& result_video, const QualityClip
       if (bi < brows.size() && brows[bi] == t) brow_faces.push_back(face_input(model, *source->track, t, image, true)), ++bi;
     }
     if (options.parse) {
-      auto [tm, to] = target_parse_model(target, model);
-      if (seed_faces.empty()) {
-        parse_note = "no tracked source face";
-      } else if (tm.empty()) {
-        parse_note = "no tracked target face";
-      } else {
-        ParseOptions so;
-        so.pixels_per_iod = 32;
-        ParseModel sm = build_parse_model(seed_faces, &model.topology(), so);
-        parse.emplace(std::move(sm), std::move(tm), &model.topology(), so, to, !options.debug_dir.empty());
-        for (const FaceInput& f : brow_faces) parse->add_source(f);
+      // A parse that fails (a face it cannot read) leaves the other figures
+      // standing: the parse figures say why they are missing.
+      try {
+        auto [tm, to] = target_parse_model(target, model);
+        if (seed_faces.empty()) {
+          parse_note = "no tracked source face";
+        } else if (tm.empty()) {
+          parse_note = "no tracked target face";
+        } else {
+          ParseOptions so;
+          so.pixels_per_iod = 32;
+          ParseModel sm = build_parse_model(seed_faces, &model.topology(), so);
+          parse.emplace(std::move(sm), std::move(tm), &model.topology(), so, to, !options.debug_dir.empty());
+          for (const FaceInput& f : brow_faces) parse->add_source(f);
+        }
+      } catch (const Error& e) {
+        parse.reset();
+        parse_note = e.what();
       }
     }
   }
@@ -257,7 +264,12 @@ QualityReport evaluate_result(const std::string& result_video, const QualityClip
     }
     if (last_parsed == SIZE_MAX || t != last_parsed + 1) parse->target_lost();  // not the frame after: no bonus
     last_parsed = t;
-    parse->add_result(static_cast<int64_t>(k), result, face_input(model, *target.track, t, tf.image, false), tf.mask);
+    try {
+      parse->add_result(static_cast<int64_t>(k), result, face_input(model, *target.track, t, tf.image, false), tf.mask);
+    } catch (const Error& e) {
+      parse.reset();
+      parse_note = "result frame " + std::to_string(k) + ": " + e.what();
+    }
   };
   auto finish = [&]() {
     QualityReport q = meter.finish();

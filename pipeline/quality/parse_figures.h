@@ -30,8 +30,9 @@
 //     the halves left and right of their median column. NaN without them
 //     (the meter: fewer than max(50, 0.02 IOD²) pixels).
 //   - brows: presence = the result's brow_contrast() (at the target's
-//     landmarks and labels) over the source's own (the median over its
-//     faces): ≪ 1 = brows missing, pale or patchy. target_showing = for each side, the share of
+//     landmarks and labels) over the weaker of the source's own (the median
+//     over its faces) and the target frame's: ≪ 1 = brows missing, pale or
+//     patchy (weaker than either face shows them). target_showing = for each side, the share of
 //     the target's dark brow pixels (labelled Brows, ≥ 8 L levels below the
 //     skin around them) the result shows unchanged (every channel within 6
 //     levels of the target) less the same share of the target's skin within

@@ -107,8 +107,12 @@ void ParseMeter::add_result(int64_t index, const cv::Mat& result, const FaceInpu
   const double min_pixels = std::max<double>(ParseFigures::kMinOccluderPixels, 0.02 * p.iod_px * p.iod_px);
   if (static_cast<double>(kept.pixels) >= min_pixels) f.occluder_kept = kept.kept, f.occluder_worst_side = kept.worst_side;
 
-  const double shown = brow_contrast(res, lm, labels);
-  if (std::isfinite(shown) && source_brows_median_ >= 0.05) f.brow_presence = shown / source_brows_median_;
+  // Against the weaker of the source's usual brows and the target's in this
+  // frame: where the target's own brows are faint (light, a turn) the
+  // result's may be too.
+  const double shown = brow_contrast(res, lm, labels), own = brow_contrast(tgt, lm, labels);
+  const double expected = std::isfinite(own) ? std::min(source_brows_median_, own) : source_brows_median_;
+  if (std::isfinite(shown) && expected >= 0.05) f.brow_presence = shown / expected;
   f.brows_showing = target_brows_showing(res, tgt, lm, labels, sm);
 
   const Specks specks = count_specks(res, tgt, speck_zone(labels, reg, lm), source_parser_.model(), target_parser_.model(),

@@ -77,7 +77,9 @@
 //     parsed in order; per result face frame the source's hair on the
 //     target's skin, the target's occluders kept, brow presence and the
 //     target's brows showing, specks — QualityReport::parse, each with its
-//     worst frame and its faulty frames.
+//     worst frame and its faulty frames. A parse error (a face it cannot
+//     read) makes them unavailable, with its message as the note; the other
+//     figures stand.
 //   to_json(): nested objects, NaN as null; the keys `flicker` and
 //   `psnr_face_vs_target` are the ones eval printed before.
 // Cost (the loaded 2-core dev machine): evaluate_result without descriptors

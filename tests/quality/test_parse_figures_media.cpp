@@ -6,8 +6,9 @@
 // in every frame of the parse-off result; the parse-on one shows her own
 // forehead, a grey smudge left over the brows). Tracks both clips and runs
 // three replays: a few minutes on the 2-core machine. d10 into vr_4: her
-// brows, raised above vr_4's, come out as a dark blob and a pale patch and
-// the tail of vr_4's own brow stays by the temple (frames 140–160).
+// brows come out as a dark blob and a pale patch (frames 11–15 and 117–122:
+// the right one all but gone) and the tail of vr_4's own brow stays by the temple
+// (frames 140–160).
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -107,10 +108,10 @@ TEST_CASE("parse figures on lwbsza into vr_4: the fringe of the composite withou
   CHECK(on.parse.brows_showing.faulty_frames == 0);
 }
 
-TEST_CASE("parse figures on d10 into vr_4: her raised brows leave the target's showing and her own pale", "[shared]") {
+TEST_CASE("parse figures on d10 into vr_4: her brows come out patchy and the target's show by the temple", "[shared]") {
   TempDir dir;
   const QualityReport r = composite(dir, kD10, kVr4, true);
-  for (int64_t k : {149, 150, 151}) {
+  for (int64_t k : {15, 122}) {
     const auto& f = frame(r, k);
     std::printf("d10 -> vr_4 frame %lld: brow presence %.3f, target brows showing %.3f, specks %lld\n",
                 static_cast<long long>(k), f.brow_presence, f.brows_showing, static_cast<long long>(f.specks));
@@ -120,7 +121,7 @@ TEST_CASE("parse figures on d10 into vr_4: her raised brows leave the target's s
   double showing = -1;
   for (int64_t k = 140; k <= 160; ++k) showing = std::max(showing, frame(r, k).brows_showing);
   CHECK(showing > ParseFigures::kShowingFault);
-  CHECK(r.parse.brow_presence.faulty_frames >= 10);
+  CHECK(r.parse.brow_presence.faulty_frames >= 8);
   CHECK(r.parse.brows_showing.faulty_frames >= 10);
   CHECK(r.parse.source_hair.faulty_frames == 0);  // d10 has no fringe
 }
