@@ -363,7 +363,7 @@ void add_replay_commands(CLI::App& app) {
         ->check(CLI::NonNegativeNumber);
     cmd->add_option("--parse", a->parse,
                     "on (with --source: parse both clips for the source's hair, the target's glasses, the brows, "
-                    "specks; ~10 ms a frame) | off");
+                    "specks; 5–14 ms a frame) | off");
     cmd->add_flag("--json", a->json, "one JSON line");
     cmd->add_option("--debug", a->debug,
                     "folder for PNGs of the worst frames (artefacts, holes, seam, background, flicker, and the parse "
