@@ -133,11 +133,12 @@ void ParseMeter::add_result(int64_t index, const cv::Mat& result, const FaceInpu
     if (!m.empty()) m.copyTo(out(roi));
     return out;
   };
-  if (worse("source_hair", f.source_hair)) keep_drawing("source_hair", index, result, full(hair_marks), {0, 128, 255}, region);
+  // A figure with nothing to show (no hair, no speck) draws no frame.
+  if (f.source_hair > 0 && worse("source_hair", f.source_hair)) keep_drawing("source_hair", index, result, full(hair_marks), {0, 128, 255}, region);
   if (worse("occluders", -f.occluder_worst_side)) keep_drawing("occluders", index, result, full(kept_marks), {0, 0, 255}, region);
   if (worse("brows_missing", -f.brow_presence)) keep_drawing("brows_missing", index, result, cv::Mat(), {0, 0, 0}, region);
-  if (worse("brows_showing", f.brows_showing)) keep_drawing("brows_showing", index, result, full(showing_marks), {0, 255, 255}, region);
-  if (worse("specks", static_cast<double>(f.specks))) keep_drawing("specks", index, result, full(speck_marks), {255, 0, 255}, region);
+  if (f.brows_showing > 0 && worse("brows_showing", f.brows_showing)) keep_drawing("brows_showing", index, result, full(showing_marks), {0, 255, 255}, region);
+  if (f.specks > 0 && worse("specks", static_cast<double>(f.specks))) keep_drawing("specks", index, result, full(speck_marks), {255, 0, 255}, region);
 }
 
 ParseFigures ParseMeter::finish() const {
