@@ -209,8 +209,9 @@ struct EvalArgs {
 };
 
 // Result frame t is target frame t (retime source→target or off). The source,
-// when given, only colours the artefact reference and gives the reference
-// descriptor: no source frame is matched to a result frame.
+// when given, colours the artefact reference, gives the reference descriptor
+// and the parse figures' source model, hair map and brows: no source frame
+// is matched to a result frame.
 void run_eval(const EvalArgs& a) {
   if (a.parse != "on" && a.parse != "off") throw Error("--parse " + a.parse, "expected on or off");
   const FaceModel model = a.c.load_model();
