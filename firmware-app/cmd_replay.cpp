@@ -319,7 +319,7 @@ void add_replay_commands(CLI::App& app) {
     cmd->add_option("--method", a->method, "seam (the paper) | mask | frame | classic (comparators)");
     cmd->add_option("--colour", a->colour, "auto (match the source's colour and lighting to the target) | off");
     cmd->add_option("--parse", a->parse,
-                    "on (keep the source's hair out and the target's glasses, hands and hair in front) | off");
+                    "on (keep the source's hair out and its brows whole; the target's glasses, hands, hair and beard in front) | off");
     cmd->add_option("--membrane", a->membrane,
                     "ratio (the seam's residual corrects brightness ratios: features keep their contrast) | additive "
                     "(the paper's)");

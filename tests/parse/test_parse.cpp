@@ -163,6 +163,53 @@ TEST_CASE("synthetic: the target's brows beside the new face are painted over, n
   CHECK(changed_far == 0);
 }
 
+TEST_CASE("synthetic: a target's beard comes back over the new skin, never over the new lips") {
+  const SyntheticFace f = synthetic_face({});
+  const Topology& topo = synthetic_model().topology();
+  const cv::Size size = f.image.size();
+  // The target's beard: a band from under the nose to the chin, around the mouth.
+  cv::Rect lips_box;
+  {
+    std::vector<cv::Point> lips;
+    for (int l = 48; l < 60; ++l) {
+      const auto v = static_cast<Eigen::Index>(topo.landmarks[static_cast<size_t>(l)]);
+      lips.emplace_back(cvRound(f.input.xy(0, v)), cvRound(f.input.xy(1, v)));
+    }
+    lips_box = cv::boundingRect(lips);
+  }
+  const int pad = static_cast<int>(0.25 * f.iod);
+  const cv::Rect beard_box(lips_box.x - pad, lips_box.y - pad, lips_box.width + 2 * pad, lips_box.height + 2 * pad);
+  FaceParse parse;
+  parse.valid = true;
+  parse.iod_px = f.iod;
+  parse.box = cv::Rect(0, 0, size.width, size.height);
+  parse.labels = cv::Mat::zeros(size, CV_8U);
+  parse.labels(beard_box).setTo(static_cast<uint8_t>(FacePart::FacialHair));
+  const cv::Mat target(size, CV_8UC3, cv::Scalar(40, 40, 40));
+  cv::Mat out(size, CV_8UC3, cv::Scalar(200, 200, 200));
+  cv::Mat region = cv::Mat::zeros(size, CV_8U);
+  region(cv::Rect(0, 0, size.width, beard_box.y + beard_box.height - pad / 2)).setTo(255);  // the chin's bottom outside
+  const int64_t n = overlay_target_beard(out, target, region, parse, topo, f.input.xy);
+  cv::Mat grey;
+  cv::cvtColor(out, grey, cv::COLOR_BGR2GRAY);
+  // Beside the mouth, well inside the beard: the target's beard.
+  const cv::Rect cheek_side(beard_box.x + 2, lips_box.y, pad / 2, lips_box.height);
+  const double beard = cv::mean(grey(cheek_side))[0];
+  // The new lips' centre: the new face.
+  const cv::Rect lips_core(lips_box.x + lips_box.width / 3, lips_box.y + lips_box.height / 3, lips_box.width / 3,
+                           std::max(1, lips_box.height / 3));
+  const double lips = cv::mean(grey(lips_core))[0];
+  // Outside the region (the chin's bottom): untouched.
+  const cv::Rect below(beard_box.x, beard_box.y + beard_box.height - pad / 2 + 1, beard_box.width, pad / 2 - 1);
+  const double outside = cv::mean(grey(below))[0];
+  std::printf("synthetic beard: %lld px put back; beside the mouth %.1f, new lips %.1f, outside the region %.1f\n",
+              static_cast<long long>(n), beard, lips, outside);
+  CHECK(n > 100);
+  CHECK(beard < 60);
+  CHECK(lips == 200);
+  CHECK(outside == 200);
+}
+
 TEST_CASE("parse: errors name the problem") {
   const SyntheticFace f = synthetic_face({});
   const ParseModel m = model_of({});
