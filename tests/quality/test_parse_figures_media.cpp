@@ -5,10 +5,10 @@
 // frames, as they look (frames looked at: the fringe covers vr_4's forehead
 // in every frame of the parse-off result; the parse-on one shows her own
 // forehead, a grey smudge left over the brows). Tracks both clips and runs
-// three replays: a few minutes on the 2-core machine. d10 into vr_4: her
-// brows come out as a dark blob and a pale patch (frames 11–15 and 117–122:
-// the right one all but gone) and the tail of vr_4's own brow stays by the temple
-// (frames 140–160).
+// four replays: a few minutes on the 2-core machine. d10 into vr_4 without
+// the parse: her brows come out as a dark blob and a pale patch (frames
+// 11–15 and 117–122: the right one all but gone) and the tail of vr_4's own
+// brow stays by the temple (frames 140–160); with it, fewer frames of each.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -108,20 +108,22 @@ TEST_CASE("parse figures on lwbsza into vr_4: the fringe of the composite withou
   CHECK(on.parse.brows_showing.faulty_frames == 0);
 }
 
-TEST_CASE("parse figures on d10 into vr_4: her brows come out patchy and the target's show by the temple", "[shared]") {
+TEST_CASE("parse figures on d10 into vr_4: the composite without the parse shows patchy brows and the target's, the one with it fewer", "[shared]") {
   TempDir dir;
-  const QualityReport r = composite(dir, kD10, kVr4, true);
-  for (int64_t k : {15, 122}) {
-    const auto& f = frame(r, k);
-    std::printf("d10 -> vr_4 frame %lld: brow presence %.3f, target brows showing %.3f, specks %lld\n",
-                static_cast<long long>(k), f.brow_presence, f.brows_showing, static_cast<long long>(f.specks));
-    CHECK(f.brow_presence < ParseFigures::kPresenceFault);
-    CHECK(f.specks <= 1);
-  }
-  double showing = -1;
-  for (int64_t k = 140; k <= 160; ++k) showing = std::max(showing, frame(r, k).brows_showing);
-  CHECK(showing > ParseFigures::kShowingFault);
-  CHECK(r.parse.brow_presence.faulty_frames >= 8);
-  CHECK(r.parse.brows_showing.faulty_frames >= 10);
-  CHECK(r.parse.source_hair.faulty_frames == 0);  // d10 has no fringe
+  const QualityReport off = composite(dir, kD10, kVr4, false);
+  const QualityReport on = composite(dir, kD10, kVr4, true);
+  for (const auto* r : {&off, &on})
+    std::printf("d10 -> vr_4 %s: brows missing in %lld frames (worst %.3f), target brows showing in %lld (worst %.3f), specks %lld\n",
+                r == &off ? "--parse off" : "--parse on", static_cast<long long>(r->parse.brow_presence.faulty_frames),
+                r->parse.brow_presence.worst, static_cast<long long>(r->parse.brows_showing.faulty_frames),
+                r->parse.brows_showing.worst, static_cast<long long>(r->parse.specks.faulty_frames));
+  // Measured: missing in 16 frames (worst 0.212) without the parse, 8 (0.344)
+  // with it; the target's brows showing at worst 0.346 and 0.211.
+  CHECK(off.parse.brow_presence.faulty_frames >= 12);
+  CHECK(on.parse.brow_presence.faulty_frames <= off.parse.brow_presence.faulty_frames * 2 / 3);
+  CHECK(on.parse.brow_presence.worst > off.parse.brow_presence.worst + 0.08);
+  CHECK(off.parse.brows_showing.worst > 0.3);
+  CHECK(on.parse.brows_showing.worst < 0.25);
+  CHECK(on.parse.specks.faulty_frames == 0);
+  CHECK(off.parse.source_hair.faulty_frames == 0);  // d10 has no fringe
 }
