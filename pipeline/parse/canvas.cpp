@@ -89,15 +89,17 @@ void resample(Canvas& c, const cv::Mat& image) {
 }
 
 // Mean canvas Lab along a polyline drawn `thickness` wide, shifted up by
-// `dy`; L < 0 when the line leaves the frame.
-cv::Scalar line_lab(const Canvas& c, const std::vector<cv::Point>& line, int dy, int thickness, cv::Mat& scratch) {
+// `dy`, inside `roi` (which holds every shift tried); L < 0 when the line
+// leaves the frame.
+cv::Scalar line_lab(const Canvas& c, const cv::Rect& roi, const std::vector<cv::Point>& line, int dy, int thickness,
+                    cv::Mat& scratch) {
   std::vector<cv::Point> l = line;
-  for (auto& p : l) p.y -= dy;
+  for (auto& p : l) p -= cv::Point(roi.x, roi.y + dy);
   scratch.setTo(0);
   cv::polylines(scratch, l, false, 255, thickness);
-  scratch &= c.in_frame;
+  scratch &= c.in_frame(roi);
   if (cv::countNonZero(scratch) < 4) return cv::Scalar(-1, 0, 0);
-  return cv::mean(c.lab, scratch);
+  return cv::mean(c.lab(roi), scratch);
 }
 
 // How far (canvas pixels, ≥ 0) a brow's dark ridge lies above its landmark
@@ -105,14 +107,17 @@ cv::Scalar line_lab(const Canvas& c, const std::vector<cv::Point>& line, int dy,
 // what lies 0.12 IOD above and below it, if that ridge is clearly darker
 // (8 L levels) than the ridge at the landmarks. 0 when the brow is where its
 // points say. (A fringe is no such ridge: a dark one is as dark above its
-// edge, a grey one no darker than the skin.)
+// edge, a grey one no darker than the skin.) O(the band's box) a shift.
 int brow_lift(const Canvas& c, const std::vector<cv::Point>& line) {
   const int thick = std::max(1, c.len(0.06)), gap = c.len(0.12), reach = c.len(0.3);
-  cv::Mat scratch = cv::Mat::zeros(c.size, CV_8U);
+  const cv::Rect roi = (cv::boundingRect(line) + cv::Size(2 * thick + 1, reach + 2 * gap + 2 * thick + 1) -
+                        cv::Point(thick, reach + gap + thick)) & cv::Rect(0, 0, c.size.width, c.size.height);
+  if (roi.area() == 0) return 0;
+  cv::Mat scratch(roi.size(), CV_8U);
   auto ridge = [&](int dy) {
-    const double mid = line_lab(c, line, dy, thick, scratch)[0];
-    const double up = line_lab(c, line, dy + gap, thick, scratch)[0];
-    const double down = line_lab(c, line, dy - gap, thick, scratch)[0];
+    const double mid = line_lab(c, roi, line, dy, thick, scratch)[0];
+    const double up = line_lab(c, roi, line, dy + gap, thick, scratch)[0];
+    const double down = line_lab(c, roi, line, dy - gap, thick, scratch)[0];
     if (mid < 0 || up < 0 || down < 0) return -1e9;
     return std::min(up, down) - mid;
   };

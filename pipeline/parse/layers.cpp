@@ -59,6 +59,20 @@ cv::Mat part_mask(const FaceParse& parse, bool (*which)(FacePart)) { return labe
 namespace {
 
 bool is_glasses(FacePart p) { return p == FacePart::Glasses; }
+bool is_brow(FacePart p) { return p == FacePart::Brows; }
+
+// out = target · α + out · (1 − α) over `roi` (α: CV_8U of the roi's size, 255 = all target).
+void blend_target_over(cv::Mat& out, const cv::Mat& target, const cv::Rect& roi, const cv::Mat& alpha) {
+  for (int y = 0; y < roi.height; ++y) {
+    const uint8_t* w = alpha.ptr<uint8_t>(y);
+    const cv::Vec3b* t = target.ptr<cv::Vec3b>(roi.y + y) + roi.x;
+    cv::Vec3b* o = out.ptr<cv::Vec3b>(roi.y + y) + roi.x;
+    for (int x = 0; x < roi.width; ++x) {
+      if (!w[x]) continue;
+      for (int c = 0; c < 3; ++c) o[x][c] = static_cast<uint8_t>((t[x][c] * w[x] + o[x][c] * (255 - w[x]) + 127) / 255);
+    }
+  }
+}
 bool is_front_area(FacePart p) { return p == FacePart::Occluder || p == FacePart::Hair; }
 
 // How much of a pixel is a thin line (a rim, a lens edge): its lightness'
@@ -105,7 +119,7 @@ cv::Mat brow_guard(const Topology& topology, const Eigen::Matrix2Xf& xy, double 
     // The parse's brows, grown 0.05 IOD: its band follows a raised brow and
     // ends at the brow's outer points, so the hair over a temple beside a
     // brow's tail is not guarded.
-    guard = labels_where(parse->labels, [](FacePart p) { return p == FacePart::Brows; });
+    guard = labels_where(parse->labels, is_brow);
     const int r = std::max(1, static_cast<int>(std::lround(0.05 * iod_px)));
     cv::dilate(guard, guard, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * r + 1, 2 * r + 1}));
     return guard;
@@ -156,15 +170,7 @@ int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat&
   cv::Mat alpha = cv::min(g, line_weight(target(roi)));
   alpha = cv::max(alpha, a);
   cv::GaussianBlur(alpha, alpha, {3, 3}, 0);
-  for (int y = 0; y < roi.height; ++y) {
-    const uint8_t* w = alpha.ptr<uint8_t>(y);
-    const cv::Vec3b* t = target.ptr<cv::Vec3b>(roi.y + y) + roi.x;
-    cv::Vec3b* o = out.ptr<cv::Vec3b>(roi.y + y) + roi.x;
-    for (int x = 0; x < roi.width; ++x) {
-      if (!w[x]) continue;
-      for (int c = 0; c < 3; ++c) o[x][c] = static_cast<uint8_t>((t[x][c] * w[x] + o[x][c] * (255 - w[x]) + 127) / 255);
-    }
-  }
+  blend_target_over(out, target, roi, alpha);
   return n;
 }
 
@@ -196,15 +202,7 @@ int64_t overlay_target_beard(cv::Mat& out, const cv::Mat& target, const cv::Mat&
   const double sigma = std::max(0.8, 0.03 * parse.iod_px);
   cv::GaussianBlur(beard, alpha, cv::Size(), sigma);
   alpha = cv::min(alpha, region(roi));
-  for (int y = 0; y < roi.height; ++y) {
-    const uint8_t* w = alpha.ptr<uint8_t>(y);
-    const cv::Vec3b* t = target.ptr<cv::Vec3b>(roi.y + y) + roi.x;
-    cv::Vec3b* o = out.ptr<cv::Vec3b>(roi.y + y) + roi.x;
-    for (int x = 0; x < roi.width; ++x) {
-      if (!w[x]) continue;
-      for (int c = 0; c < 3; ++c) o[x][c] = static_cast<uint8_t>((t[x][c] * w[x] + o[x][c] * (255 - w[x]) + 127) / 255);
-    }
-  }
+  blend_target_over(out, target, roi, alpha);
   return n;
 }
 
@@ -218,7 +216,7 @@ int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse&
   if (cv::countNonZero(in_region) == 0) return 0;
   cv::Mat near;
   cv::dilate(in_region, near, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * reach + 1, 2 * reach + 1}));
-  cv::Mat brows = labels_where(parse.labels(roi), [](FacePart p) { return p == FacePart::Brows; }) & near & ~in_region;
+  cv::Mat brows = labels_where(parse.labels(roi), is_brow) & near & ~in_region;
   // Specks of a brow label are the parse's noise, not a brow showing.
   cv::morphologyEx(brows, brows, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {3, 3}));
   const int64_t n = cv::countNonZero(brows);
