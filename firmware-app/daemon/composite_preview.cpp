@@ -54,8 +54,9 @@ constexpr double kParsePxPerIod = 32, kGlassesPxPerIod = 64;
 constexpr int kVisitorModelFrames = 5, kVisitorModelEvery = 2;
 
 // What of a target frame can come back in front of the new face
-// (stays_in_front), its labels cropped to their box: overlay_target_front
-// and rim_labels read nothing else, so the frame's whole parse is not kept.
+// (stays_in_front) and its brows (overlay_target_brows: where the visitor's
+// lie under a fringe), its labels cropped to their box: the overlays and
+// rim_labels read nothing else, so the frame's whole parse is not kept.
 struct FrontParts {
   cv::Rect box;    // frame pixels; empty: nothing in front (or no face)
   cv::Mat labels;  // CV_8U FacePart values within box, Background where not in front
@@ -65,7 +66,8 @@ FrontParts front_parts(const FaceParse& p) {
   FrontParts f;
   if (!p.valid) return f;
   cv::Mat labels = p.labels.clone();
-  labels.setTo(static_cast<uint8_t>(FacePart::Background), labels_where(labels, [](FacePart q) { return !stays_in_front(q); }));
+  labels.setTo(static_cast<uint8_t>(FacePart::Background),
+               labels_where(labels, [](FacePart q) { return !stays_in_front(q) && q != FacePart::Brows; }));
   f.box = cv::boundingRect(labels);
   if (f.box.area() > 0) f.labels = labels(f.box).clone();
   return f;
@@ -342,6 +344,7 @@ struct CompositePreview::Impl {
       const FaceParse tp = front_parse(j, timg.size(), region_box);
       if (parse) {
         overlay_target_beard(out, timg, region, tp, topo, a.target_xy);
+        if (visitor) overlay_target_brows(out, timg, region, tp, brow_sides(topo, a.target_xy, visitor->model().brows_under_hair));
         overlay_target_front(out, timg, region, tp);
       }
       if (faults) {

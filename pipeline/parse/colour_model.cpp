@@ -1,6 +1,7 @@
 // A clip's parse model (parse.h): its skin, hair, brow, facial-hair and
 // background colours as smoothed Lab histograms, sampled where the mesh says
 // each should be, and whether it wears glasses.
+#include <cstdio>
 #include <algorithm>
 #include <cmath>
 
@@ -16,6 +17,8 @@ namespace parse_detail {
 namespace {
 
 constexpr int kBins = ColourModel::kL * ColourModel::kA * ColourModel::kB;
+// A brow lies under the hair when at least this share of the forehead just above it is hair.
+constexpr double kHairAboveBrows = 0.5;
 
 // One [1 2 1]/4 pass along an axis of the 3-D histogram (stride between neighbours, n along it).
 void smooth_axis(std::vector<float>& h, int n, int stride) {
@@ -215,6 +218,18 @@ ParseModel build_parse_model(const std::vector<FaceInput>& faces, const Topology
   const std::vector<cv::Vec3b> back = not_explained(bg, m.skin, &m.hair);
   if (back.size() >= 50) m.background = make_colour_model(back, 1, 1);
   m.glasses = m.glasses_score >= options.glasses_min_score;
+  // A fringe down to the brows: hair over the forehead just above a brow in
+  // the model's frames, on average over half of it (a forehead's corners
+  // under the hair over a temple, beside a raised brow, stay well below).
+  if (!m.hair.empty()) {
+    for (const Canvas& c : canvases) {
+      cv::Mat labels, unexplained;
+      classify(c, m, cv::Mat(), 0.0f, labels, unexplained);
+      const std::array<double, 2> h = hair_above_brows(c, labels);
+      for (size_t side = 0; side < 2; ++side) m.hair_above_brows[side] += h[side] / static_cast<double>(canvases.size());
+    }
+    for (size_t side = 0; side < 2; ++side) m.brows_under_hair[side] = m.hair_above_brows[side] >= kHairAboveBrows;
+  }
   return m;
 }
 

@@ -2,6 +2,7 @@
 // Internal to pipeline/parse.
 #pragma once
 
+#include <array>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -18,5 +19,15 @@ ColourModel make_colour_model(const std::vector<cv::Vec3b>& samples, int l_passe
 std::vector<cv::Vec3b> trim(const std::vector<cv::Vec3b>& samples);
 // The canvas' Lab pixels under `mask` that lie inside the frame, appended.
 void collect(const Canvas& c, const cv::Mat& mask, std::vector<cv::Vec3b>& out);
+// Per-pixel classes of a canvas (parse_frame.cpp); `previous`: the last
+// frame's labels (empty: none), which gain `stickiness`.
+void classify(const Canvas& c, const ParseModel& m, const cv::Mat& previous, float stickiness, cv::Mat& labels,
+              cv::Mat& unexplained);
+// Per brow (0: landmarks 17–21, 1: 22–26), the share of the canvas pixels
+// labelled Hair over the forehead just above it (0.03–0.25 IOD above the
+// brow band, over the brow's inner four fifths).
+std::array<double, 2> hair_above_brows(const Canvas& c, const cv::Mat& labels);
+// The side of a canvas column: 0 towards landmarks 17–21, 1 towards 22–26.
+inline int brow_side(const Canvas& c, int x) { return x < 0.5f * (c.lm[21].x + c.lm[22].x) ? 0 : 1; }
 
 }  // namespace facebooth::parse_detail

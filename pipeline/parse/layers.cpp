@@ -206,7 +206,60 @@ int64_t overlay_target_beard(cv::Mat& out, const cv::Mat& target, const cv::Mat&
   return n;
 }
 
-int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse& parse) {
+BrowSides brow_sides(const Topology& topology, const Eigen::Matrix2Xf& xy, const std::array<bool, 2>& source_under_hair) {
+  auto at = [&](int l) {
+    const auto v = static_cast<Eigen::Index>(topology.landmarks[static_cast<size_t>(l)]);
+    return cv::Point2f(xy(0, v), xy(1, v));
+  };
+  BrowSides s;
+  s.mid = (at(21) + at(22)) * 0.5f;
+  s.across = at(22) - at(21);
+  s.source_under_hair = source_under_hair;
+  return s;
+}
+
+namespace {
+
+// The brow pixels (CV_8U, of `roi`'s size) whose component lies on a side
+// where the source's brow is under its fringe (`want` true) or not (false).
+cv::Mat brows_on_sides(const cv::Mat& brows, const cv::Rect& roi, const BrowSides& sides, bool want) {
+  cv::Mat comp, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(brows, comp, stats, centroids, 8, CV_32S);
+  std::vector<uint8_t> keep(static_cast<size_t>(n), 0);
+  for (int k = 1; k < n; ++k) {
+    const cv::Point2f c(static_cast<float>(centroids.at<double>(k, 0)) + static_cast<float>(roi.x),
+                        static_cast<float>(centroids.at<double>(k, 1)) + static_cast<float>(roi.y));
+    keep[static_cast<size_t>(k)] = sides.source_under_hair[static_cast<size_t>(sides.side(c))] == want ? 255 : 0;
+  }
+  cv::Mat out = cv::Mat::zeros(brows.size(), CV_8U);
+  for (int y = 0; y < brows.rows; ++y) {
+    const int32_t* l = comp.ptr<int32_t>(y);
+    uint8_t* o = out.ptr<uint8_t>(y);
+    for (int x = 0; x < brows.cols; ++x) o[x] = keep[static_cast<size_t>(l[x])];
+  }
+  return out;
+}
+
+}  // namespace
+
+int64_t overlay_target_brows(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const FaceParse& parse,
+                             const BrowSides& sides) {
+  if (!parse.valid || parse.box.area() == 0 || !sides.any()) return 0;
+  const cv::Rect roi = parse.box & cv::Rect(0, 0, out.cols, out.rows);
+  if (roi.area() == 0) return 0;
+  cv::Mat brows = labels_where(parse.labels(roi), is_brow);
+  cv::morphologyEx(brows, brows, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {3, 3}));
+  brows = brows_on_sides(brows, roi, sides, true) & region(roi);
+  const int64_t n = cv::countNonZero(brows);
+  if (n == 0) return 0;
+  cv::Mat alpha;
+  cv::dilate(brows, alpha, cv::Mat());
+  cv::GaussianBlur(alpha, alpha, {3, 3}, 0);
+  blend_target_over(out, target, roi, alpha);
+  return n;
+}
+
+int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse& parse, const BrowSides* sides) {
   if (!parse.valid || parse.box.area() == 0) return 0;
   const int reach = std::max(2, static_cast<int>(std::lround(0.3 * parse.iod_px)));
   const cv::Rect roi = cv::Rect(parse.box.x - reach, parse.box.y - reach, parse.box.width + 2 * reach,
@@ -219,6 +272,7 @@ int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse&
   cv::Mat brows = labels_where(parse.labels(roi), is_brow) & near & ~in_region;
   // Specks of a brow label are the parse's noise, not a brow showing.
   cv::morphologyEx(brows, brows, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {3, 3}));
+  if (sides && sides->any()) brows = brows_on_sides(brows, roi, *sides, false);
   const int64_t n = cv::countNonZero(brows);
   if (n == 0) return 0;
   cv::dilate(brows, brows, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));

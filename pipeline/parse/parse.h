@@ -130,6 +130,12 @@ struct ParseModel {
   ColourModel skin, hair, facial_hair, brows, background;
   ColourModel skin_shaded;  // the skin's chroma at any lightness (its histogram smoothed flat along L): shadows, highlights
   bool glasses = false;
+  // Per brow (0: the face's right, landmarks 17–21; 1: its left, 22–26):
+  // the clip's hair lies over it — over the forehead just above the brow in
+  // most of the model's frames (a fringe down to the brows). What the brow
+  // band shows there is mostly the fringe's tips: the parse calls it hair.
+  std::array<bool, 2> brows_under_hair{false, false};
+  std::array<double, 2> hair_above_brows{0, 0};  // the share of hair just above each brow, mean of the model's frames
   double glasses_score = 0;  // (bridge + temples) ridge / cheeks ridge, averaged over the frames
   cv::Mat glasses_ridge;     // CV_32F canvas-sized mean ridge (lightness levels)
   bool empty() const { return frames == 0; }
@@ -140,6 +146,7 @@ struct FaceParse {
   cv::Rect box;    // the parsed neighbourhood (the canvas' footprint in the frame)
   std::vector<uint8_t> vertex_labels;  // K FacePart values (mesh given), else empty
   double iod_px = 0;                   // the face's inter-ocular distance in the frame
+  std::array<bool, 2> brows_under_hair{false, false};  // the model's (a brow under a fringe: no Brows label on it)
   bool valid = false;                  // false: no face (labels all Background)
 };
 
@@ -229,6 +236,27 @@ int64_t overlay_target_beard(cv::Mat& out, const cv::Mat& target, const cv::Mat&
 // from the skin around them (Telea inpainting of the label grown 2 px):
 // the source's brows are the face's only brows. Returns the pixels found.
 // O(the face box).
-int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse& parse);
+//
+// With `sides`: a brow of the target on a side where the source's brow lies
+// under its fringe (BrowSides) is left: it is the face's brow there.
+struct BrowSides;
+int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse& parse,
+                           const BrowSides* sides = nullptr);
+// Which brow a pixel of a frame is nearer, on a face's projected mesh
+// (align's target_xy), and whether the source's brow there lies under its
+// fringe (ParseModel::brows_under_hair of the source's model).
+struct BrowSides {
+  cv::Point2f mid, across;  // between landmarks 21 and 22; from 21 towards 22
+  std::array<bool, 2> source_under_hair{false, false};
+  int side(cv::Point2f p) const { return (p - mid).dot(across) < 0 ? 0 : 1; }
+  bool any() const { return source_under_hair[0] || source_under_hair[1]; }
+};
+BrowSides brow_sides(const Topology& topology, const Eigen::Matrix2Xf& xy, const std::array<bool, 2>& source_under_hair);
+// Where the source's brow lies under its fringe, the target's brow on that
+// side comes back over the new face (its Brows pixels inside `region`, a
+// pixel grown, edges softened over 3×3): a face keeps a brow there, the
+// target's, never the fringe's tips. Returns the pixels put back. O(the face box).
+int64_t overlay_target_brows(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const FaceParse& parse,
+                             const BrowSides& sides);
 
 }  // namespace facebooth

@@ -160,6 +160,38 @@ void classify(const Canvas& c, const ParseModel& m, const cv::Mat& previous, flo
   }
 }
 
+std::array<double, 2> hair_above_brows(const Canvas& c, const cv::Mat& labels) {
+  const cv::Mat core = brow_core(c) & c.brow_band & c.face;
+  // The band's core moved up 0.03–0.25 IOD: the forehead just above the brow.
+  cv::Mat above = cv::Mat::zeros(c.size, CV_8U);
+  const int d0 = c.len(0.03), d1 = std::min(c.len(0.25), c.size.height - 1);
+  for (int d = d0; d <= d1; ++d)
+    above(cv::Rect(0, 0, c.size.width, c.size.height - d)) |= core(cv::Rect(0, d, c.size.width, c.size.height - d));
+  above &= ~c.brow_band;
+  above &= c.in_frame;
+  std::array<double, 2> n{0, 0}, hair{0, 0};
+  for (int y = 0; y < c.size.height; ++y) {
+    const uint8_t *a = above.ptr<uint8_t>(y), *l = labels.ptr<uint8_t>(y);
+    for (int x = 0; x < c.size.width; ++x) {
+      if (!a[x]) continue;
+      const auto side = static_cast<size_t>(brow_side(c, x));
+      n[side] += 1;
+      if (l[x] == L(FacePart::Hair)) hair[side] += 1;
+    }
+  }
+  return {n[0] > 0 ? hair[0] / n[0] : 0.0, n[1] > 0 ? hair[1] / n[1] : 0.0};
+}
+
+// A brow under the clip's fringe: its band's Brows pixels are the fringe's tips.
+void brows_to_hair(const Canvas& c, const std::array<bool, 2>& under_hair, cv::Mat& labels) {
+  if (!under_hair[0] && !under_hair[1]) return;
+  for (int y = 0; y < c.size.height; ++y) {
+    uint8_t* l = labels.ptr<uint8_t>(y);
+    for (int x = 0; x < c.size.width; ++x)
+      if (l[x] == L(FacePart::Brows) && under_hair[static_cast<size_t>(brow_side(c, x))]) l[x] = L(FacePart::Hair);
+  }
+}
+
 // Unexplained blobs of at least `min_area` IOD² inside the face: occluders.
 // A blob must reach 0.1 IOD into the face: the shadow along a jaw line or
 // between cheek and hair is not an occluder; a hand or a phone is.
@@ -344,6 +376,7 @@ FaceParse FaceParser::parse(const FaceInput& face) {
   cv::Mat labels, unexplained;
   if (!previous_.empty() && previous_.size() != c.size) previous_.release();
   classify(c, model_, previous_, static_cast<float>(options_.stickiness), labels, unexplained);
+  brows_to_hair(c, model_.brows_under_hair, labels);
   add_occluders(c, unexplained, options_.occluder_min_area, labels);
   add_glasses(c, model_, labels);
   if (options_.hands) add_hands(c, model_, labels);
@@ -352,6 +385,7 @@ FaceParse FaceParser::parse(const FaceInput& face) {
   p.labels = to_frame(c, labels, face.image.size(), p.box);
   p.vertex_labels = vertex_majority(c, labels);
   p.iod_px = c.iod_px;
+  p.brows_under_hair = model_.brows_under_hair;
   p.valid = true;
   return p;
 }

@@ -352,7 +352,7 @@ double brow_contrast(const cv::Mat& image, const std::array<cv::Point2f, 68>& lm
 }
 
 double target_brows_showing(const cv::Mat& result, const cv::Mat& target, const std::array<cv::Point2f, 68>& lm,
-                            const cv::Mat& target_labels, cv::Mat* marks) {
+                            const cv::Mat& target_labels, cv::Mat* marks, const std::array<bool, 2>& own_sides) {
   check_same(result, target_labels, "brows showing");
   check_target(result, target, "brows showing");
   prepare_marks(marks, result.size());
@@ -361,6 +361,7 @@ double target_brows_showing(const cv::Mat& result, const cv::Mat& target, const 
   if (!(e.iod >= 4)) return nan;
   double worst = nan;
   for (int from : {17, 22}) {
+    if (own_sides[from == 17 ? 0 : 1]) continue;
     // The side's brow band, generous (the parse's Brows lie along it).
     cv::Mat band = cv::Mat::zeros(result.size(), CV_8U);
     cv::polylines(band, points(lm, from, from + 4, e.up * static_cast<float>(0.05 * e.iod)), false, 255,

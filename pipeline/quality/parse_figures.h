@@ -134,8 +134,12 @@ BrowPresence brow_presence(const cv::Mat& image, const std::array<cv::Point2f, 6
 double brow_contrast(const cv::Mat& image, const std::array<cv::Point2f, 68>& landmarks, const cv::Mat& labels);
 
 // The target's brows shown unchanged beside a changed face (target_showing above); NaN without brow pixels.
+// `own_sides`: the sides (0: landmarks 17–21, 1: 22–26) where the target's
+// brow is the face's brow by design (the source's lies under its fringe,
+// ParseModel::brows_under_hair): not judged.
 double target_brows_showing(const cv::Mat& result, const cv::Mat& target, const std::array<cv::Point2f, 68>& landmarks,
-                            const cv::Mat& target_labels, cv::Mat* marks = nullptr);
+                            const cv::Mat& target_labels, cv::Mat* marks = nullptr,
+                            const std::array<bool, 2>& own_sides = {false, false});
 
 // The skin zone the specks are looked for in: target Skin inside `region`
 // less 2 px, less the eyes and the mouth (landmarks 36–47, 48–59) grown by

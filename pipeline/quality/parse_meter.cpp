@@ -111,9 +111,13 @@ void ParseMeter::add_result(int64_t index, const cv::Mat& result, const FaceInpu
   // frame: where the target's own brows are faint (light, a turn) the
   // result's may be too.
   const double shown = brow_contrast(res, lm, labels), own = brow_contrast(tgt, lm, labels);
-  const double expected = std::isfinite(own) ? std::min(source_brows_median_, own) : source_brows_median_;
+  // (A source whose brows lie under its fringe has none of its own to show:
+  // then the target's.)
+  const double expected = !std::isfinite(source_brows_median_) ? own
+                          : std::isfinite(own)                 ? std::min(source_brows_median_, own)
+                                                               : source_brows_median_;
   if (std::isfinite(shown) && expected >= 0.05) f.brow_presence = shown / expected;
-  f.brows_showing = target_brows_showing(res, tgt, lm, labels, sm);
+  f.brows_showing = target_brows_showing(res, tgt, lm, labels, sm, source_parser_.model().brows_under_hair);
 
   const Specks specks = count_specks(res, tgt, speck_zone(labels, reg, lm), source_parser_.model(), target_parser_.model(),
                                      24, 16, pm);

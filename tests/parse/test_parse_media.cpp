@@ -123,6 +123,20 @@ TEST_CASE("lwbsza frame 37: the grey fringe across her forehead is hair, not ski
   CHECK(part_fraction(p.parse, fringe, {FacePart::Skin}) <= 0.1);
 }
 
+TEST_CASE("lwbsza frame 37: her fringe lies over both brows, and its tips there are hair, not brow") {
+  const Parsed p = parse_clip("clip_grid_lwbsza_olderwoman_bluebg_talking_lowres.mpg", 37);
+  std::printf("lwbsza hair just above the brows: %.2f %.2f\n", p.model.hair_above_brows[0], p.model.hair_above_brows[1]);
+  CHECK(p.model.brows_under_hair[0]);
+  CHECK(p.model.brows_under_hair[1]);
+  CHECK(p.parse.brows_under_hair[0]);
+  CHECK(p.parse.brows_under_hair[1]);
+  // Both brows' boxes (the fringe's tips over them, her skin between).
+  const cv::Mat brows = rects(p.image.size(), {{122, 136, 30, 14}, {178, 136, 34, 14}});
+  print_parts("lwbsza brows", p.parse, brows);
+  CHECK(part_fraction(p.parse, brows, {FacePart::Brows}) <= 0.02);
+  CHECK(part_fraction(p.parse, brows, {FacePart::Hair}) >= 0.3);
+}
+
 TEST_CASE("d13 frame 175: the glasses' rims are glasses, most of each rim") {
   const Parsed p = parse_clip("clip_lp_d13_man_glasses_phone_talking.mp4", 175);
   REQUIRE(p.model.glasses);
@@ -190,6 +204,10 @@ TEST_CASE("d10 frame 150: her raised brows are brows, the whole of them, not hai
   // them: with the mesh's landmarks (as an aligned source is parsed) the
   // upper half of each lies outside their band.
   const Parsed p = parse_clip("clip_lp_d10_woman_selfie_talking.mp4", 150, true);
+  // The hair over her forehead's corners beside the raised brows is no fringe over them.
+  std::printf("d10 hair just above the brows: %.2f %.2f\n", p.model.hair_above_brows[0], p.model.hair_above_brows[1]);
+  CHECK_FALSE(p.model.brows_under_hair[0]);
+  CHECK_FALSE(p.model.brows_under_hair[1]);
   for (const auto& [what, r] : {std::pair{"left brow", cv::Rect(190, 181, 36, 11)}, std::pair{"right brow", cv::Rect(290, 170, 40, 10)}}) {
     const cv::Mat region = rects(p.image.size(), {r});
     print_parts((std::string("d10 150 ") + what).c_str(), p.parse, region);

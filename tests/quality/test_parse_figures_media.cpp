@@ -105,7 +105,14 @@ TEST_CASE("parse figures on lwbsza into vr_4: the fringe of the composite withou
   CHECK(on.parse.source_hair.faulty_frames == 0);
   CHECK(on.parse.source_hair.mean < 0.3 * off.parse.source_hair.mean);
   CHECK(on.parse.specks.faulty_frames == 0);
+  // Her brows lie under the fringe: vr_4's own brows are the face's there,
+  // whole and dark (not the fringe's pale tips).
+  std::printf("lwbsza -> vr_4 brows missing: off %lld of %lld frames (worst %.3f), on %lld (worst %.3f)\n",
+              static_cast<long long>(off.parse.brow_presence.faulty_frames),
+              static_cast<long long>(off.parse.brow_presence.frames), off.parse.brow_presence.worst,
+              static_cast<long long>(on.parse.brow_presence.faulty_frames), on.parse.brow_presence.worst);
   CHECK(on.parse.brows_showing.faulty_frames == 0);
+  CHECK(on.parse.brow_presence.faulty_frames == 0);
 }
 
 TEST_CASE("parse figures on d10 into vr_4: the composite without the parse shows patchy brows and the target's, the one with it fewer", "[shared]") {
