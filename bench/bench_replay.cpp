@@ -2,7 +2,7 @@
 // the same size and length, split by stage, with peak RSS. Inputs are made
 // from ../shared/media clips (d10 as source, vr_4 looped back and forth as
 // target), centre-cropped to the variant's aspect and scaled. Variants:
-// 640×480 and 1280×720, 5 / 10 / 20 s at 30 fps; each runs in a
+// 640×480, 1280×720 and 1920×1080, 5 / 10 / 20 s at 30 fps; each runs in a
 // child process of its own, so its peak RSS is that replay's, not the
 // earlier variants'. One JSON object per variant, with the load average
 // (1 min) before and after.
@@ -16,7 +16,8 @@
 //   (--keep-aligned-mb: ReplayOptions::keep_aligned_bytes, default 192)
 //   (--keep: leave each variant's folder — source.mp4, target.mp4, prepared/,
 //   out.mp4 — in the temporary directory and print its path, for profiling)
-//   (default: 640x480:5, 640x480:10, 640x480:20, 1280x720:5, 1280x720:10, 1280x720:20)
+//   (default: 640x480:5, 640x480:10, 640x480:20, 1280x720:5, 1280x720:10, 1280x720:20,
+//   1920x1080:5, 1920x1080:10, 1920x1080:20)
 #include <malloc.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -216,7 +217,8 @@ int main(int argc, char** argv) try {
     }
   }
   if (variants.empty())
-    for (const char* d : {"640x480:5", "640x480:10", "640x480:20", "1280x720:5", "1280x720:10", "1280x720:20"})
+    for (const char* d : {"640x480:5", "640x480:10", "640x480:20", "1280x720:5", "1280x720:10", "1280x720:20",
+                          "1920x1080:5", "1920x1080:10", "1920x1080:20"})
       variants.push_back(parse_variant(d));
   if (!clips.empty() && clips.size() != 2) throw Error("bench_replay", "give both SOURCE_CLIP and TARGET_CLIP, or neither");
   const std::string src_clip = clips.empty() ? shared + "/media/clip_lp_d10_woman_selfie_talking.mp4" : clips[0];

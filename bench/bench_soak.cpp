@@ -68,6 +68,34 @@ ProcStatus proc_status() {
   return p;
 }
 
+// The process's threads by name (/proc/self/task/*/comm), e.g. {"faceboothd": 1, "gmain": 1}.
+json thread_names() {
+  json names = json::object();
+  std::error_code ec;
+  for (auto it = fs::directory_iterator("/proc/self/task", ec); !ec && it != fs::directory_iterator(); ++it) {
+    std::ifstream in(it->path() / "comm");
+    std::string name;
+    if (!std::getline(in, name)) continue;
+    names[name] = names.value(name, 0) + 1;
+  }
+  return names;
+}
+
+// glibc malloc's arenas (malloc_info's <heap> elements): the main one plus
+// one a thread got while M_ARENA_MAX allowed more.
+int malloc_arenas() {
+  char* text = nullptr;
+  size_t size = 0;
+  FILE* f = open_memstream(&text, &size);
+  if (!f) return -1;
+  malloc_info(0, f);
+  std::fclose(f);
+  int n = 0;
+  for (const char* p = text; (p = std::strstr(p, "<heap nr=")) != nullptr; ++p) ++n;
+  std::free(text);
+  return n;
+}
+
 json load_average() {
   double l[3] = {0, 0, 0};
   if (getloadavg(l, 3) != 3) return nullptr;
@@ -139,6 +167,7 @@ int main(int argc, char** argv) {
                                  {"fds", last.fds},
                                  {"malloc_used_kb", last.malloc_used_kb},
                                  {"malloc_free_kb", last.malloc_free_kb},
+                                 {"malloc_arenas", malloc_arenas()},
                                  {"load_average", load_average()}}
                                 .dump()
                                 .c_str());
@@ -167,7 +196,7 @@ int main(int argc, char** argv) {
     line("rss_growth_pct", rss_growth, "%", {{"rss_kb_from", base.rss_kb}, {"rss_kb_to", last.rss_kb}});
     line("fd_growth", static_cast<double>(last.fds - base.fds), "fds", {{"limit", 0}, {"fds", last.fds}});
     line("thread_growth", static_cast<double>(last.threads - base.threads), "threads",
-         {{"limit", 0}, {"threads", last.threads}});
+         {{"limit", 0}, {"threads", last.threads}, {"by_name", thread_names()}});
     line("mean_take_s", seconds / std::max(1, takes), "s", {{"total_s", total_s}});
     fs::remove_all(dir);
     const bool pass = failed == 0 && hwm_growth < 5.0 && last.fds <= base.fds && last.threads <= base.threads;
