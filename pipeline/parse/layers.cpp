@@ -121,7 +121,14 @@ cv::Mat brow_guard(const Topology& topology, const Eigen::Matrix2Xf& xy, double 
     // brow's tail is not guarded.
     guard = labels_where(parse->labels, is_brow);
     const int r = std::max(1, static_cast<int>(std::lround(0.05 * iod_px)));
-    cv::dilate(guard, guard, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * r + 1, 2 * r + 1}));
+    // Grown over the parsed box only (its labels are Background outside it;
+    // a sub-matrix's dilation reads past its edge from the whole frame).
+    const cv::Rect box = cv::Rect(parse->box.x - r, parse->box.y - r, parse->box.width + 2 * r,
+                                  parse->box.height + 2 * r) & cv::Rect(0, 0, size.width, size.height);
+    if (box.area() == 0) return guard;
+    cv::Mat grown, part = guard(box);
+    cv::dilate(part, grown, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * r + 1, 2 * r + 1}));
+    grown.copyTo(part);
     return guard;
   }
   const int thickness = std::max(3, static_cast<int>(std::lround(0.2 * iod_px)));
@@ -165,10 +172,12 @@ int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat&
   // A pixel's grow and a 3×3 soften: a rim's anti-aliased edge comes back
   // with it, and the new skin meets it without a step.
   cv::Mat g, a;
-  cv::dilate(glasses, g, cv::Mat());
   cv::dilate(area, a, cv::Mat());
-  cv::Mat alpha = cv::min(g, line_weight(target(roi)));
-  alpha = cv::max(alpha, a);
+  cv::Mat alpha = a;
+  if (cv::countNonZero(glasses) > 0) {  // (no rim: min(0, its weight) is 0, and the weight's median is not needed)
+    cv::dilate(glasses, g, cv::Mat());
+    alpha = cv::max(cv::min(g, line_weight(target(roi))), a);
+  }
   cv::GaussianBlur(alpha, alpha, {3, 3}, 0);
   blend_target_over(out, target, roi, alpha);
   return n;
@@ -214,9 +223,16 @@ int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse&
   if (roi.area() == 0) return 0;
   const cv::Mat in_region = region(roi);
   if (cv::countNonZero(in_region) == 0) return 0;
-  cv::Mat near;
-  cv::dilate(in_region, near, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * reach + 1, 2 * reach + 1}));
-  cv::Mat brows = labels_where(parse.labels(roi), is_brow) & near & ~in_region;
+  // The region grown by `reach` only over the brow labels' box: a dilation
+  // of a sub-matrix reads its neighbours past the box from the whole frame,
+  // so these are the whole box's pixels (0.3 IOD a side over the whole box
+  // took half a 1080p replay).
+  cv::Mat brows = labels_where(parse.labels(roi), is_brow) & ~in_region;
+  const cv::Rect candidates = cv::boundingRect(brows);
+  if (candidates.area() == 0) return 0;
+  cv::Mat near = cv::Mat::zeros(roi.size(), CV_8U), near_box = near(candidates);
+  cv::dilate(in_region(candidates), near_box, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * reach + 1, 2 * reach + 1}));
+  brows &= near;
   // Specks of a brow label are the parse's noise, not a brow showing.
   cv::morphologyEx(brows, brows, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {3, 3}));
   const int64_t n = cv::countNonZero(brows);
