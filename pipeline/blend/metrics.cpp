@@ -8,6 +8,7 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "pipeline/blend/blend.h"
+#include "pipeline/blend/face_flicker.h"
 #include "pipeline/common/error.h"
 
 namespace facebooth {
@@ -40,6 +41,38 @@ void accumulate(const cv::Mat& prev, const cv::Mat& next, const cv::Mat& flow, c
       if (m[x][0] < 0 || m[x][1] < 0 || m[x][0] > xmax || m[x][1] > ymax) continue;
       for (int c = 0; c < ch; ++c) r.sum += std::abs(static_cast<int>(a[x * ch + c]) - static_cast<int>(b[x * ch + c]));
       r.count += ch;
+    }
+  }
+}
+
+// One step t−1 → t: the flow F from grey(t) to grey(t−1) (p in t <-> p + F(p)
+// in t−1), and the residuals of the target and each output under it.
+struct Step {
+  Residual target;
+  std::vector<Residual> outputs;
+};
+Step measure_step(const cv::Mat& prev_target, const cv::Mat& prev_grey, const cv::Mat& target, const cv::Mat& grey,
+                  const std::vector<cv::Mat>& prev_outputs, const std::vector<cv::Mat>& outputs, const cv::Mat& mask) {
+  cv::Mat flow;
+  cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM)->calc(grey, prev_grey, flow);
+  Step st;
+  accumulate(prev_target, target, flow, mask, st.target);
+  st.outputs.resize(outputs.size());
+  for (size_t i = 0; i < outputs.size(); ++i) accumulate(prev_outputs[i], outputs[i], flow, mask, st.outputs[i]);
+  return st;
+}
+
+// A step's residuals into a meter's sums; `frame` (t) is the worst frame of
+// an output whose step exceeds the target's own by the most so far.
+void pool_step(const Step& st, int frame, double& target_sum, double& target_count, std::vector<double>& sum,
+               std::vector<double>& count, std::vector<double>& worst_excess, std::vector<int>& worst_frame) {
+  target_sum += st.target.sum, target_count += st.target.count;
+  for (size_t i = 0; i < st.outputs.size(); ++i) {
+    const Residual& r = st.outputs[i];
+    sum[i] += r.sum, count[i] += r.count;
+    if (r.count > 0) {
+      const double excess = r.sum / r.count - (st.target.count > 0 ? st.target.sum / st.target.count : 0.0);
+      if (excess > worst_excess[i]) worst_excess[i] = excess, worst_frame[i] = frame;
     }
   }
 }
@@ -108,20 +141,8 @@ void FlickerMeter::add(const cv::Mat& target, const std::vector<cv::Mat>& output
   cv::Mat grey;
   cv::cvtColor(target, grey, cv::COLOR_BGR2GRAY);
   if (frames_ > 0) {
-    cv::Mat flow;
-    cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM)->calc(grey, prev_grey_, flow);  // p in t  <->  p + F(p) in t-1
-    Residual tr;
-    accumulate(prev_target_, target, flow, mask, tr);
-    target_sum_ += tr.sum, target_count_ += tr.count;
-    for (size_t i = 0; i < outputs.size(); ++i) {
-      Residual r;
-      accumulate(prev_outputs_[i], outputs[i], flow, mask, r);
-      sum_[i] += r.sum, count_[i] += r.count;
-      if (r.count > 0) {
-        const double excess = r.sum / r.count - (tr.count > 0 ? tr.sum / tr.count : 0.0);
-        if (excess > worst_excess_[i]) worst_excess_[i] = excess, worst_frame_[i] = frames_;
-      }
-    }
+    const Step st = measure_step(prev_target_, prev_grey_, target, grey, prev_outputs_, outputs, mask);
+    pool_step(st, frames_, target_sum_, target_count_, sum_, count_, worst_excess_, worst_frame_);
   }
   prev_target_ = target;
   prev_grey_ = grey;
@@ -139,6 +160,91 @@ double FlickerMeter::flicker(int output) const {
 }
 
 int FlickerMeter::worst_frame(int output) const {
+  if (output < 0 || static_cast<size_t>(output) >= sum_.size()) throw Error("flicker", "no output " + std::to_string(output));
+  return worst_frame_[static_cast<size_t>(output)];
+}
+
+FaceFlickerMeter::FaceFlickerMeter(int outputs, int crop_side) : crop_side_(crop_side) {
+  if (outputs < 1) throw Error("flicker", "need at least one output, got " + std::to_string(outputs));
+  if (crop_side < 32) throw Error("flicker", "a face crop of " + std::to_string(crop_side) + " px is too small (32 at least)");
+  sum_.assign(static_cast<size_t>(outputs), 0);
+  count_.assign(static_cast<size_t>(outputs), 0);
+  worst_excess_.assign(static_cast<size_t>(outputs), -1.0);
+  worst_frame_.assign(static_cast<size_t>(outputs), -1);
+}
+
+void FaceFlickerMeter::add(const cv::Mat& target, const std::vector<cv::Mat>& outputs, const cv::Mat& mask) {
+  const std::string frame = "frame " + std::to_string(frames_);
+  if (outputs.size() != sum_.size())
+    throw Error("flicker", frame + ": " + std::to_string(outputs.size()) + " outputs for a meter of " + std::to_string(sum_.size()));
+  const cv::Size size = frames_ ? size_ : target.size();
+  if (target.type() != CV_8UC3 || target.size() != size) throw Error("flicker", frame + ": target is not 8-bit BGR of the first frame's size");
+  for (const auto& o : outputs)
+    if (o.type() != CV_8UC3 || o.size() != size) throw Error("flicker", frame + ": output is not 8-bit BGR of the target's size");
+  if (mask.type() != CV_8U || mask.size() != size) throw Error("flicker", frame + ": mask is not CV_8U of the frame size");
+  const cv::Rect whole(0, 0, size.width, size.height);
+  const cv::Rect box = cv::boundingRect(mask);
+  if (frames_ > 0 && !box.empty() && !prev_kept_.empty()) {
+    // One crop of both frames: the two faces' boxes, padded for the motion,
+    // at least 32 px a side where the frame allows (the flow's pyramid);
+    // within what was kept of frame t−1.
+    cv::Rect crop = box | prev_box_;
+    const int pad = std::max(4, std::max(crop.width, crop.height) / 10);
+    const int grow_x = std::max(pad, (32 - crop.width + 1) / 2), grow_y = std::max(pad, (32 - crop.height + 1) / 2);
+    crop = cv::Rect(crop.x - grow_x, crop.y - grow_y, crop.width + 2 * grow_x, crop.height + 2 * grow_y) & whole &
+           prev_kept_;
+    if (!crop.empty()) {
+      const double scale = std::min(1.0, static_cast<double>(crop_side_) / std::max(crop.width, crop.height));
+      const cv::Size small(std::max(1, static_cast<int>(std::lround(crop.width * scale))),
+                           std::max(1, static_cast<int>(std::lround(crop.height * scale))));
+      auto shrink = [&](const cv::Mat& m, cv::Rect r, int interpolation) {
+        cv::Mat out;
+        if (small == r.size()) out = m(r).clone();
+        else cv::resize(m(r), out, small, 0, 0, interpolation);
+        return out;
+      };
+      const cv::Rect in_prev = crop - prev_kept_.tl();  // the crop in the kept part of frame t−1
+      const cv::Mat pt = shrink(prev_target_, in_prev, cv::INTER_AREA), tt = shrink(target, crop, cv::INTER_AREA);
+      const cv::Mat mk = shrink(mask, crop, cv::INTER_NEAREST);
+      std::vector<cv::Mat> po, oo;
+      for (size_t i = 0; i < outputs.size(); ++i) {
+        po.push_back(shrink(prev_outputs_[i], in_prev, cv::INTER_AREA));
+        oo.push_back(shrink(outputs[i], crop, cv::INTER_AREA));
+      }
+      cv::Mat pg, tg;
+      cv::cvtColor(pt, pg, cv::COLOR_BGR2GRAY);
+      cv::cvtColor(tt, tg, cv::COLOR_BGR2GRAY);
+      const Step st = measure_step(pt, pg, tt, tg, po, oo, mk);
+      pool_step(st, frames_, target_sum_, target_count_, sum_, count_, worst_excess_, worst_frame_);
+    }
+  }
+  // What the next step may use of this frame: the latest face's box, padded
+  // (a frame without a face keeps its pixels there, so the step onto the
+  // next face, a tracking gap's end, is measured).
+  size_ = size;
+  if (!box.empty()) {
+    prev_box_ = box;
+    const int keep = std::max(16, std::max(box.width, box.height) / 4);
+    prev_kept_ = cv::Rect(box.x - keep, box.y - keep, box.width + 2 * keep, box.height + 2 * keep) & whole;
+  }
+  if (!prev_kept_.empty()) {
+    prev_target_ = target(prev_kept_).clone();
+    prev_outputs_.resize(outputs.size());
+    for (size_t i = 0; i < outputs.size(); ++i) prev_outputs_[i] = outputs[i](prev_kept_).clone();
+  }
+  ++frames_;
+}
+
+double FaceFlickerMeter::flicker(int output) const {
+  if (output < 0 || static_cast<size_t>(output) >= sum_.size()) throw Error("flicker", "no output " + std::to_string(output));
+  if (frames_ < 2) throw Error("flicker", "need at least 2 frames, got " + std::to_string(frames_));
+  if (target_count_ == 0 || target_sum_ == 0)
+    throw Error("flicker", "the target does not change inside the mask (nothing to compare with)");
+  const size_t i = static_cast<size_t>(output);
+  return (sum_[i] / count_[i]) / (target_sum_ / target_count_);
+}
+
+int FaceFlickerMeter::worst_frame(int output) const {
   if (output < 0 || static_cast<size_t>(output) >= sum_.size()) throw Error("flicker", "no output " + std::to_string(output));
   return worst_frame_[static_cast<size_t>(output)];
 }

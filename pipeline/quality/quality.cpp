@@ -245,13 +245,7 @@ void QualityMeter::add_result(const cv::Mat& result, const FaceFrame& target) {
     }
   }
 
-  if (o_.flicker) {  // half size, as eval and replay measure it
-    cv::Mat so, st, sm;
-    cv::resize(result, so, size / 2, 0, 0, cv::INTER_AREA);
-    cv::resize(target.image, st, size / 2, 0, 0, cv::INTER_AREA);
-    cv::resize(mask, sm, size / 2, 0, 0, cv::INTER_NEAREST);
-    flicker_.add(st, {so}, sm);
-  }
+  if (o_.flicker) flicker_.add(target.image, {result}, mask);  // on the face's crop, as replay measures it
   if (!face) return;
   ++face_frames_;
   psnr_face_sum_ += std::min(kPsnrCap, psnr_inside(result, target.image, mask));

@@ -63,11 +63,11 @@
 //   - psnr_face_vs_target: mean over face frames of psnr_inside(result,
 //     target, face mask) (blend.h), each frame capped at 100 dB — for a
 //     same-person replay, the self-replacement figure.
-//   - flicker: FlickerMeter (blend.h) on half-size frames inside the face
-//     mask, exactly as eval measured it: 1 = as steady as the target. NaN
+//   - flicker: FaceFlickerMeter (blend.h) inside the face mask, on the
+//     face's crop at ≤ 160 px, as replay measures it: 1 = as steady as the target. NaN
 //     (JSON null) with < 2 frames or a perfectly still target.
 //     flicker_worst_frame: the result frame whose step from the one before
-//     flickers most above the target's own (FlickerMeter::worst_frame), −1
+//     flickers most above the target's own (FaceFlickerMeter::worst_frame), −1
 //     without flicker.
 //   - parse figures (evaluate_result with a source and options.parse;
 //     parse_figures.h): each clip's ParseModel from 8 frames of its first
@@ -83,8 +83,8 @@
 //   to_json(): nested objects, NaN as null; the keys `flicker` and
 //   `psnr_face_vs_target` are the ones eval printed before.
 // Cost (the loaded 2-core dev machine): evaluate_result without descriptors
-//   ≈ 40 ms a frame at 700×700 (both videos decoded, the flicker flow at half
-//   size, the pixel work on the face's bounding box); a descriptor ≈ 0.17 s
+//   ≈ 40 ms a frame at 700×700 (both videos decoded, the flicker flow on
+//   the face's crop, the pixel work on the face's bounding box); a descriptor ≈ 0.17 s
 //   (0.19 s one by one, batching is no faster), so identity_stride 1 more
 //   than doubles it — eval defaults to 5, the daemon to 10. The parse
 //   figures add ≈ 8–15 ms a result frame (a target parse, the figures on the
@@ -109,6 +109,7 @@
 #include <opencv2/core.hpp>
 
 #include "pipeline/blend/blend.h"
+#include "pipeline/blend/face_flicker.h"
 #include "pipeline/common/frame.h"
 #include "pipeline/identity/identity.h"
 #include "pipeline/model/model.h"
@@ -231,7 +232,7 @@ class QualityMeter {
   Colours source_, target_;
   std::vector<FaceDescriptor> source_refs_, target_refs_;
   std::vector<ResultFrame> results_;
-  FlickerMeter flicker_;
+  FaceFlickerMeter flicker_;
   int64_t frames_ = 0, face_frames_ = 0;
   double psnr_face_sum_ = 0;
   double bg_sq_ = 0, bg_n_ = 0, bg_min_ = std::numeric_limits<double>::infinity();

@@ -21,8 +21,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-constexpr int kFlickerStep = 2;  // flicker on half-size frames: a quarter of the optical-flow cost
-
 }  // namespace
 
 VideoWriterOptions output_options(const ReplayOptions& o, const RetimedPairs& rp, const TrackedClip& source,
@@ -135,11 +133,7 @@ void OutputWriter::write(size_t k, Composite& c) {
   blend_seconds += seconds_since(th);
   if (options_.flicker) {
     const Clock::time_point tf = Clock::now();
-    cv::Mat so, st, sm;
-    cv::resize(c.out, so, size_ / kFlickerStep, 0, 0, cv::INTER_AREA);
-    cv::resize(c.target, st, size_ / kFlickerStep, 0, 0, cv::INTER_AREA);
-    cv::resize(c.region, sm, size_ / kFlickerStep, 0, 0, cv::INTER_NEAREST);
-    flicker_.add(st, {so}, sm);
+    flicker_.add(c.target, {c.out}, c.region);  // on the face's crop (FaceFlickerMeter)
     flicker_seconds += seconds_since(tf);
   }
   const Clock::time_point te = Clock::now();

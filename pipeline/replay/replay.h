@@ -93,7 +93,7 @@ struct ReplayOptions {
   // multi-take montage).
   int core_rings = 1;
   // The report's figures: the temporal flicker (an optical flow a frame pair,
-  // at half size) and the parse's fault figures (metrics
+  // on the composited face's crop at ≤ 160 px: FaceFlickerMeter) and the parse's fault figures (metrics
   // source_foreign_composited_px: the source's hair, occluders and background
   // inside the composited region, per frame; target_occluder_kept /
   // _worst_side: the share of the target's rims and occluders the result

@@ -36,6 +36,7 @@
 
 #include "pipeline/align/align.h"
 #include "pipeline/blend/blend.h"
+#include "pipeline/blend/face_flicker.h"
 #include "pipeline/colour/colour.h"
 #include "pipeline/common/progress.h"
 #include "pipeline/media/media.h"
@@ -395,7 +396,7 @@ class OutputWriter {
   const std::vector<uint8_t>& tracked_;
   cv::Size size_;
   bool self_ = false;  // the source is the target's own file
-  FlickerMeter flicker_;  // streamed: no output frame is kept
+  FaceFlickerMeter flicker_;  // streamed, on the composited face's crop: no output frame is kept
   double psnr_sum_ = 0;
   int psnr_n_ = 0;
   int64_t uncovered_ = 0;

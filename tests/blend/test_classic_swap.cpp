@@ -12,6 +12,7 @@
 #include "blend_test_util.h"
 #include "fixtures/fixtures.h"
 #include "pipeline/blend/blend.h"
+#include "pipeline/blend/face_flicker.h"
 #include "pipeline/common/error.h"
 
 using namespace facebooth;
@@ -124,6 +125,95 @@ TEST_CASE("temporal flicker: the target is 1, per-frame brightness noise is > 1.
   INFO("worst flicker frame " << one.worst_frame());
   CHECK((one.worst_frame() == 7 || one.worst_frame() == 8));
   CHECK_THROWS_AS(one.worst_frame(1), Error);
+}
+
+// `frame` in the middle of a grey canvas `border` px wider on every side.
+cv::Mat framed(const cv::Mat& frame, int border, int type) {
+  cv::Mat out;
+  cv::copyMakeBorder(frame, out, border, border, border, border, cv::BORDER_CONSTANT,
+                     type == CV_8U ? cv::Scalar(0) : cv::Scalar(90, 100, 110));
+  return out;
+}
+
+TEST_CASE("face flicker: the target is 1, brightness noise > 1.5, an offset about 1, the frame around the face changes nothing") {
+  fixtures::FixtureSpec s = spec();
+  s.frames = 12;
+  const fixtures::Sequence seq = fixtures::generate(s, detector());
+  std::vector<cv::Mat> masks, noisy, offset;
+  std::mt19937 rng(5);
+  std::normal_distribution<double> brightness(0, 8);
+  for (size_t t = 0; t < seq.images.size(); ++t) {
+    masks.push_back(landmark_hull_mask(seq.images[t].size(), seq.truth[t].landmarks));
+    cv::Mat n, o;
+    seq.images[t].convertTo(n, -1, 1, brightness(rng));
+    seq.images[t].convertTo(o, -1, 1, 12);
+    noisy.push_back(n);
+    offset.push_back(o);
+  }
+  FaceFlickerMeter meter(3);
+  for (size_t t = 0; t < seq.images.size(); ++t) meter.add(seq.images[t], {seq.images[t], noisy[t], offset[t]}, masks[t]);
+  // The same frames inside a canvas 600 px wider on each side (a face in a
+  // far larger frame): the same crops, so the same figures.
+  FaceFlickerMeter big(3);
+  for (size_t t = 0; t < seq.images.size(); ++t)
+    big.add(framed(seq.images[t], 600, CV_8UC3),
+            {framed(seq.images[t], 600, CV_8UC3), framed(noisy[t], 600, CV_8UC3), framed(offset[t], 600, CV_8UC3)},
+            framed(masks[t], 600, CV_8U));
+  // The whole-frame measure at half size (what replay measured before), and
+  // the crop's on the same half-size frames unscaled: the crop alone (the
+  // flow computed on the face's neighbourhood) changes the figure little.
+  FlickerMeter half(3);
+  FaceFlickerMeter half_crop(3, 100000);
+  for (size_t t = 0; t < seq.images.size(); ++t) {
+    auto h = [](const cv::Mat& m, int interpolation) {
+      cv::Mat r;
+      cv::resize(m, r, m.size() / 2, 0, 0, interpolation);
+      return r;
+    };
+    const std::vector<cv::Mat> outs = {h(seq.images[t], cv::INTER_AREA), h(noisy[t], cv::INTER_AREA),
+                                       h(offset[t], cv::INTER_AREA)};
+    half.add(h(seq.images[t], cv::INTER_AREA), outs, h(masks[t], cv::INTER_NEAREST));
+    half_crop.add(h(seq.images[t], cv::INTER_AREA), outs, h(masks[t], cv::INTER_NEAREST));
+  }
+  INFO("face flicker: target " << meter.flicker(0) << ", noise " << meter.flicker(1) << ", offset " << meter.flicker(2)
+                               << "; half-size frame: " << half.flicker(0) << ", " << half.flicker(1) << ", "
+                               << half.flicker(2) << "; its crop: " << half_crop.flicker(1) << ", "
+                               << half_crop.flicker(2) << "; frame " << seq.images[0].cols << "x" << seq.images[0].rows);
+  CHECK(meter.frames() == 12);
+  CHECK(meter.flicker(0) == Approx(1).epsilon(1e-12));
+  CHECK(meter.flicker(1) > 1.5);
+  CHECK(meter.flicker(2) == Approx(1).margin(0.15));
+  // The scale is part of the figure (the target's own step is measured at
+  // it too): at the face's scale (here the full 320 px frame: its face is
+  // under 160 px) noise of σ = 8 stands out more than at half size; on the
+  // same half-size frames the crop's figure is the whole frame's within 5 %.
+  CHECK(meter.flicker(1) > half.flicker(1));
+  CHECK(half_crop.flicker(0) == Approx(1).epsilon(1e-12));
+  CHECK(half_crop.flicker(1) == Approx(half.flicker(1)).epsilon(0.05));
+  CHECK(half_crop.flicker(2) == Approx(half.flicker(2)).epsilon(0.05));
+  for (int i = 0; i < 3; ++i) CHECK(big.flicker(i) == Approx(meter.flicker(i)).epsilon(1e-9));
+  CHECK_THROWS_AS(meter.flicker(3), Error);
+  CHECK_THROWS_AS(meter.add(seq.images[0], {seq.images[0]}, masks[0]), Error);          // one output for three
+  CHECK_THROWS_AS(meter.add(seq.images[0], {seq.images[0], noisy[0], offset[0]}, {}), Error);  // a mask is required
+  CHECK_THROWS_AS(FaceFlickerMeter(1, 8), Error);
+  // A frame brightened inside the face is the worst; a frame without a face
+  // (all-zero mask) between two with one: the step onto the face after the
+  // gap is measured, not skipped.
+  FaceFlickerMeter one(1), gap(1);
+  CHECK(one.worst_frame() == -1);
+  const cv::Mat none = cv::Mat::zeros(masks[0].size(), CV_8U);
+  for (size_t t = 0; t < seq.images.size(); ++t) {
+    cv::Mat x = seq.images[t].clone();
+    if (t == 7) cv::add(x, cv::Scalar(40, 40, 40), x, masks[t]);
+    one.add(seq.images[t], {x}, masks[t]);
+    cv::Mat g = seq.images[t].clone();
+    if (t != 5) cv::add(g, cv::Scalar(30, 30, 30), g, masks[t]);  // the face replaced, except in frame 5 (lost)
+    gap.add(seq.images[t], {g}, t == 5 ? none : masks[t]);
+  }
+  INFO("worst flicker frame " << one.worst_frame() << "; after a gap " << gap.worst_frame());
+  CHECK((one.worst_frame() == 7 || one.worst_frame() == 8));
+  CHECK(gap.worst_frame() == 6);  // the face back after frame 5's gap: the one step that flickers
+  CHECK(gap.flicker() > 1.2);
 }
 
 TEST_CASE("blend with the mesh fitted to a real face: a lighting change between source and target is blended away") {
