@@ -29,6 +29,7 @@
 #include "firmware-app/daemon/daemon.h"
 #include "bench/bench_fixture.h"
 #include "fixtures/fixtures.h"
+#include "pipeline/common/malloc_arenas.h"
 #include "pipeline/media/media.h"
 #include "pipeline/model/model.h"
 #include "pipeline/replay/replay.h"
@@ -107,6 +108,12 @@ double pct(int64_t from, int64_t to) { return from > 0 ? 100.0 * static_cast<dou
 }  // namespace
 
 int main(int argc, char** argv) {
+  // As faceboothd's main() does, before any thread: the fixture's encoder
+  // and detector threads below came first and made 9 arenas, which the
+  // Daemon's own call could no longer take back (an M_ARENA_MAX caps only
+  // arenas made after it): peak RSS 338 -> 362 MB (+7 %) from take 10 to 50,
+  // malloc's held free memory 165 MB; capped from the start, 291 MB flat, 50 MB.
+  limit_malloc_arenas();
   int takes = 100, frames = 20, size = 320, every = 10;
   std::string pace = "fast";
   for (int i = 1; i + 1 < argc; i += 2) {

@@ -22,8 +22,10 @@
 #include "firmware-app/daemon/daemon.h"
 #include "firmware-app/daemon/retention.h"
 #include "pipeline/common/error.h"
+#include "pipeline/common/malloc_arenas.h"
 
 int main(int argc, char** argv) {
+  facebooth::limit_malloc_arenas();  // first: it caps only the arenas made after it (malloc_arenas.h)
   CLI::App app{"faceboothd: the facebooth appliance daemon (docs/daemon.md)"};
   std::string config = "/etc/facebooth/faceboothd.toml";
   bool check = false;
