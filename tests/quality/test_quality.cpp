@@ -191,7 +191,7 @@ TEST_CASE("quality: background PSNR is capped when the outside is untouched, fin
   CHECK(j.at("identity").at("note") == "no face descriptor network");
 }
 
-TEST_CASE("quality: flicker as FlickerMeter measures it, 1 for the target itself") {
+TEST_CASE("quality: flicker as FaceFlickerMeter measures it, 1 for the target itself") {
   const cv::Mat mask = ellipse_mask({70, 90});
   QualityMeter m;
   for (int t = 0; t < 4; ++t) {
