@@ -1,13 +1,18 @@
 // Benchmark of the blend stage (§6 compositing) at 640×480 with the default
-// 469-vertex mesh, the classic-swap comparator and the eval metrics. One JSON
-// object per line.
+// 469-vertex mesh, the classic-swap comparator and the eval metrics; the
+// flicker figure also at 1920×1080 (the same frames scaled 3×): on the face's
+// crop (FaceFlickerMeter, replay's) and on the half-size frame (what replay
+// measured before). One JSON object per line.
 //   bench_blend [MODEL_FILE]   (default: the installed default model)
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
+#include <opencv2/imgproc.hpp>
+
 #include "pipeline/blend/blend.h"
+#include "pipeline/blend/face_flicker.h"
 #include "pipeline/common/error.h"
 #include "pipeline/model/model.h"
 
@@ -79,6 +84,33 @@ int main(int argc, char** argv) try {
   const std::vector<cv::Mat> masks(frames.size(), hull);
   const int n3 = 3;
   emit("temporal_flicker_per_frame", time_ms(n3, [&] { sink = sink + temporal_flicker(frames, frames, masks); }) / 10, "ms", n3);
+  const auto face_flicker = [&](const std::vector<cv::Mat>& f, const std::vector<cv::Mat>& k) {
+    FaceFlickerMeter meter;
+    for (size_t t = 0; t < f.size(); ++t) meter.add(f[t], {f[t]}, k[t]);
+    sink = sink + meter.flicker();
+  };
+  emit("face_flicker_per_frame", time_ms(n3, [&] { face_flicker(frames, masks); }) / 11, "ms", n3,
+       {{"face_px", cv::countNonZero(hull)}});
+  std::vector<cv::Mat> big, big_masks;
+  for (size_t t = 0; t < frames.size(); ++t) {
+    cv::Mat f, k;
+    cv::resize(frames[t], f, {1920, 1440}, 0, 0, cv::INTER_LINEAR);
+    cv::resize(masks[t], k, {1920, 1440}, 0, 0, cv::INTER_NEAREST);
+    big.push_back(f(cv::Rect(0, 180, 1920, 1080)).clone());  // 1920×1080, the face 3× as wide
+    big_masks.push_back(k(cv::Rect(0, 180, 1920, 1080)).clone());
+  }
+  const nlohmann::json hd = {{"width", 1920}, {"height", 1080}, {"face_px", cv::countNonZero(big_masks[0])}};
+  emit("face_flicker_per_frame_1080p", time_ms(n3, [&] { face_flicker(big, big_masks); }) / 11, "ms", n3, hd);
+  emit("half_frame_flicker_per_frame_1080p", time_ms(n3, [&] {
+         FlickerMeter meter;
+         for (size_t t = 0; t < big.size(); ++t) {
+           cv::Mat f, k;
+           cv::resize(big[t], f, {960, 540}, 0, 0, cv::INTER_AREA);
+           cv::resize(big_masks[t], k, {960, 540}, 0, 0, cv::INTER_NEAREST);
+           meter.add(f, {f}, k);
+         }
+         sink = sink + meter.flicker();
+       }) / 11, "ms", n3, hd);
   return 0;
 } catch (const Error& e) {
   std::fprintf(stderr, "bench_blend: %s\n", e.what());

@@ -12,8 +12,9 @@
 //   bounding box of mask(t−1) ∪ mask(t) (mask(t−1): the latest face before t
 //   where t−1 has none, so a tracking gap's end is measured), padded by a
 //   tenth of its larger side (at least 4 px, at least 32 px a side where the
-//   frame allows) for the motion, scaled (INTER_AREA, the mask nearest) so
-//   that its larger side is at most `crop_side` px (never enlarged). A step
+//   frame allows) for the motion, shrunk by the least whole factor k that
+//   brings its larger side to at most `crop_side` px (k×k block means, the
+//   mask nearest; the crop trimmed to whole blocks; never enlarged). A step
 //   whose mask(t) is empty adds nothing, nor one before the first face.
 //   Of each frame the meter copies what the next step can use (the latest
 //   face's box padded by a quarter of its larger side): a face that moves

@@ -193,13 +193,17 @@ void FaceFlickerMeter::add(const cv::Mat& target, const std::vector<cv::Mat>& ou
     const int grow_x = std::max(pad, (32 - crop.width + 1) / 2), grow_y = std::max(pad, (32 - crop.height + 1) / 2);
     crop = cv::Rect(crop.x - grow_x, crop.y - grow_y, crop.width + 2 * grow_x, crop.height + 2 * grow_y) & whole &
            prev_kept_;
+    // Shrunk by a whole factor k (k×k block means: OpenCV's fast INTER_AREA
+    // path, where a fractional factor took 5× as long), the crop trimmed to
+    // whole blocks.
+    const int k = crop.empty() ? 1 : (std::max(crop.width, crop.height) + crop_side_ - 1) / crop_side_;
+    crop.width -= crop.width % k;
+    crop.height -= crop.height % k;
     if (!crop.empty()) {
-      const double scale = std::min(1.0, static_cast<double>(crop_side_) / std::max(crop.width, crop.height));
-      const cv::Size small(std::max(1, static_cast<int>(std::lround(crop.width * scale))),
-                           std::max(1, static_cast<int>(std::lround(crop.height * scale))));
+      const cv::Size small(crop.width / k, crop.height / k);
       auto shrink = [&](const cv::Mat& m, cv::Rect r, int interpolation) {
         cv::Mat out;
-        if (small == r.size()) out = m(r).clone();
+        if (k == 1) out = m(r).clone();
         else cv::resize(m(r), out, small, 0, 0, interpolation);
         return out;
       };
