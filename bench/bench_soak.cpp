@@ -29,6 +29,7 @@
 #include "firmware-app/daemon/daemon.h"
 #include "bench/bench_fixture.h"
 #include "fixtures/fixtures.h"
+#include "pipeline/common/malloc_arenas.h"
 #include "pipeline/media/media.h"
 #include "pipeline/model/model.h"
 #include "pipeline/replay/replay.h"
@@ -68,6 +69,34 @@ ProcStatus proc_status() {
   return p;
 }
 
+// The process's threads by name (/proc/self/task/*/comm), e.g. {"faceboothd": 1, "gmain": 1}.
+json thread_names() {
+  json names = json::object();
+  std::error_code ec;
+  for (auto it = fs::directory_iterator("/proc/self/task", ec); !ec && it != fs::directory_iterator(); ++it) {
+    std::ifstream in(it->path() / "comm");
+    std::string name;
+    if (!std::getline(in, name)) continue;
+    names[name] = names.value(name, 0) + 1;
+  }
+  return names;
+}
+
+// glibc malloc's arenas (malloc_info's <heap> elements): the main one plus
+// one a thread got while M_ARENA_MAX allowed more.
+int malloc_arenas() {
+  char* text = nullptr;
+  size_t size = 0;
+  FILE* f = open_memstream(&text, &size);
+  if (!f) return -1;
+  malloc_info(0, f);
+  std::fclose(f);
+  int n = 0;
+  for (const char* p = text; (p = std::strstr(p, "<heap nr=")) != nullptr; ++p) ++n;
+  std::free(text);
+  return n;
+}
+
 json load_average() {
   double l[3] = {0, 0, 0};
   if (getloadavg(l, 3) != 3) return nullptr;
@@ -79,6 +108,12 @@ double pct(int64_t from, int64_t to) { return from > 0 ? 100.0 * static_cast<dou
 }  // namespace
 
 int main(int argc, char** argv) {
+  // As faceboothd's main() does, before any thread: the fixture's encoder
+  // and detector threads below came first and made 9 arenas, which the
+  // Daemon's own call could no longer take back (an M_ARENA_MAX caps only
+  // arenas made after it): peak RSS 338 -> 362 MB (+7 %) from take 10 to 50,
+  // malloc's held free memory 165 MB; capped from the start, 291 MB flat, 50 MB.
+  limit_malloc_arenas();
   int takes = 100, frames = 20, size = 320, every = 10;
   std::string pace = "fast";
   for (int i = 1; i + 1 < argc; i += 2) {
@@ -139,6 +174,7 @@ int main(int argc, char** argv) {
                                  {"fds", last.fds},
                                  {"malloc_used_kb", last.malloc_used_kb},
                                  {"malloc_free_kb", last.malloc_free_kb},
+                                 {"malloc_arenas", malloc_arenas()},
                                  {"load_average", load_average()}}
                                 .dump()
                                 .c_str());
@@ -167,7 +203,7 @@ int main(int argc, char** argv) {
     line("rss_growth_pct", rss_growth, "%", {{"rss_kb_from", base.rss_kb}, {"rss_kb_to", last.rss_kb}});
     line("fd_growth", static_cast<double>(last.fds - base.fds), "fds", {{"limit", 0}, {"fds", last.fds}});
     line("thread_growth", static_cast<double>(last.threads - base.threads), "threads",
-         {{"limit", 0}, {"threads", last.threads}});
+         {{"limit", 0}, {"threads", last.threads}, {"by_name", thread_names()}});
     line("mean_take_s", seconds / std::max(1, takes), "s", {{"total_s", total_s}});
     fs::remove_all(dir);
     const bool pass = failed == 0 && hwm_growth < 5.0 && last.fds <= base.fds && last.threads <= base.threads;
