@@ -90,6 +90,81 @@ Eigen::MatrixXd retime_cost_matrix(const std::vector<Eigen::Matrix3Xf>& source_l
 RetimeMap retime(const std::vector<Eigen::Matrix3Xf>& source_lip, const std::vector<Eigen::Matrix3Xf>& target_lip,
                  const RetimeOptions& options);
 
+// Online retime: the same Eq. 6 DTW with the target known whole and the
+// source's frames pushed one at a time (a take while it records), each
+// output frame's source frame final a bounded number of source samples later.
+//   - SourceToTarget: the common base is max(the target's average rate,
+//     source_fps) — the whole-clip retime takes the source's average rate,
+//     known only at the end. The forward DP rows are retime()'s exactly (its
+//     resampling, its velocities, Eq. 6, its DTW steps and ties); a row's
+//     cells are final once the next source sample is pushed. After each row
+//     i, the path is committed up to row i − horizon: the path back from the
+//     frontier cell of least cost per path cell, D(i, j) / (i + j + 2), is
+//     kept to that row, and the DP from there on is redone so that every
+//     later path goes through the last committed cell (a fixed horizon: the
+//     committed path is never more than `horizon` base samples behind the
+//     newest). finish() ends the path at (n − 1, m − 1) from the last
+//     committed cell. A target sample's mean matched source sample is final
+//     once the committed path has left its column; the low-pass (retime()'s
+//     σ and end mirroring) is read when its support is final; a target
+//     frame's source frame (map) then as retime() reads it. With no commit
+//     (a take shorter than the horizon) and source_fps = the source's
+//     average rate, the map is retime()'s.
+//   - Off: the source frame at the target frame's time, final once a source
+//     frame at or after that time is pushed.
+//   - TargetToSource: not online (the output follows the source's frames,
+//     whose count is known only at the end): Error.
+// Size: the source's lip loops and times (small), `horizon` + 1 DP rows of
+//   the target's base samples. Cost per push: one cost row (m pair costs,
+//   O(m · L²)) and horizon · m DP cells.
+class OnlineRetime {
+ public:
+  OnlineRetime(std::vector<Eigen::Matrix3Xf> target_lip, const RetimeOptions& options, double source_fps,
+               int horizon);
+  // The next source frame: its inner-lip loop and time in seconds (strictly
+  // increasing; any origin). Error after finish().
+  void push(const Eigen::Matrix3Xf& source_lip, double time_s);
+  void finish();  // no more source frames: the whole map
+  // Target frames 0 … ready() − 1 have their source frame (source_frame(k)) final.
+  size_t ready() const { return ready_; }
+  int source_frame(size_t k) const { return map_.map[k]; }
+  size_t target_frames() const { return target_times_.size(); }
+  size_t pushed() const { return source_times_.size(); }
+  // Base samples of the source the committed path trails the newest by (≤ horizon until finish()).
+  int lag_samples() const;
+  bool finished() const { return finished_; }
+  // After finish(): retime()'s fields (map, smooth, path, cost, fps, times);
+  // before it: the map and smooth of the ready frames.
+  const RetimeMap& map() const { return map_; }
+
+ private:
+  void add_base_samples(bool final);
+  void add_row(const Eigen::Matrix3Xf& velocity);
+  void commit(long column, long keep);
+  void recompute_from(long row);
+  void advance_ready();
+  RetimeOptions options_;
+  int horizon_;
+  double rate_ = 30;
+  bool finished_ = false;
+  std::vector<Eigen::Matrix3Xf> source_lip_;  // pushed frames
+  std::vector<double> source_times_;          // from the first pushed frame
+  std::vector<double> target_times_;
+  std::vector<Eigen::Matrix3Xf> target_velocity_;  // on the base
+  std::vector<Eigen::Matrix3Xf> source_base_;      // the source resampled on the base
+  size_t source_velocities_ = 0;                   // base samples whose velocity made a row
+  // DP rows first_row_ … : cumulative cost D and the cell costs.
+  long first_row_ = 0;
+  std::vector<std::vector<double>> D_, cost_;
+  std::vector<std::pair<int, int>> committed_;     // the path so far (base samples)
+  std::vector<double> column_sum_, column_count_;  // per target sample: matched source samples
+  size_t final_columns_ = 0;                       // columns whose sum is final
+  std::vector<double> smooth_;                     // per target sample, low-passed (final ones)
+  size_t smooth_final_ = 0;
+  size_t ready_ = 0;
+  RetimeMap map_;
+};
+
 // The inner-lip loop of a 3K face vector (model space): 3 × L, the input of retime().
 Eigen::Matrix3Xf lip_loop(const std::vector<int32_t>& inner_lip_loop, const Eigen::VectorXf& face);
 

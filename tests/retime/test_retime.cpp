@@ -287,3 +287,107 @@ TEST_CASE("Fig. 4 plot: both curves in both panels, map length checked") {
   }
   CHECK_THROWS_AS(retime_plot(sy, std::vector<float>(ty.begin(), ty.end() - 1), r), Error);
 }
+
+namespace {
+
+// The online retime fed `source` at 30 fps (time k / fps), the lag checked after every push.
+OnlineRetime run_online(const std::vector<Eigen::Matrix3Xf>& source, const std::vector<Eigen::Matrix3Xf>& target,
+                        const RetimeOptions& o, double source_fps, int horizon, int* worst_lag = nullptr,
+                        std::vector<size_t>* ready_after = nullptr, double origin = 0) {
+  OnlineRetime online(target, o, source_fps, horizon);
+  int lag = 0;
+  for (size_t k = 0; k < source.size(); ++k) {
+    online.push(source[k], origin + static_cast<double>(k) / source_fps);
+    lag = std::max(lag, online.lag_samples());
+    if (ready_after) ready_after->push_back(online.ready());
+  }
+  online.finish();
+  if (worst_lag) *worst_lag = lag;
+  return online;
+}
+
+}  // namespace
+
+TEST_CASE("online retime: a take shorter than its horizon gives the whole-clip map exactly") {
+  const double fps = 30;
+  const Warp warp{0.2, 89 / fps};
+  const auto source = lips("canonical", 90, fps, [](double t) { return t; });
+  const auto target = lips("id5", 90, fps, warp);
+  const RetimeMap whole = retime(source, target, {});
+  // The source's average rate as retime() finds it from the frame times k / fps.
+  const OnlineRetime online = run_online(source, target, {}, 89 / (89 / fps), 200);
+  REQUIRE(online.finished());
+  REQUIRE(online.ready() == target.size());
+  CHECK(online.map().map == whole.map);
+  CHECK(online.map().path == whole.path);
+  CHECK(online.map().cost == Approx(whole.cost).epsilon(1e-12));
+  for (size_t k = 0; k < whole.smooth.size(); ++k) CHECK(online.map().smooth[k] == Approx(whole.smooth[k]).margin(1e-9));
+}
+
+TEST_CASE("online retime: with a fixed horizon it follows the whole-clip path away from the window and lags by at most the horizon") {
+  const int frames = 300;
+  const double fps = 30;
+  const Warp warp{0.3, (frames - 1) / fps};
+  const auto source = lips("canonical", frames, fps, [](double t) { return t; });
+  const auto target = lips("id5", frames, fps, warp);
+  const RetimeMap whole = retime(source, target, {});
+  for (int horizon : {5, 10, 20}) {
+    int lag = 0;
+    std::vector<size_t> ready;
+    const OnlineRetime online = run_online(source, target, {}, fps, horizon, &lag, &ready, 7.0);  // any origin
+    const RetimeMap& r = online.map();
+    REQUIRE(r.map.size() == whole.map.size());
+    // The committed path never trails the newest source sample by more than the horizon.
+    CHECK(lag <= horizon);
+    // Frames are handed out with a bounded lag behind the source: the horizon,
+    // the low-pass's reach (3σ = 9 samples) and the warp's largest lead (0.3 s · 2π/T · … ≤ 9 frames).
+    size_t worst_behind = 0;
+    for (size_t k = 0; k < ready.size(); ++k) {
+      // The source is at time k / fps; target frame j shows the source at warp(j / fps).
+      size_t due = 0;
+      while (due < whole.map.size() && fps * warp(static_cast<double>(due) / fps) <= static_cast<double>(k)) ++due;
+      if (due > ready[k]) worst_behind = std::max(worst_behind, due - ready[k]);
+    }
+    INFO("horizon " << horizon << ": target frames due but not ready, worst " << worst_behind);
+    CHECK(worst_behind <= static_cast<size_t>(horizon + 9 + 9 + 3));
+    // The same map away from the end's last window; the raw path the same on most of its cells.
+    int same = 0, near = 0, compared = 0;
+    for (size_t k = 0; k < r.map.size(); ++k) {
+      ++compared;
+      same += r.map[k] == whole.map[k];
+      near += std::abs(r.map[k] - whole.map[k]) <= 1;
+    }
+    WARN("horizon " << horizon << " samples: map equal on " << same << " / " << compared << " frames, within 1 on "
+                    << near << ", worst lag " << lag << " samples, worst frames due and not ready " << worst_behind);
+    CHECK(same >= 0.95 * compared);
+    CHECK(near == compared);
+    check_smooth_map(r, frames);
+  }
+}
+
+TEST_CASE("online retime off: the source frame at the target frame's time, ready as soon as the source reaches it") {
+  const auto source = lips("canonical", 60, 30, [](double t) { return t; });
+  const auto target = lips("id5", 50, 25, [](double t) { return t; });
+  RetimeOptions o;
+  o.direction = RetimeDirection::Off;
+  o.source_fps = 30;
+  o.target_fps = 25;
+  const RetimeMap whole = retime(source, target, o);
+  std::vector<size_t> ready;
+  const OnlineRetime online = run_online(source, target, o, 30, 10, nullptr, &ready);
+  CHECK(online.map().map == whole.map);
+  CHECK(ready[30] >= 25);  // at 1 s of source, the target's first second
+}
+
+TEST_CASE("online retime refuses target->source, frames after finish and times that go back") {
+  const auto a = lips("canonical", 10, 30, [](double t) { return t; });
+  RetimeOptions o;
+  o.direction = RetimeDirection::TargetToSource;
+  CHECK_THROWS_AS(OnlineRetime(a, o, 30, 10), Error);
+  OnlineRetime online(a, {}, 30, 10);
+  online.push(a[0], 1.0);
+  CHECK_THROWS_AS(online.push(a[1], 1.0), Error);
+  online.finish();
+  CHECK_THROWS_AS(online.push(a[1], 2.0), Error);
+  CHECK_THROWS_AS(OnlineRetime(a, {}, 30, 0), Error);
+}
