@@ -38,6 +38,7 @@
 
 #include <array>
 #include <cstdint>
+#include <deque>
 #include <vector>
 
 #include <Eigen/Core>
@@ -70,6 +71,10 @@ struct SeamProblem {
   // most 2/ε instead of dominating Σ W_t (and so λ).
   double epsilon = 3.0;
   double lambda = 0;  // > 0: use this λ; 0: the paper's ratio Σ W_s / Σ W_t(λ = 1)
+  // K labels (1 = source) or empty: frame 0's labels are fixed to these (a
+  // sliding window's last fixed frame: its temporal edges to frame 1 then
+  // pull frame 1 towards them; its own spatial edges are a constant).
+  std::vector<uint8_t> first_frame_labels;
 };
 
 struct SeamLabels {
@@ -83,6 +88,53 @@ SeamLabels solve_seam(const SeamProblem& problem);  // Eq. 7–8 + s–t min-cut
 // target_hard is source (source_hard ones too). lambda and cut_cost are
 // measured with the same weights as solve_seam.
 SeamLabels mask_seam(const SeamProblem& problem);
+
+// The seam over a sliding window of frames (a take while it records):
+// frames are pushed one at a time; once more than `window` frames after the
+// last fixed one are held, they are cut (solve_seam) with the last fixed frame as the
+// problem's frame 0 (first_frame_labels: the temporal edges reach back into
+// the fixed part) and the first `step` of them are fixed — never changed
+// again. finish() cuts what is left and fixes it. λ is each cut's own ratio
+// over its frames (the fixed one included) unless the shape gives one. A clip
+// of at most `window` frames is cut once, whole: solve_seam()'s labels.
+// temporal = false (comparator b): every frame is fixed as it comes.
+// Size: window + 2 frames of the problem. Cost: a cut of window + 2 frames
+// every `step` frames (about window / step times solve_seam's work per frame).
+class SlidingSeam {
+ public:
+  // shape: vertex_count, edges, target_hard, temporal, epsilon, lambda (its
+  // per-frame vectors are ignored). 1 ≤ step ≤ window.
+  SlidingSeam(const SeamProblem& shape, int window, int step);
+  // Frame pushed(): its colours, active flags and core (source_hard). True
+  // when a cut ran (fixed() moved on).
+  bool push(std::vector<cv::Vec3f> source, std::vector<cv::Vec3f> target, std::vector<uint8_t> active,
+            std::vector<int32_t> source_hard);
+  void finish();
+  size_t pushed() const { return first_ + frames_.size(); }
+  size_t fixed() const { return fixed_; }
+  // Frame t's labels, t in [held_from(), pushed()): fixed (t < fixed()), or
+  // the latest cut's (tentative; empty before a cut reached it). The frames
+  // the latest cut fixed are all held until the next cut.
+  const std::vector<uint8_t>& labels(size_t t) const { return frames_[t - first_].labels; }
+  size_t held_from() const { return first_; }
+  double lambda() const { return lambda_; }  // the latest cut's λ
+  int cuts() const { return cuts_; }
+
+ private:
+  struct Frame {
+    std::vector<cv::Vec3f> source, target;
+    std::vector<uint8_t> active;
+    std::vector<int32_t> hard;
+    std::vector<uint8_t> labels;
+  };
+  void cut(size_t fix_until);
+  SeamProblem shape_;
+  size_t window_, step_;
+  std::deque<Frame> frames_;  // frames first_ … pushed() − 1
+  size_t first_ = 0, fixed_ = 0;
+  double lambda_ = 0;
+  int cuts_ = 0;
+};
 
 // The cost solve_seam minimises, of any labelling (T × K) of the problem;
 // fixed vertex-frames count with their fixed label whatever `source` says.

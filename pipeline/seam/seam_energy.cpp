@@ -58,6 +58,9 @@ void validate(const SeamProblem& p) {
     }
   if (!(p.epsilon > 0) || !std::isfinite(p.epsilon)) throw problem_error("epsilon must be > 0");
   if (!(p.lambda >= 0) || !std::isfinite(p.lambda)) throw problem_error("lambda must be >= 0");
+  if (!p.first_frame_labels.empty() && p.first_frame_labels.size() != size_t(k))
+    throw problem_error("first_frame_labels holds " + std::to_string(p.first_frame_labels.size()) + " labels, not " +
+                        std::to_string(k));
 }
 
 std::vector<std::array<int32_t, 2>> unique_edges(const SeamProblem& p) {
@@ -84,6 +87,7 @@ Energy build_energy(const SeamProblem& p) {
     for (int i = 0; i < k; ++i)
       if (!p.active[t][i]) fx[i] = kTarget;  // outside or hidden wins over the core
   }
+  for (size_t i = 0; i < p.first_frame_labels.size(); ++i) en.fixed[i] = p.first_frame_labels[i] ? kSource : kTarget;
 
   // ‖S − T‖ per vertex-frame: each spatial weight (Eq. 7) is a sum of two.
   std::vector<double> d(size_t(frames) * k);
