@@ -21,9 +21,15 @@
 // value = replay + evaluation seconds of that pair × method (tracking excluded,
 // reported once per clip as metric "track_seconds").
 //   bench_quality [--pairs SUBSTR,…] [--methods seam,classic] [--stride N] [--core-rings N] [--parse on|off]
-//                 [--media DIR] [--keep]
+//                 [--media DIR] [--keep] [--stream on|off|both] [--seam-window W] [--seam-step S]
+//                 [--retime-horizon H] [--colour-lookahead L]
 // --pairs keeps the pairs whose name ("d10->vr_4", "d10->d10") contains one of
 // the strings; results go to a temporary folder (removed unless --keep).
+// --stream on|off|both: the streaming replay (StreamingReplay, the daemon's:
+// the source fed frame by frame, sliding windows) instead of / beside
+// replay() — a line each, "stream": true|false, the methods it cannot stream
+// (classic) skipped; --seam-window W --seam-step S --retime-horizon H
+// --colour-lookahead L set its windows (StreamOptions).
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -70,6 +76,8 @@ int main(int argc, char** argv) try {
   bool keep = false;
   int core_rings = ReplayOptions{}.core_rings;
   bool parse = ReplayOptions{}.parse;
+  std::vector<bool> streams = {false};
+  StreamOptions so;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> std::string {
@@ -83,7 +91,16 @@ int main(int argc, char** argv) try {
     else if (a == "--keep") keep = true;
     else if (a == "--core-rings") core_rings = std::stoi(value());
     else if (a == "--parse") parse = value() != "off";
-    else throw Error(a, "unknown option (--pairs, --methods, --stride, --core-rings, --parse, --media, --keep)");
+    else if (a == "--stream") {
+      const std::string v = value();
+      if (v != "on" && v != "off" && v != "both") throw Error("--stream " + v, "expected on, off or both");
+      streams = v == "both" ? std::vector<bool>{false, true} : std::vector<bool>{v == "on"};
+    } else if (a == "--seam-window") so.seam_window = std::stoi(value());
+    else if (a == "--seam-step") so.seam_step = std::stoi(value());
+    else if (a == "--retime-horizon") so.retime_horizon = std::stoi(value());
+    else if (a == "--colour-lookahead") so.colour_lookahead = std::stoi(value());
+    else throw Error(a, "unknown option (--pairs, --methods, --stride, --core-rings, --parse, --media, --keep, --stream, "
+                        "--seam-window, --seam-step, --retime-horizon, --colour-lookahead)");
   }
   const std::vector<Clip> clips = {{"d10", "clip_lp_d10_woman_selfie_talking.mp4"},
                                    {"vr_4", "clip_vr_4_woman_bluebg_talking.mp4"},
@@ -146,7 +163,8 @@ int main(int argc, char** argv) try {
   for (const auto& p : pairs) {
     TrackedClip& source = clip(p.first);
     TrackedClip& target = clip(p.second);
-    for (const std::string& m : methods) {
+    for (const std::string& m : methods)
+    for (const bool stream : streams) {
       const auto t0 = Clock::now();
       ReplayOptions o;
       o.quiet = true;
@@ -154,8 +172,11 @@ int main(int argc, char** argv) try {
       o.core_rings = core_rings;
       o.parse = parse;
       o.flicker = true;  // replay's own figure beside eval's
-      const std::string out = (dir / (clips[p.first].name + "_" + clips[p.second].name + "_" + m + ".mp4")).string();
-      const ReplayResult rr = replay(source, target, out, o, model);
+      if (stream && !stream_unsupported(o).empty()) continue;
+      const std::string out = (dir / (clips[p.first].name + "_" + clips[p.second].name + "_" + m +
+                                      (stream ? "_stream" : "") + ".mp4")).string();
+      const ReplayResult rr = stream ? stream_replay_file(source, target, out, o, so, model)
+                                     : replay(source, target, out, o, model);
       const double replay_s = seconds(t0);
       QualityOptions qo;
       qo.identity_stride = stride;
@@ -171,7 +192,7 @@ int main(int argc, char** argv) try {
                           {"value", seconds(t0)},
                           {"unit", "s"},
                           {"pair", name(p)},
-                          {"method", m}, {"core_rings", core_rings}, {"parse", parse},
+                          {"method", m}, {"core_rings", core_rings}, {"parse", parse}, {"stream", stream},
                           {"frames", rr.frames},
                           {"replay_seconds", replay_s},
                           {"eval_seconds", seconds(te)},
@@ -202,6 +223,9 @@ int main(int argc, char** argv) try {
       for (const char* k : {"source_hair", "occluders_kept", "brows", "specks"})  // the parse figures (eval's)
         if (q.contains(k)) j[k] = q.at(k);
       if (p.first == p.second) j["psnr_face_vs_target"] = q.at("psnr_face_vs_target");
+      if (stream)
+        j["stream_options"] = {{"seam_window", so.seam_window}, {"seam_step", so.seam_step},
+                               {"retime_horizon", so.retime_horizon}, {"colour_lookahead", so.colour_lookahead}};
       std::printf("%s\n", j.dump().c_str());
       std::fflush(stdout);
     }

@@ -43,6 +43,7 @@ struct ReplayArgs {
   std::string membrane = "ratio";
   int core_rings = 1;
   int crf = 18;
+  std::string stream = "off";
   bool json = false, compare = false;
 };
 
@@ -80,6 +81,10 @@ void run_replay(const ReplayArgs& a) {
   o.core_rings = a.core_rings;
   if (a.crf < 0 || a.crf > 50) throw Error("--crf " + std::to_string(a.crf), "must be 0..50");
   o.crf = a.crf;
+  if (a.stream != "on" && a.stream != "off") throw Error("--stream " + a.stream, "expected on or off");
+  const bool stream = a.stream == "on";
+  if (stream && a.compare) throw Error("--stream on", "cannot be combined with --compare (whole-clip comparators)");
+  if (stream && !stream_unsupported(o).empty()) throw Error("--stream on", stream_unsupported(o));
   o.debug_dir = a.debug;
   o.debug_frames = a.debug_frames;
   o.quiet = a.c.quiet;
@@ -110,7 +115,8 @@ void run_replay(const ReplayArgs& a) {
     ReplayOptions oo = o;
     oo.method = m;
     if (!oo.debug_dir.empty() && a.compare) oo.debug_dir = (fs::path(o.debug_dir) / to_string(m)).string();
-    ReplayResult r = replay(source, target, path, oo, model);
+    ReplayResult r = stream ? stream_replay_file(source, target, path, oo, StreamOptions{}, model)
+                            : replay(source, target, path, oo, model);
     r.stage_seconds["track"] = track_s;
     return result_json(r);
   };
@@ -327,6 +333,9 @@ void add_replay_commands(CLI::App& app) {
                     "mask face: the source also keeps everything this many rings inside the outline (1; 0 = features only, "
                     "for two takes of one person)");
     cmd->add_option("--crf", a->crf, "the result's x264 quality, 0..50 (18; lower is better)");
+    cmd->add_option("--stream", a->stream,
+                    "off (the whole clip at once, the paper) | on (the daemon's streaming replay: the source "
+                    "fed frame by frame, sliding windows; retime source/off, audio target/none, seam/frame)");
     cmd->add_flag("--compare", a->compare, "run all four methods; the others go to OUTPUT.<method>.mp4");
     cmd->add_option("--debug", a->debug, "folder for debug PNGs (seam, aligned source, membrane, retime plot)");
     cmd->add_option("--debug-frames", a->debug_frames,

@@ -168,6 +168,11 @@ VertexMembrane vertex_membrane(const BlendInput& in, const BlendOptions& options
 // frame-to-frame jitter of the seam colours without smearing motion. Frames
 // where a vertex is outside the region keep 0 there.
 void smooth_membrane_in_time(std::vector<VertexMembrane>& frames, double sigma_frames);
+// smooth_membrane_in_time()'s r for one frame, from the frames around it as
+// far as they are known: window[i] is frame centre − c + i (c = `centre`),
+// null where there is none. With every frame in reach given, the same values.
+std::vector<cv::Vec3f> smoothed_membrane_at(const std::vector<const VertexMembrane*>& window, size_t centre,
+                                            double sigma_frames);
 
 struct BlendOutput {
   cv::Mat image;     // CV_8UC3 composite

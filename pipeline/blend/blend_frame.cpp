@@ -431,4 +431,27 @@ void smooth_membrane_in_time(std::vector<VertexMembrane>& frames, double sigma) 
   for (size_t t = 0; t < frames.size(); ++t) frames[t].r = std::move(smoothed[t]);
 }
 
+std::vector<cv::Vec3f> smoothed_membrane_at(const std::vector<const VertexMembrane*>& window, size_t centre,
+                                            double sigma) {
+  const VertexMembrane& f = *window.at(centre);
+  std::vector<cv::Vec3f> out = f.r;
+  if (!(sigma > 0)) return out;
+  const long reach = static_cast<long>(std::ceil(3 * sigma)), n = static_cast<long>(window.size());
+  const long t = static_cast<long>(centre);
+  for (size_t v = 0; v < f.r.size(); ++v) {
+    if (!f.in_region[v]) continue;
+    cv::Vec3d sum(0, 0, 0);
+    double wsum = 0;
+    for (long u = std::max(0L, t - reach); u <= std::min(n - 1, t + reach); ++u) {
+      const VertexMembrane* g = window[static_cast<size_t>(u)];
+      if (!g || v >= g->in_region.size() || !g->in_region[v]) continue;
+      const double w = std::exp(-0.5 * static_cast<double>((u - t) * (u - t)) / (sigma * sigma));
+      sum += w * cv::Vec3d(g->r[v]);
+      wsum += w;
+    }
+    out[v] = cv::Vec3f(sum * (1.0 / wsum));
+  }
+  return out;
+}
+
 }  // namespace facebooth

@@ -346,6 +346,40 @@ void smooth_gains_in_time(std::vector<GainField>& fields, double sigma) {
   fields = std::move(out);
 }
 
+GainField smoothed_gain_at(const std::vector<const GainField*>& window, size_t centre, double sigma) {
+  const GainField* here = centre < window.size() ? window[centre] : nullptr;
+  if (!here) throw Error("colour", "smoothed_gain_at: no frame at the centre");
+  if (!(sigma > 0)) return *here;
+  size_t k = 0;
+  for (const GainField* f : window)
+    if (f && f->valid) k = f->gain.size();
+  if (k == 0) return *here;
+  const int reach = static_cast<int>(std::ceil(3 * sigma));
+  std::vector<double> sum(3 * k, 0.0);
+  std::complex<double> z(0, 0);
+  double wsum = 0;
+  for (int d = -reach; d <= reach; ++d) {
+    const long u = static_cast<long>(centre) + d;
+    if (u < 0 || u >= static_cast<long>(window.size())) continue;
+    const GainField* f = window[static_cast<size_t>(u)];
+    if (!f || !f->valid) continue;
+    const double w = std::exp(-0.5 * d * d / (sigma * sigma));
+    for (size_t v = 0; v < k; ++v)
+      for (int c = 0; c < 3; ++c) sum[3 * v + static_cast<size_t>(c)] += w * std::log(static_cast<double>(f->gain[v][c]));
+    z += w * std::complex<double>(f->chroma[0], f->chroma[1]);
+    wsum += w;
+  }
+  GainField out;
+  out.gain.assign(k, cv::Vec3f(1, 1, 1));
+  if (wsum <= 0) return out;  // no valid frame near: gains of 1
+  out.valid = true;
+  for (size_t v = 0; v < k; ++v)
+    for (int c = 0; c < 3; ++c) out.gain[v][c] = static_cast<float>(std::exp(sum[3 * v + static_cast<size_t>(c)] / wsum));
+  z /= wsum;
+  out.chroma = cv::Vec2f(static_cast<float>(z.real()), static_cast<float>(z.imag()));
+  return out;
+}
+
 std::vector<cv::Vec3f> apply_gain(const std::vector<cv::Vec3f>& colours, const GainField& field) {
   if (colours.size() != field.gain.size()) throw Error("colour", "colours and gains differ in count");
   std::vector<cv::Vec3f> out(colours.size());

@@ -141,6 +141,12 @@ class GainSolver {
 };
 
 void smooth_gains_in_time(std::vector<GainField>& fields, double sigma_frames);
+// smooth_gains_in_time()'s value for one frame, from the frames around it
+// as far as they are known (a clip being recorded): window[i] is frame
+// centre − c + i's field (c = `centre`), null where there is none (before the
+// clip's start, past the newest frame). With every frame of the clip in
+// reach given, the same gains as smooth_gains_in_time().
+GainField smoothed_gain_at(const std::vector<const GainField*>& window, size_t centre, double sigma_frames);
 
 // The aligned source (CV_8UC3) colour-matched in place: its covered pixels
 // inside the mesh take the gain, the rest stay as they are (black where

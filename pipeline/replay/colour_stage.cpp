@@ -12,7 +12,7 @@ namespace {
 void hold_occluders_in_time(std::vector<FrameSamples>& frames) {
   std::vector<std::vector<uint8_t>> occluded(frames.size());
   for (size_t k = 0; k < frames.size(); ++k) occluded[k] = std::move(frames[k].occluded);
-  majority_in_time(occluded, 3);
+  majority_in_time(occluded, kOccluderReach);
   for (size_t k = 0; k < frames.size(); ++k) {
     for (size_t v = 0; v < occluded[k].size(); ++v)
       if (occluded[k][v]) frames[k].active[v] = 0;

@@ -5,12 +5,19 @@
 
 namespace facebooth {
 
-namespace {
-
-// σ (frames) of the membrane's smoothing in time on the mesh.
-constexpr double kMembraneSigma = 8.0;
-
-}  // namespace
+VertexMembrane frame_membrane(const SeamProblem& problem, const std::vector<uint8_t>& labels,
+                              const FrameSamples& samples, const Topology& topology, size_t k, MembraneKind kind) {
+  BlendInput in;
+  in.topology = &topology;
+  in.xy = samples.xy;
+  in.visible = samples.visible;
+  in.source_label = labels;
+  BlendOptions bo;
+  bo.membrane = kind;
+  in.seam_difference = seam_differences(problem.target[k], problem.source[k], kind);
+  in.seam_trusted = samples.trusted;
+  return vertex_membrane(in, bo);
+}
 
 Membranes membranes(const SeamProblem& problem, const SeamLabels& labels, const VertexSamples& samples,
                     const Topology& topology, const std::vector<uint8_t>& tracked, MembraneKind kind) {
@@ -19,17 +26,7 @@ Membranes membranes(const SeamProblem& problem, const SeamLabels& labels, const 
   m.frames.resize(T);
   // One frame's membrane from its seam's robust differences; frames are independent.
   auto membrane_of = [&](size_t k) {
-    if (!tracked[k]) return;
-    BlendInput in;
-    in.topology = &topology;
-    in.xy = samples.frames[k].xy;
-    in.visible = samples.frames[k].visible;
-    in.source_label = labels.source[k];
-    BlendOptions bo;
-    bo.membrane = kind;
-    in.seam_difference = seam_differences(problem.target[k], problem.source[k], kind);
-    in.seam_trusted = samples.frames[k].trusted;
-    m.frames[k] = vertex_membrane(in, bo);
+    if (tracked[k]) m.frames[k] = frame_membrane(problem, labels.source[k], samples.frames[k], topology, k, kind);
   };
   // This thread takes the even frames, a helper the odd.
   on_two_threads([&] { for (size_t k = 1; k < T; k += 2) membrane_of(k); },

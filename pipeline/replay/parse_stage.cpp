@@ -12,8 +12,7 @@ namespace facebooth {
 
 namespace {
 
-constexpr int kModelFrames = 8;      // frames a clip's parse model is made from
-constexpr size_t kModelSpan = 90;    // … spread over its first this many tracked frames (3 s at 30 fps)
+constexpr size_t kModelSpan = 90;    // a clip's parse model from kParseModelFrames over its first this many tracked frames (3 s at 30 fps)
 
 ParseModel clip_parse_model(const TrackedClip& clip, const FaceModel& model, const ParseOptions& options) {
   const Track& track = clip.track;
@@ -24,7 +23,7 @@ ParseModel clip_parse_model(const TrackedClip& clip, const FaceModel& model, con
   // once more for its model took more than parsing every frame of it.
   const size_t span = std::min(tracked.size(), kModelSpan);
   std::vector<size_t> pick;
-  const size_t n = std::min<size_t>(kModelFrames, span);
+  const size_t n = std::min<size_t>(kParseModelFrames, span);
   for (size_t i = 0; i < n; ++i) pick.push_back(tracked[i * span / n]);
   FrameCursor frames(clip.video, track.frames.size());
   std::vector<FaceInput> faces;
@@ -46,16 +45,17 @@ ParseModels build_parse_models(const TrackedClip& source, const TrackedClip& tar
   // Only a target with glasses is parsed at 64 (its rims are a few pixels
   // wide): its model is made again at that resolution.
   m.source_options.pixels_per_iod = 32;
-  m.target_options.pixels_per_iod = 32;
   on_two_threads([&] { m.source = clip_parse_model(source, model, m.source_options); },
-                 [&] {
-                   m.target = clip_parse_model(target, model, m.target_options);
-                   if (!m.target.glasses) return;
-                   m.target_options.pixels_per_iod = 64;
-                   m.target = clip_parse_model(target, model, m.target_options);
-                 },
-                 [] {});
+                 [&] { m.target = target_parse_model(target, model, m.target_options); }, [] {});
   return m;
+}
+
+ParseModel target_parse_model(const TrackedClip& target, const FaceModel& model, ParseOptions& options) {
+  options.pixels_per_iod = 32;
+  ParseModel m = clip_parse_model(target, model, options);
+  if (!m.glasses) return m;
+  options.pixels_per_iod = 64;
+  return clip_parse_model(target, model, options);
 }
 
 FaceParse parse_aligned_source(const ParseModels& models, const Topology& topology, const AlignedFrame& aligned) {

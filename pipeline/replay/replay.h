@@ -56,6 +56,7 @@
 #include <cstdint>
 #include <functional>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -195,5 +196,84 @@ struct ReplayResult {
 
 ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string& output,
                     const ReplayOptions& options, const FaceModel& model);
+
+// Streaming replay: the composite made while the source take records. The
+// source's tracked frames are pushed one at a time (push(): queued, cheap);
+// a thread of its own runs the same stages as replay() on a sliding window:
+//   - retime: OnlineRetime (retime.h) on the same lip-velocity signal, its
+//     path committed `retime_horizon` base samples behind the newest frame;
+//   - the align pass (VertexSampler) for each output frame as soon as its
+//     source frame is final;
+//   - occluders held over ±3 frames, colour gains smoothed in time over the
+//     frames known so far (σ as replay(): the kernel cut at the newest);
+//   - the seam: SlidingSeam (seam.h), `seam_window` frames cut together with
+//     the last fixed frame's labels held (the temporal edges reach back into
+//     the fixed part), `seam_step` fixed a cut;
+//   - each fixed frame's membrane smoothed in time over the frames labelled
+//     so far (fixed before it, the latest cut's after it), colour-matched,
+//     blended (FrameCompositor) and encoded (OutputWriter) at once.
+//   At the take's end (finish()) only the frames of the last window remain:
+//   they are cut, composited on two threads and the file is finished.
+// Differences from replay() (measured by bench_quality --stream, see
+// docs/composite.md): the retime's base rate takes the source's nominal fps,
+// the source's parse model is made from its first `parse_span` tracked frames
+// (replay(): 90), the source's identity is the tracker's when the first pair
+// is sampled, λ is each window's own ratio, and the in-time smoothings see
+// only the frames already known. A take no longer than both windows gives
+// replay()'s retime and seam.
+// Supports what the daemon takes: retime source->target or off (the output
+// follows the target's frames), audio from the target or none, methods seam,
+// and frame (stream_unsupported() says why not); else use replay().
+// Memory: the window's frames (source frames from the newest final retime
+// pair on, target frames and samples from the oldest unwritten output frame
+// on), independent of the take's length. Threads: one worker (plus a helper
+// in the final flush), all joined by finish() or the destructor; the
+// destructor without finish() leaves no output.
+struct StreamOptions {
+  int retime_horizon = 10;  // base samples (≈ frames) the retime's committed path trails the newest source frame
+  int seam_window = 20;     // frames a seam cut holds
+  int seam_step = 5;        // frames a cut fixes
+  // Frames sampled past a frame before its seam inputs are made (its gains'
+  // smoothing and its occluders' majority see this far ahead).
+  int colour_lookahead = 10;
+  int parse_span = 30;      // the source's parse model from 8 of its first this many tracked frames
+};
+// Why `options` cannot stream ("" = it can).
+std::string stream_unsupported(const ReplayOptions& options);
+
+class StreamingReplay {
+ public:
+  // target: prepared (its track given); source_video: the take's file (its
+  // name in messages; the output's audio never comes from it); source_fps:
+  // the camera's rate. Quick: checks the options (Error, before any thread
+  // starts, for what stream_unsupported() names) and starts the worker,
+  // which makes the stages and the target's parse model before the frames.
+  StreamingReplay(const TrackedClip& target, std::string source_video, double source_fps, const std::string& output,
+                  const ReplayOptions& options, const StreamOptions& stream, const FaceModel& model);
+  ~StreamingReplay();
+  StreamingReplay(const StreamingReplay&) = delete;
+  StreamingReplay& operator=(const StreamingReplay&) = delete;
+  // The next source frame (in order, from any one thread; frame k of the
+  // take is at k / source_fps): its pixels (kept, not copied), its tracked
+  // state and the tracker's identity then (OnlineTracker::identity() and
+  // identity_offsets(); the first frame's weights must be given).
+  void push(const Frame& frame, const FaceState& state, const Eigen::VectorXf& identity,
+            const Eigen::Matrix3Xf& identity_offsets = {});
+  // No more frames: the rest composited and the output renamed into place.
+  // Rethrows the worker's Error (no output then).
+  ReplayResult finish();
+  // Frames written so far (for a progress line).
+  int64_t written() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// A tracked source file streamed through StreamingReplay frame by frame, as
+// a take would be (its track's states and identity): `replay --stream on`,
+// and the streaming-against-whole-clip figures.
+ReplayResult stream_replay_file(const TrackedClip& source, const TrackedClip& target, const std::string& output,
+                                const ReplayOptions& options, const StreamOptions& stream, const FaceModel& model);
 
 }  // namespace facebooth

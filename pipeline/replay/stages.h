@@ -135,6 +135,9 @@ struct ParseModels {
 };
 // Both clips' models, on two threads (each decodes its clip up to its last pick).
 ParseModels build_parse_models(const TrackedClip& source, const TrackedClip& target, const FaceModel& model);
+// The target's half of it: `options` gets its resolution (32, or 64 with glasses).
+ParseModel target_parse_model(const TrackedClip& target, const FaceModel& model, ParseOptions& options);
+constexpr int kParseModelFrames = 8;  // frames a clip's parse model is made from
 // The aligned source (before its gain) parsed with the source's model: labels
 // in the target frame, where it is composited; vertex_labels at its vertices.
 FaceParse parse_aligned_source(const ParseModels& models, const Topology& topology, const AlignedFrame& aligned);
@@ -275,6 +278,11 @@ struct Membranes {
 };
 Membranes membranes(const SeamProblem& problem, const SeamLabels& labels, const VertexSamples& samples,
                     const Topology& topology, const std::vector<uint8_t>& tracked, MembraneKind kind);
+// One frame's membrane before the smoothing (empty for an untracked pair).
+VertexMembrane frame_membrane(const SeamProblem& problem, const std::vector<uint8_t>& labels,
+                              const FrameSamples& samples, const Topology& topology, size_t k, MembraneKind kind);
+constexpr double kMembraneSigma = 8.0;  // σ (frames) of the membrane's smoothing in time on the mesh
+constexpr int kOccluderReach = 3;       // the occluder flags' majority over ±this many frames
 
 // ---------------------------------------------------------------------------
 // Debug observer: the stages say what they made, it draws the PNGs asked for.

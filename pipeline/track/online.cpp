@@ -222,6 +222,7 @@ const FaceState& OnlineTracker::push(const Frame& frame, const std::array<cv::Po
   return impl_->push(frame, corrected);
 }
 const Eigen::VectorXf& OnlineTracker::identity() const { return impl_->identity.w; }
+const Eigen::Matrix3Xf& OnlineTracker::identity_offsets() const { return impl_->identity.offsets; }
 bool OnlineTracker::identity_frozen() const { return impl_->frozen; }
 void OnlineTracker::keep_markers(bool on) { impl_->keep = on; }
 const std::vector<FrameMarkers>& OnlineTracker::markers() const { return impl_->markers; }

@@ -159,6 +159,8 @@ class OnlineTracker {
   const FaceState& push(const Frame& frame, const std::array<cv::Point2f, kNumLandmarks>* corrected = nullptr);
   // The identity weights in use (mean until enough confident frames were seen).
   const Eigen::VectorXf& identity() const;
+  // The identity's corrective offsets in use (3 × K; empty until estimated).
+  const Eigen::Matrix3Xf& identity_offsets() const;
   bool identity_frozen() const;
   // Everything pushed so far; identity = the current one. Leaves the tracker usable.
   Track track() const;
