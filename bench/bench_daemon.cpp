@@ -3,8 +3,10 @@
 // tracked on the fly by the daemon's recorder) into a prepared 10 s target,
 // through Daemon::take_now() — the same path a button press takes.
 // Prints JSON lines with the load average (1 min) before and after the take;
-// the goal is <= 3 s.
-//   bench_daemon [--frames N] [--width W] [--height H]
+// the goal is <= 1 s with the streaming replay (replay.stream = "on", the
+// default: composited while the take records), <= 3 s with the whole-clip
+// replay after the take (--stream off).
+//   bench_daemon [--frames N] [--width W] [--height H] [--stream on|off]
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -39,10 +41,16 @@ double load_1min() {
 
 int main(int argc, char** argv) {
   int frames = 300, width = 640, height = 480;
+  std::string stream = "on";
   for (int i = 1; i + 1 < argc; i += 2) {
+    if (!std::strcmp(argv[i], "--stream")) stream = argv[i + 1];
     if (!std::strcmp(argv[i], "--frames")) frames = std::atoi(argv[i + 1]);
     if (!std::strcmp(argv[i], "--width")) width = std::atoi(argv[i + 1]);
     if (!std::strcmp(argv[i], "--height")) height = std::atoi(argv[i + 1]);
+  }
+  if (stream != "on" && stream != "off") {
+    std::fprintf(stderr, "bench_daemon: --stream %s: expected on or off\n", stream.c_str());
+    return 2;
   }
   try {
     const fs::path dir = fs::temp_directory_path() / ("facebooth-bench-daemon-" + std::to_string(getpid()));
@@ -56,7 +64,7 @@ int main(int argc, char** argv) {
         "[camera]\nspec = \"file:" + (dir / "clips" / "source.mp4").string() + "?pace=real\"\n[trigger]\nspec = \"script:" +
             (dir / "presses.txt").string() + "\"\n[targets]\nfolders = [\"" + (dir / "prepared").string() +
             "\"]\n[paths]\noutput = \"" + (dir / "output").string() + "\"\nstate = \"" + (dir / "state").string() +
-            "\"\n[replay]\naudio = \"none\"\n",
+            "\"\n[replay]\naudio = \"none\"\nstream = \"" + stream + "\"\n",
         "bench.toml");
     daemon::Daemon d(cfg);
     const double load_before = load_1min();
@@ -71,7 +79,9 @@ int main(int argc, char** argv) {
                               {"metric", "take_end_to_result_s"},
                               {"value", job.processing_s},
                               {"unit", "s"},
-                              {"target_s", 3.0},  // the goal
+                              {"target_s", stream == "on" ? 1.0 : 3.0},  // the goal
+                              {"stream", stream},
+                              {"streamed", job.streamed},
                               {"load_1min_before", load_before},
                               {"load_1min_after", load_after},
                               {"take_frames", job.frames},

@@ -33,7 +33,7 @@ const std::map<std::string, std::set<std::string>>& schema() {
       {"targets", {"folders", "active"}},
       {"take", {"length_s", "track_queue_frames"}},
       {"paths", {"output", "state", "model", "predictor"}},
-      {"replay", {"mask", "retime", "audio", "method", "colour", "membrane", "parse", "core_rings", "crf"}},
+      {"replay", {"mask", "retime", "audio", "method", "colour", "membrane", "parse", "core_rings", "crf", "stream"}},
       {"audio", {"capture"}},
       {"status", {"listen"}},
       {"privacy", {"keep_takes_h", "keep_results_h", "purge_every_min"}},
@@ -230,6 +230,10 @@ Config parse_config(const std::string& text, const std::string& name) {
   r.choice("replay", "colour", c.colour, parse_colour_mode);
   r.choice("replay", "membrane", c.membrane, parse_membrane_kind);
   r.choice("replay", "parse", c.parse, [](const std::string& s) {
+    if (s != "on" && s != "off") throw Error("expected on or off");
+    return s == "on";
+  });
+  r.choice("replay", "stream", c.stream, [](const std::string& s) {
     if (s != "on" && s != "off") throw Error("expected on or off");
     return s == "on";
   });

@@ -83,6 +83,10 @@ struct Config {
   ColourMode colour = ColourMode::Auto;
   MembraneKind membrane = MembraneKind::Ratio;
   bool parse = true;  // the face parse, in the result and the live composite preview
+  // Composite while the take records (StreamingReplay, replay.h) where the
+  // replay options allow it (stream_unsupported()); off: replay() on the
+  // finished take, the whole clip at once.
+  bool stream = true;
   int core_rings = 1;  // mask face: the source keeps everything this many rings inside the outline
   int crf = 18;
 

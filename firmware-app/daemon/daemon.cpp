@@ -258,7 +258,26 @@ struct Daemon::Impl {
     next_purge_us = steady_now_us() + static_cast<int64_t>(cfg.privacy.purge_every_min * 60e6);
   }
 
-  void process(Job& job, int64_t take_end_us) {
+  // The job's replay options (its record's, so a resumed job replays as it was asked).
+  ReplayOptions replay_options(const Job& job) {
+    ReplayOptions o;
+    o.mask = job.mask;
+    o.retime = parse_retime_direction(job.retime);
+    o.audio = parse_audio_choice(job.audio);
+    o.method = parse_blend_method(job.method);
+    o.colour = parse_colour_mode(job.colour);
+    o.membrane = parse_membrane_kind(job.membrane);
+    if (job.parse != "on" && job.parse != "off") throw Error(job.parse, "replay.parse: expected on or off");
+    o.parse = job.parse == "on";
+    o.crf = job.crf;
+    o.core_rings = job.core_rings;
+    o.quiet = true;
+    return o;
+  }
+
+  // stream: the take's streaming replay (replay.stream), fed while it
+  // recorded; its result, or the whole-clip replay where it has none.
+  void process(Job& job, int64_t take_end_us, StreamingReplay* stream = nullptr) {
     const int64_t t0 = take_end_us > 0 ? take_end_us : steady_now_us();
     job.state = Job::State::Processing;
     save_job_or_warn(job);  // "recorded" is resumed the same way if this one is not written
@@ -267,29 +286,29 @@ struct Daemon::Impl {
     watchdog.alive();
     try {
       check_job_paths(job);
+      std::optional<ReplayResult> streamed;
+      if (stream) {
+        try {
+          streamed = stream->finish();
+        } catch (const std::exception& e) {  // the take is on disk: replayed whole instead
+          log_line(LOG_WARNING, job.id, std::string("warning: streaming replay failed (") + e.what() +
+                                            "); replaying the whole take");
+        }
+      }
+      job.streamed = streamed.has_value();
       std::optional<Track> track;
       if (!job.track.empty() && fs::exists(job.track)) track = Track::load(job.track, &model);
       if (track && track->tracked_count() == 0) throw Error(job.take, "no face found in any frame");
-      TrackedClip source = load_source(job.take, model, detector, track ? &*track : nullptr, true);
-      if (source.track.tracked_count() == 0) throw Error(job.take, "no face found in any frame");
+      TrackedClip source;
+      if (!streamed) source = load_source(job.take, model, detector, track ? &*track : nullptr, true);
+      if (!streamed && source.track.tracked_count() == 0) throw Error(job.take, "no face found in any frame");
       TrackedClip target = target_for(job.target);
-      ReplayOptions o;
-      o.mask = job.mask;
-      o.retime = parse_retime_direction(job.retime);
-      o.audio = parse_audio_choice(job.audio);
-      o.method = parse_blend_method(job.method);
-      o.colour = parse_colour_mode(job.colour);
-      o.membrane = parse_membrane_kind(job.membrane);
-      if (job.parse != "on" && job.parse != "off") throw Error(job.parse, "replay.parse: expected on or off");
-      o.parse = job.parse == "on";
-      o.crf = job.crf;
-      o.core_rings = job.core_rings;
-      o.quiet = true;
+      ReplayOptions o = replay_options(job);
       o.on_progress = [this](const std::string& stage, double fraction) {
         watchdog.alive();
         status.set_progress(fraction, stage);
       };
-      const ReplayResult rr = replay(source, target, job.output, o, model);
+      const ReplayResult rr = streamed ? *streamed : replay(source, target, job.output, o, model);
       job.state = Job::State::Done;
       job.error.clear();
       job.finished = now_iso8601();
@@ -297,10 +316,11 @@ struct Daemon::Impl {
       save_job(cfg.state_dir, job);  // done: the output is there; its report follows
       std::string stages;
       for (const auto& [stage, sec] : rr.stage_seconds) stages += " " + stage + " " + std::to_string(sec).substr(0, 5);
-      std::fprintf(stderr, "faceboothd: %s done: %s (%lld frames, %.2f s after the take; replay s:%s)\n",
+      std::fprintf(stderr, "faceboothd: %s done: %s (%lld frames, %.2f s after the take, %s; replay s:%s)\n",
                    job.id.c_str(), job.output.c_str(), static_cast<long long>(rr.frames), job.processing_s,
-                   stages.c_str());
+                   streamed ? "streamed" : "whole clip", stages.c_str());
       status.result(job.output);  // the result is shown now; its report (seconds) follows in the record
+      if (streamed) source = load_source(job.take, model, detector, track ? &*track : nullptr, true);
       job.quality = take_quality(job, source, target, rr.retime);
       try {
         save_job(cfg.state_dir, job);
@@ -426,6 +446,33 @@ struct Daemon::Impl {
         k->tracked_frame(f, s, id);
       };
     }
+    // replay.stream: the composite made while the take records, fed the
+    // tracker's frames; made as the camera starts (its fps is the take's).
+    std::unique_ptr<StreamingReplay> stream;
+    if (cfg.stream) {
+      try {
+        const ReplayOptions ro = replay_options(job);
+        const std::string why = stream_unsupported(ro);
+        if (!why.empty()) {
+          log_line(LOG_INFO, job.id, "whole-clip replay: " + why);
+        } else {
+          rq.on_started = [&, ro](double fps) {
+            try {
+              stream = std::make_unique<StreamingReplay>(target_for(job.target), job.take, fps, job.output, ro,
+                                                         StreamOptions{}, model);
+            } catch (const std::exception& e) {  // the take goes on; replayed whole after it
+              log_line(LOG_WARNING, job.id, std::string("warning: no streaming replay (") + e.what() + ")");
+            }
+          };
+          rq.on_tracked_take = [&stream](const Frame& f, const FaceState& st, const Eigen::VectorXf& id,
+                                         const Eigen::Matrix3Xf& offsets) {
+            if (stream) stream->push(f, st, id, offsets);
+          };
+        }
+      } catch (const std::exception& e) {
+        log_line(LOG_WARNING, job.id, std::string("warning: no streaming replay (") + e.what() + ")");
+      }
+    }
     const TakeResult r = record_take(*camera, *trigger, model, detector, rq);
     set_led(StatusLed::Mode::Off);
     job.frames = r.frames;
@@ -448,7 +495,7 @@ struct Daemon::Impl {
     }
     job.state = Job::State::Recorded;
     save_job_or_warn(job);
-    process(job, r.take_end_us);
+    process(job, r.take_end_us, stream.get());
     return job;
   }
 

@@ -55,7 +55,7 @@ void save_job(const std::string& state_dir, const Job& j) {
                   {"frames", j.frames},    {"filled_frames", j.filled_frames},
                   {"tracked_live", j.tracked_live},
                   {"error", j.error},      {"created", j.created},
-                  {"finished", j.finished}, {"processing_s", j.processing_s}};
+                  {"finished", j.finished}, {"processing_s", j.processing_s}, {"streamed", j.streamed}};
   if (!j.quality.is_null()) o["quality"] = j.quality;
   if (!j.deleted.empty()) o["deleted"] = {{"time", j.deleted}, {"why", j.deleted_why}};
   fs::create_directories(fs::path(state_dir) / "jobs");
@@ -109,6 +109,7 @@ Job load_job(const std::string& path) {
     j.created = o.value("created", "");
     j.finished = o.value("finished", "");
     j.processing_s = o.value("processing_s", 0.0);
+    j.streamed = o.value("streamed", false);
     if (o.contains("quality")) j.quality = o.at("quality");
     if (o.contains("deleted")) {
       j.deleted = o.at("deleted").value("time", "");

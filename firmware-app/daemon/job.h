@@ -52,6 +52,7 @@ struct Job {
   std::string error;           // failed: why
   std::string created, finished;  // ISO 8601 local time
   double processing_s = 0;     // end of take -> output on disk
+  bool streamed = false;       // composited while the take recorded (replay.stream), not after it
   nlohmann::json quality;      // per-take quality report (null: none yet)
   // The visitor's files deleted (retention.h): take, track and output are
   // then "", and these say when and why ("" while the files are kept).

@@ -28,12 +28,14 @@ class LiveTracker {
  public:
   LiveTracker(const FaceModel& model, const LandmarkDetector& detector, size_t capacity, double fps,
               std::function<void(const FaceState&)> on_tracked,
-              std::function<void(const Frame&, const FaceState&, const Eigen::VectorXf&)> on_tracked_frame)
+              std::function<void(const Frame&, const FaceState&, const Eigen::VectorXf&)> on_tracked_frame,
+              TrackedTakeFrame on_tracked_take)
       : tracker_(model, detector.clone()),
         capacity_(capacity),
         fps_(fps),
         on_tracked_(std::move(on_tracked)),
         on_tracked_frame_(std::move(on_tracked_frame)),
+        on_tracked_take_(std::move(on_tracked_take)),
         thread_([this] { run(); }) {}
   ~LiveTracker() {
     abort();
@@ -82,6 +84,7 @@ class LiveTracker {
     const FaceState& s = tracker_.push(f);
     if (on_tracked_) on_tracked_(s);
     if (on_tracked_frame_) on_tracked_frame_(f, s, tracker_.identity());
+    if (on_tracked_take_) on_tracked_take_(f, s, tracker_.identity(), tracker_.identity_offsets());
   }
   void run() {
     try {
@@ -127,6 +130,7 @@ class LiveTracker {
   const double fps_;
   const std::function<void(const FaceState&)> on_tracked_;
   const std::function<void(const Frame&, const FaceState&, const Eigen::VectorXf&)> on_tracked_frame_;
+  const TrackedTakeFrame on_tracked_take_;
   std::mutex mu_;
   std::condition_variable cv_;
   std::deque<Frame> queue_;
@@ -166,7 +170,9 @@ TakeResult record_take(Camera& camera, Trigger& trigger, const FaceModel& model,
     vo.fps = r.fps;
     writer.emplace(video_path, r.width, r.height, vo);
     if (with_audio) audio.emplace(rq.audio_capture, wav_path);
-    tracker.emplace(model, detector, static_cast<size_t>(std::max(1, rq.queue_frames)), r.fps, rq.on_tracked, rq.on_tracked_frame);
+    if (rq.on_started) rq.on_started(r.fps);
+    tracker.emplace(model, detector, static_cast<size_t>(std::max(1, rq.queue_frames)), r.fps, rq.on_tracked, rq.on_tracked_frame,
+                    rq.on_tracked_take);
   } catch (const std::exception& e) {
     camera.stop();
     r.error = e.what();

@@ -40,6 +40,11 @@
 
 namespace facebooth::daemon {
 
+// A tracked frame of the take with the tracker's identity weights and offsets then.
+using TrackedTakeFrame =
+    std::function<void(const Frame& frame, const FaceState& state, const Eigen::VectorXf& identity,
+                       const Eigen::Matrix3Xf& identity_offsets)>;
+
 struct TakeRequest {
   std::string take_path;       // final .mp4 of the raw take
   double length_s = 10;
@@ -50,6 +55,9 @@ struct TakeRequest {
   // Called after every frame (recorded, length) and once at the end of the take.
   std::function<void(int64_t recorded, int64_t length)> on_frame;
   std::function<void()> on_take_end;  // the take is over (before files are finished)
+  // Once the camera runs (its delivered fps known), before the first frame
+  // and the tracker start, on the recording thread (must be quick).
+  std::function<void(double fps)> on_started;
   // Every recorded frame, on the recording thread (the kiosk preview; must be cheap).
   std::function<void(const cv::Mat& image)> on_image;
   // Every frame's tracked state, on the tracker's thread, in order.
@@ -57,6 +65,8 @@ struct TakeRequest {
   // The same with the frame it was tracked on and the tracker's identity
   // weights then (the kiosk's composite preview; must be cheap: keep, don't work).
   std::function<void(const Frame& frame, const FaceState& state, const Eigen::VectorXf& identity)> on_tracked_frame;
+  // The same with the identity's offsets, every frame (the streaming replay: keep, don't work).
+  TrackedTakeFrame on_tracked_take;
 };
 
 struct TakeResult {
