@@ -346,30 +346,40 @@ void smooth_gains_in_time(std::vector<GainField>& fields, double sigma) {
   fields = std::move(out);
 }
 
-GainField smoothed_gain_at(const std::vector<const GainField*>& window, size_t centre, double sigma) {
-  const GainField* here = centre < window.size() ? window[centre] : nullptr;
+LogGainField log_gains(const GainField& f) {
+  LogGainField l;
+  l.valid = f.valid;
+  l.chroma = f.chroma;
+  if (!f.valid) return l;
+  l.log_gain.resize(3 * f.gain.size());
+  for (size_t v = 0; v < f.gain.size(); ++v)
+    for (int c = 0; c < 3; ++c) l.log_gain[3 * v + static_cast<size_t>(c)] = std::log(static_cast<double>(f.gain[v][c]));
+  return l;
+}
+
+GainField smoothed_gain_at(const std::vector<const LogGainField*>& window, size_t centre, double sigma) {
+  const LogGainField* here = centre < window.size() ? window[centre] : nullptr;
   if (!here) throw Error("colour", "smoothed_gain_at: no frame at the centre");
-  if (!(sigma > 0)) return *here;
-  size_t k = 0;
-  for (const GainField* f : window)
-    if (f && f->valid) k = f->gain.size();
-  if (k == 0) return *here;
+  size_t k3 = 0;
+  for (const LogGainField* f : window)
+    if (f && f->valid) k3 = f->log_gain.size();
+  GainField out;
+  if (k3 == 0 || !(sigma > 0)) return out;  // nothing to smooth: the caller keeps the frame's own field
   const int reach = static_cast<int>(std::ceil(3 * sigma));
-  std::vector<double> sum(3 * k, 0.0);
+  std::vector<double> sum(k3, 0.0);
   std::complex<double> z(0, 0);
   double wsum = 0;
   for (int d = -reach; d <= reach; ++d) {
     const long u = static_cast<long>(centre) + d;
     if (u < 0 || u >= static_cast<long>(window.size())) continue;
-    const GainField* f = window[static_cast<size_t>(u)];
+    const LogGainField* f = window[static_cast<size_t>(u)];
     if (!f || !f->valid) continue;
     const double w = std::exp(-0.5 * d * d / (sigma * sigma));
-    for (size_t v = 0; v < k; ++v)
-      for (int c = 0; c < 3; ++c) sum[3 * v + static_cast<size_t>(c)] += w * std::log(static_cast<double>(f->gain[v][c]));
+    for (size_t i = 0; i < k3; ++i) sum[i] += w * f->log_gain[i];
     z += w * std::complex<double>(f->chroma[0], f->chroma[1]);
     wsum += w;
   }
-  GainField out;
+  const size_t k = k3 / 3;
   out.gain.assign(k, cv::Vec3f(1, 1, 1));
   if (wsum <= 0) return out;  // no valid frame near: gains of 1
   out.valid = true;
@@ -378,6 +388,20 @@ GainField smoothed_gain_at(const std::vector<const GainField*>& window, size_t c
   z /= wsum;
   out.chroma = cv::Vec2f(static_cast<float>(z.real()), static_cast<float>(z.imag()));
   return out;
+}
+
+GainField smoothed_gain_at(const std::vector<const GainField*>& window, size_t centre, double sigma) {
+  const GainField* here = centre < window.size() ? window[centre] : nullptr;
+  if (!here) throw Error("colour", "smoothed_gain_at: no frame at the centre");
+  if (!(sigma > 0)) return *here;
+  std::vector<LogGainField> logs(window.size());
+  std::vector<const LogGainField*> w(window.size(), nullptr);
+  for (size_t i = 0; i < window.size(); ++i)
+    if (window[i]) logs[i] = log_gains(*window[i]), w[i] = &logs[i];
+  bool any = false;
+  for (const GainField* f : window) any = any || (f && f->valid);
+  if (!any) return *here;
+  return smoothed_gain_at(w, centre, sigma);
 }
 
 std::vector<cv::Vec3f> apply_gain(const std::vector<cv::Vec3f>& colours, const GainField& field) {

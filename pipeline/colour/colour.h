@@ -147,6 +147,16 @@ void smooth_gains_in_time(std::vector<GainField>& fields, double sigma_frames);
 // clip's start, past the newest frame). With every frame of the clip in
 // reach given, the same gains as smooth_gains_in_time().
 GainField smoothed_gain_at(const std::vector<const GainField*>& window, size_t centre, double sigma_frames);
+// A field's log-gains taken once (3 a vertex), for smoothed_gain_at() frame after frame.
+struct LogGainField {
+  std::vector<double> log_gain;  // 3K
+  cv::Vec2f chroma = cv::Vec2f(1, 0);
+  bool valid = false;
+};
+LogGainField log_gains(const GainField& field);
+// The same from log-gains; no gains at all (empty) where there is nothing to
+// smooth (σ ≤ 0, or no valid field in the window): the frame keeps its own.
+GainField smoothed_gain_at(const std::vector<const LogGainField*>& window, size_t centre, double sigma_frames);
 
 // The aligned source (CV_8UC3) colour-matched in place: its covered pixels
 // inside the mesh take the gain, the rest stay as they are (black where

@@ -262,8 +262,9 @@ class StreamingReplay {
   // No more frames: the rest composited and the output renamed into place.
   // Rethrows the worker's Error (no output then).
   ReplayResult finish();
-  // Frames written so far (for a progress line).
+  // Frames written so far (for a progress line); source frames pushed and not yet taken in.
   int64_t written() const;
+  size_t queued() const;
 
  private:
   struct Impl;

@@ -274,7 +274,7 @@ struct StreamingReplay::Impl {
         samples.frames[k] = sampler->sample(pairs.pairs[k], fp, solver, aligned, secs);
         samples.kept[k] = keep_aligned(aligned);
       }
-      raw_gain[k] = samples.frames[k].gain;
+      raw_gain[k] = log_gains(samples.frames[k].gain);
       raw_occluded[k] = samples.frames[k].occluded;
     };
     double helper_s = 0;
@@ -305,7 +305,8 @@ struct StreamingReplay::Impl {
       const double sigma = ColourOptions{}.time_sigma;
       const auto reach = static_cast<size_t>(std::ceil(3 * sigma));
       const size_t lo = j >= reach ? j - reach : 0, hi = std::min(next_sample, j + reach + 1);
-      f.gain = smoothed_gain_at(window_of(raw_gain, lo, hi, [](size_t) { return true; }), j - lo, sigma);
+      GainField g = smoothed_gain_at(window_of(raw_gain, lo, hi, [](size_t) { return true; }), j - lo, sigma);
+      if (!g.gain.empty()) f.gain = std::move(g);
     }
     problem.source[j] = apply_gain(f.source, f.gain);
     problem.target[j] = std::move(f.target);
@@ -475,7 +476,7 @@ struct StreamingReplay::Impl {
   std::optional<VertexSampler> sampler;
   std::vector<GainSolver> solvers;
   VertexSamples samples;
-  std::vector<GainField> raw_gain;
+  std::vector<LogGainField> raw_gain;  // the align pass's gains, as logs (smoothed in time frame by frame)
   std::vector<std::vector<uint8_t>> raw_occluded;
   std::vector<VertexMembrane> raw_membrane;
   SeamProblem problem;
@@ -494,7 +495,7 @@ struct StreamingReplay::Impl {
   ReplayResult result;
   std::atomic<int64_t> written{0};
 
-  std::mutex mu;
+  mutable std::mutex mu;
   std::condition_variable changed;
   std::deque<Item> queue;
   bool ended = false, aborted = false;
@@ -541,6 +542,11 @@ ReplayResult StreamingReplay::finish() {
 
 int64_t StreamingReplay::written() const { return impl_->written.load(); }
 
+size_t StreamingReplay::queued() const {
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  return impl_->queue.size();
+}
+
 ReplayResult stream_replay_file(const TrackedClip& source, const TrackedClip& target, const std::string& output,
                                 const ReplayOptions& options, const StreamOptions& stream, const FaceModel& model) {
   if (source.track.tracked_count() == 0) throw Error(source.video, "no face found in any frame");
@@ -551,6 +557,9 @@ ReplayResult stream_replay_file(const TrackedClip& source, const TrackedClip& ta
   Frame f;
   size_t k = 0;
   while (k < source.track.frames.size() && reader.read(f)) {
+    // A file decodes faster than it is composited: a few frames ahead at
+    // most, so memory stays the window's (a take's camera paces itself).
+    while (s.queued() > 4) std::this_thread::sleep_for(std::chrono::milliseconds(2));
     s.push(f, source.track.frames[k], source.track.identity, source.track.identity_offsets);
     f = Frame{};  // the pushed frame's pixels are the replay's now
     ++k;
