@@ -316,9 +316,15 @@ struct Daemon::Impl {
       save_job(cfg.state_dir, job);  // done: the output is there; its report follows
       std::string stages;
       for (const auto& [stage, sec] : rr.stage_seconds) stages += " " + stage + " " + std::to_string(sec).substr(0, 5);
+      std::string how = "whole clip";
+      if (streamed) {  // what the streaming replay had left when the take ended
+        const auto metric = [&](const char* k) { return rr.metrics.count(k) ? rr.metrics.at(k) : 0.0; };
+        how = "streamed, " + std::to_string(std::llround(metric("stream_frames_left_at_end"))) + " frames left and " +
+              std::to_string(std::llround(metric("stream_queued_at_end"))) + " queued at the take's end";
+      }
       std::fprintf(stderr, "faceboothd: %s done: %s (%lld frames, %.2f s after the take, %s; replay s:%s)\n",
                    job.id.c_str(), job.output.c_str(), static_cast<long long>(rr.frames), job.processing_s,
-                   streamed ? "streamed" : "whole clip", stages.c_str());
+                   how.c_str(), stages.c_str());
       status.result(job.output);  // the result is shown now; its report (seconds) follows in the record
       if (streamed) source = load_source(job.take, model, detector, track ? &*track : nullptr, true);
       job.quality = take_quality(job, source, target, rr.retime);

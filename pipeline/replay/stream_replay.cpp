@@ -140,7 +140,9 @@ struct StreamingReplay::Impl {
           item = std::move(queue.front());
           queue.pop_front();
         }
+        const Clock::time_point tb = Clock::now();
         take(std::move(item));
+        busy_s += seconds_since(tb);
       }
       if (source.track.tracked_count() == 0) throw Error(source.video, "no face found in any frame");
       retime->finish();
@@ -450,6 +452,7 @@ struct StreamingReplay::Impl {
     result.metrics["label_change_rate"] = change_pairs ? change_sum / static_cast<double>(change_pairs) : 0.0;
     result.metrics["lambda"] = seam->lambda();
     result.metrics["stream_seam_cuts"] = seam->cuts();
+    result.stage_seconds["stream_busy"] = busy_s;
   }
 
   // --- state ---------------------------------------------------------------------
@@ -491,7 +494,7 @@ struct StreamingReplay::Impl {
   double seam_difference_sum = 0, change_sum = 0;
   size_t seam_difference_n = 0, change_pairs = 0;
   std::vector<uint8_t> prev_labels, prev_active;
-  double align_s = 0;
+  double align_s = 0, busy_s = 0;  // busy: the worker's time on the frames as they came (not waiting for them)
   ReplayResult result;
   std::atomic<int64_t> written{0};
 

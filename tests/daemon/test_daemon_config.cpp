@@ -70,6 +70,7 @@ TEST_CASE("config: defaults of every optional key", "[daemon][config]") {
   CHECK(c.core_rings == 1);
   CHECK(c.membrane == MembraneKind::Ratio);
   CHECK(c.parse);
+  CHECK(c.stream);  // composite while the take records
   CHECK(c.audio_capture.empty());
   CHECK(c.status.kind == StatusEndpoint::Kind::None);
 }
@@ -95,6 +96,7 @@ membrane = "additive"
 parse = "off"
 core_rings = 3
 crf = 23
+stream = "off"
 [audio]
 capture = "test:440"
 [status]
@@ -115,6 +117,7 @@ listen = "localhost:8631"
   CHECK(c.core_rings == 3);
   CHECK(c.membrane == MembraneKind::Additive);
   CHECK_FALSE(c.parse);
+  CHECK_FALSE(c.stream);
   CHECK(c.audio_capture == "test:440");
   CHECK(c.status.kind == StatusEndpoint::Kind::Tcp);
   CHECK(c.status.host == "127.0.0.1");
@@ -145,6 +148,7 @@ TEST_CASE("config: one-line errors name the file, the line and the key", "[daemo
       {kMinimal + "[replay]\ncore_rings = -1\n", "replay.core_rings: -1 is out of range [0, 20]"},
       {kMinimal + "[replay]\nmembrane = \"soft\"\n", "replay.membrane: 'soft' is not valid"},
       {kMinimal + "[replay]\nparse = \"yes\"\n", "replay.parse: 'yes' is not valid (expected on or off)"},
+      {kMinimal + "[replay]\nstream = \"live\"\n", "replay.stream: 'live' is not valid (expected on or off)"},
       {kMinimal + "[audio]\ncapture = \"pulse:x\"\n", "audio.capture: 'pulse:x' is neither"},
       {kMinimal + "[audio]\ncapture = \"test:abc\"\n", "audio.capture: test:<hz>"},
       {kMinimal + "[status]\nlisten = \"0.0.0.0:80\"\n", "status.listen: '0.0.0.0:80': only the loopback"},
@@ -293,6 +297,7 @@ TEST_CASE("job records: round trip, unfinished, unique ids", "[daemon][job]") {
   j.filled_frames = 2;
   j.tracked_live = 80;
   j.processing_s = 1.25;
+  j.streamed = true;
   save_job(dir, j);
   const Job k = load_job(job_path(dir, j.id));
   CHECK(k.id == j.id);
@@ -308,6 +313,7 @@ TEST_CASE("job records: round trip, unfinished, unique ids", "[daemon][job]") {
   CHECK(k.filled_frames == 2);
   CHECK(k.tracked_live == 80);
   CHECK(k.processing_s == 1.25);
+  CHECK(k.streamed);
   CHECK(k.quality.is_null());  // no report yet: none written, none read
 
   // The quality report round-trips; a record from before it existed still loads.

@@ -90,6 +90,7 @@ TEST_CASE("faceboothd: a press records a take and composites it (dubbing: the ta
   CHECK(take.audio.has_value());
   CHECK(fs::exists(job.track));
   CHECK(job.processing_s > 0);
+  CHECK_FALSE(job.streamed);  // the take's own sound: replayed whole after the take
   // Its quality report (pipeline/quality) is in the record.
   INFO("quality: " << job.quality.dump());
   REQUIRE(job.quality.is_object());
@@ -107,6 +108,32 @@ TEST_CASE("faceboothd: a press records a take and composites it (dubbing: the ta
   CHECK(hs["last_result"] == out);
   CHECK(d.terminate() == 0);
   CHECK(json::parse(read_text(b.state + "/status.json"))["state"] == "stopped");
+}
+
+TEST_CASE("faceboothd: with replay.stream (the default) the take is composited while it records", "[daemon][run]") {
+  const FixtureClips& clips = fixture_clips(320, 320, 90);
+  const Booth b = write_booth("stream", "file:" + clips.source + "?pace=real", clips.prepared, "0.2 press\n",
+                              "[replay]\naudio = \"none\"\n[privacy]\nkeep_takes_h = 24\n");
+  DaemonProcess d(b.config, b.log);
+  const json s = wait_status(
+      b.state, [](const json& j) { return (j["takes_done"] == 1 || j["takes_failed"] == 1) && j["state"] == "idle"; },
+      180, &d);
+  INFO(log_of(b));
+  REQUIRE(s["takes_done"] == 1);
+  const auto jobs = daemon::load_jobs(b.state);
+  REQUIRE(jobs.size() == 1);
+  const daemon::Job& job = jobs[0];
+  CHECK(job.state == daemon::Job::State::Done);
+  CHECK(job.streamed);
+  const VideoInfo v = probe(job.output);
+  CHECK(v.frame_count == clips.frames);  // the target's frame count
+  CHECK(v.fps == Approx(clips.fps).margin(0.01));
+  CHECK(log_of(b).find("streamed, ") != std::string::npos);
+  // The quality report is made from the take on disk, as after a whole-clip replay.
+  REQUIRE(job.quality.is_object());
+  CHECK_FALSE(job.quality.contains("error"));
+  CHECK(job.quality.at("frames") == clips.frames);
+  CHECK(d.terminate() == 0);
 }
 
 TEST_CASE("faceboothd: SIGKILL during processing, the restart finishes the job", "[daemon][run]") {
