@@ -131,17 +131,17 @@ struct StreamingReplay::Impl {
         parse->target = target_parse_model(target, model, parse->target_options);
       }
       for (;;) {
-        Item item;
+        std::deque<Item> items;  // every frame queued: a backlog is sampled on both threads at once
         {
           std::unique_lock<std::mutex> lock(mu);
           changed.wait(lock, [&] { return aborted || ended || !queue.empty(); });
           if (aborted) return;
           if (queue.empty()) break;  // ended, all taken
-          item = std::move(queue.front());
-          queue.pop_front();
+          items.swap(queue);
         }
         const Clock::time_point tb = Clock::now();
-        take(std::move(item));
+        for (Item& item : items) take(std::move(item));
+        advance(false);
         busy_s += seconds_since(tb);
       }
       if (source.track.tracked_count() == 0) throw Error(source.video, "no face found in any frame");
@@ -186,7 +186,6 @@ struct StreamingReplay::Impl {
     }
     if (item.state.tracked && tracked_frames.size() < static_cast<size_t>(std::max(so.parse_span, 1)))
       tracked_frames.push_back(idx);
-    advance(false);
   }
 
   // The source's parse model: parse_stage.cpp's picks (kParseModelFrames
@@ -252,7 +251,8 @@ struct StreamingReplay::Impl {
     sample_range(next_sample, ready);
     next_sample = ready;
     const auto lookahead = static_cast<size_t>(std::max(kOccluderReach, so.colour_lookahead));
-    while (next_seam < next_sample && (final || next_seam + lookahead < next_sample)) push_seam(next_seam++);
+    // At the end the frames left are cut at once (finish()): one cut, as replay() makes.
+    while (next_seam < next_sample && (final || next_seam + lookahead < next_sample)) push_seam(next_seam++, !final);
     if (final) {
       seam->finish();
       after_cut();
@@ -291,7 +291,7 @@ struct StreamingReplay::Impl {
 
   // Frame j's occluders held in time and its gains smoothed (both over the
   // frames sampled so far), its seam inputs made and handed to the seam.
-  void push_seam(size_t j) {
+  void push_seam(size_t j, bool may_cut) {
     FrameSamples& f = samples.frames[j];
     {
       const size_t lo = j >= static_cast<size_t>(kOccluderReach) ? j - kOccluderReach : 0;
@@ -322,7 +322,8 @@ struct StreamingReplay::Impl {
     const size_t gain_reach = static_cast<size_t>(std::ceil(3 * ColourOptions{}.time_sigma));
     if (j >= gain_reach) raw_gain[j - gain_reach] = {};
     if (j >= static_cast<size_t>(kOccluderReach)) raw_occluded[j - kOccluderReach] = {};
-    if (seam->push(problem.source[j], problem.target[j], problem.active[j], problem.source_hard[j])) after_cut();
+    if (seam->push(problem.source[j], problem.target[j], problem.active[j], problem.source_hard[j], may_cut))
+      after_cut();
   }
 
   // A cut ran: the frames it fixed get their labels and membranes; with the
@@ -389,8 +390,13 @@ struct StreamingReplay::Impl {
     prev_active = problem.active[j];
   }
 
-  // Frames a … b − 1 composited (two threads for more than one) and written in order.
-  void composite_range(size_t a, size_t b) {
+  // Frames a … b − 1 composited (two threads for more than one) and written
+  // in order, eight at a time (a backlog at the take's end holds no more).
+  void composite_range(size_t from, size_t to) {
+    constexpr size_t kBatch = 8;
+    for (size_t a = from; a < to; a += kBatch) composite_batch(a, std::min(to, a + kBatch));
+  }
+  void composite_batch(size_t a, size_t b) {
     std::vector<Composite> done(b - a);
     auto one = [&](size_t k) {
       FramePair fp;

@@ -106,9 +106,10 @@ class SlidingSeam {
   // per-frame vectors are ignored). 1 ≤ step ≤ window.
   SlidingSeam(const SeamProblem& shape, int window, int step);
   // Frame pushed(): its colours, active flags and core (source_hard). True
-  // when a cut ran (fixed() moved on).
+  // when a cut ran (fixed() moved on). may_cut = false holds the frame
+  // without cutting (the last frames of a clip, cut together by finish()).
   bool push(std::vector<cv::Vec3f> source, std::vector<cv::Vec3f> target, std::vector<uint8_t> active,
-            std::vector<int32_t> source_hard);
+            std::vector<int32_t> source_hard, bool may_cut = true);
   void finish();
   size_t pushed() const { return first_ + frames_.size(); }
   size_t fixed() const { return fixed_; }

@@ -23,14 +23,14 @@ SlidingSeam::SlidingSeam(const SeamProblem& shape, int window, int step)
 }
 
 bool SlidingSeam::push(std::vector<cv::Vec3f> source, std::vector<cv::Vec3f> target, std::vector<uint8_t> active,
-                       std::vector<int32_t> source_hard) {
+                       std::vector<int32_t> source_hard, bool may_cut) {
   Frame f;
   f.source = std::move(source);
   f.target = std::move(target);
   f.active = std::move(active);
   f.hard = std::move(source_hard);
   frames_.push_back(std::move(f));
-  if (pushed() - fixed_ <= window_) return false;
+  if (!may_cut || pushed() - fixed_ <= window_) return false;
   cut(fixed_ + step_);
   return true;
 }
