@@ -83,6 +83,12 @@ struct Config {
   ColourMode colour = ColourMode::Auto;
   MembraneKind membrane = MembraneKind::Ratio;
   bool parse = true;  // the face parse, in the result and the live composite preview
+  // Composite while the take records (StreamingReplay, replay.h) where the
+  // replay options allow it (stream_unsupported()); off (the default: on a
+  // 2-core booth the streaming worker does not yet keep up beside the
+  // tracker, and ends later than the whole clip): replay() on the finished
+  // take, the whole clip at once.
+  bool stream = false;
   int core_rings = 1;  // mask face: the source keeps everything this many rings inside the outline
   int crf = 18;
 
