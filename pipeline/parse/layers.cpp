@@ -110,6 +110,21 @@ cv::Mat reaching_in(const cv::Mat& parts, const cv::Mat& region) {
   return out;
 }
 
+// Within kEyeReach IOD of a parse's Eyes pixels (CV_8U of the labels' size;
+// the dilation over the eyes' box only).
+constexpr double kEyeReach = 0.12;
+cv::Mat near_eyes(const cv::Mat& labels, double iod_px) {
+  cv::Mat eyes = labels_where(labels, [](FacePart p) { return p == FacePart::Eyes; });
+  cv::Mat out = cv::Mat::zeros(labels.size(), CV_8U);
+  const int r = std::max(1, static_cast<int>(std::lround(kEyeReach * iod_px)));
+  const cv::Rect e = cv::boundingRect(eyes);
+  if (e.area() == 0) return out;
+  const cv::Rect box = cv::Rect(e.x - r, e.y - r, e.width + 2 * r, e.height + 2 * r) & cv::Rect(0, 0, labels.cols, labels.rows);
+  cv::Mat grown_box = out(box);
+  cv::dilate(eyes(box), grown_box, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * r + 1, 2 * r + 1}));
+  return out;
+}
+
 }  // namespace
 
 cv::Mat brow_guard(const Topology& topology, const Eigen::Matrix2Xf& xy, double iod_px, cv::Size size,
@@ -162,6 +177,10 @@ int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat&
   const cv::Mat labels = parse.labels(roi), in_region = region(roi);
   cv::Mat glasses = labels_where(labels, is_glasses) & in_region;
   cv::Mat area = labels_where(labels, is_front_area) & in_region;
+  // Beside the target's own eyes a dark liner's wing or the lashes' corner
+  // reads as the hair next to them: hair there does not come back over the
+  // new eyes (a hand does).
+  area.setTo(0, near_eyes(labels, parse.iod_px) & labels_where(labels, [](FacePart p) { return p == FacePart::Hair; }));
   // A hand or a strand over the face is an area reaching in from outside the
   // region: specks of it, and islands inside the face (a dark patch of a
   // brow read as hair), are the parse's noise.

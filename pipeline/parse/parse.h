@@ -220,7 +220,9 @@ cv::Mat brow_guard(const Topology& topology, const Eigen::Matrix2Xf& xy, double 
 // weighs them), the rest of the glasses label Skin: what a kept-rims figure counts.
 cv::Mat rim_labels(const FaceParse& parse, const cv::Mat& target);
 // The target's front parts inside `region` put back over `out` (a pixel
-// grown, edges softened over 3×3); returns their pixel count (before growing).
+// grown, edges softened over 3×3) — but its hair within 0.12 IOD of its own
+// Eyes pixels (a liner's wing, a lashes' corner read as hair); returns their
+// pixel count (before growing).
 int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const FaceParse& parse);
 // The target's facial hair inside `region` put back over the new face, so a
 // bearded target keeps his beard instead of a clean-shaven patch ringed by
