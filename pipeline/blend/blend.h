@@ -246,22 +246,32 @@ double temporal_flicker(const std::vector<cv::Mat>& output, const std::vector<cv
 // worst_frame(i): the frame t (≥ 1) whose step from t−1 adds the most to
 // output i's flicker — the largest per-pixel residual above the target's own
 // at that step (−1 before two frames).
+// What a flicker meter has pooled (FlickerMeter, FaceFlickerMeter): the
+// target's and each output's residual sums over the steps so far, and each
+// output's worst step. flicker() and worst_frame() as the meters' own.
+struct FlickerPool {
+  explicit FlickerPool(int outputs);  // Error for fewer than one output
+  int frames = 0;                     // frames added (steps = frames − 1)
+  double target_sum = 0, target_count = 0;
+  std::vector<double> sum, count;
+  std::vector<double> worst_excess;
+  std::vector<int> worst_frame;
+  double flicker(int output) const;
+  int worst(int output) const;
+};
+
 class FlickerMeter {
  public:
   explicit FlickerMeter(int outputs = 1);
   void add(const cv::Mat& target, const std::vector<cv::Mat>& outputs, const cv::Mat& mask = cv::Mat());
-  int frames() const { return frames_; }
+  int frames() const { return pool_.frames; }
   double flicker(int output = 0) const;
   int worst_frame(int output = 0) const;
 
  private:
-  int frames_ = 0;
+  FlickerPool pool_;
   cv::Mat prev_target_, prev_grey_;
   std::vector<cv::Mat> prev_outputs_;
-  double target_sum_ = 0, target_count_ = 0;
-  std::vector<double> sum_, count_;
-  std::vector<double> worst_excess_;
-  std::vector<int> worst_frame_;
 };
 
 }  // namespace facebooth

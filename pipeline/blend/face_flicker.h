@@ -32,6 +32,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "pipeline/blend/blend.h"
+
 namespace facebooth {
 
 class FaceFlickerMeter {
@@ -39,22 +41,18 @@ class FaceFlickerMeter {
   static constexpr int kCropSide = 160;
   explicit FaceFlickerMeter(int outputs = 1, int crop_side = kCropSide);
   void add(const cv::Mat& target, const std::vector<cv::Mat>& outputs, const cv::Mat& mask);
-  int frames() const { return frames_; }
+  int frames() const { return pool_.frames; }
   double flicker(int output = 0) const;
   int worst_frame(int output = 0) const;
 
  private:
   int crop_side_;
-  int frames_ = 0;
+  FlickerPool pool_;
   cv::Size size_;
   cv::Rect prev_box_;    // the latest face's mask's bounding box, up to t−1
   cv::Rect prev_kept_;   // what of frame t−1 is kept: prev_box_ padded (frame coordinates); empty before a face
   cv::Mat prev_target_;  // frame t−1 within prev_kept_
   std::vector<cv::Mat> prev_outputs_;
-  double target_sum_ = 0, target_count_ = 0;
-  std::vector<double> sum_, count_;
-  std::vector<double> worst_excess_;
-  std::vector<int> worst_frame_;
 };
 
 }  // namespace facebooth

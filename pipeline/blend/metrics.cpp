@@ -64,15 +64,14 @@ Step measure_step(const cv::Mat& prev_target, const cv::Mat& prev_grey, const cv
 
 // A step's residuals into a meter's sums; `frame` (t) is the worst frame of
 // an output whose step exceeds the target's own by the most so far.
-void pool_step(const Step& st, int frame, double& target_sum, double& target_count, std::vector<double>& sum,
-               std::vector<double>& count, std::vector<double>& worst_excess, std::vector<int>& worst_frame) {
-  target_sum += st.target.sum, target_count += st.target.count;
+void pool_step(const Step& st, FlickerPool& pool) {
+  pool.target_sum += st.target.sum, pool.target_count += st.target.count;
   for (size_t i = 0; i < st.outputs.size(); ++i) {
     const Residual& r = st.outputs[i];
-    sum[i] += r.sum, count[i] += r.count;
+    pool.sum[i] += r.sum, pool.count[i] += r.count;
     if (r.count > 0) {
       const double excess = r.sum / r.count - (st.target.count > 0 ? st.target.sum / st.target.count : 0.0);
-      if (excess > worst_excess[i]) worst_excess[i] = excess, worst_frame[i] = frame;
+      if (excess > pool.worst_excess[i]) pool.worst_excess[i] = excess, pool.worst_frame[i] = pool.frames;
     }
   }
 }
@@ -121,70 +120,70 @@ double psnr_inside(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask) {
   return 10 * std::log10(255.0 * 255.0 / (sq / n));
 }
 
-FlickerMeter::FlickerMeter(int outputs) {
+FlickerPool::FlickerPool(int outputs) {
   if (outputs < 1) throw Error("flicker", "need at least one output, got " + std::to_string(outputs));
-  sum_.assign(static_cast<size_t>(outputs), 0);
-  count_.assign(static_cast<size_t>(outputs), 0);
-  worst_excess_.assign(static_cast<size_t>(outputs), -1.0);
-  worst_frame_.assign(static_cast<size_t>(outputs), -1);
+  sum.assign(static_cast<size_t>(outputs), 0);
+  count.assign(static_cast<size_t>(outputs), 0);
+  worst_excess.assign(static_cast<size_t>(outputs), -1.0);
+  worst_frame.assign(static_cast<size_t>(outputs), -1);
 }
 
+double FlickerPool::flicker(int output) const {
+  if (output < 0 || static_cast<size_t>(output) >= sum.size()) throw Error("flicker", "no output " + std::to_string(output));
+  if (frames < 2) throw Error("flicker", "need at least 2 frames, got " + std::to_string(frames));
+  if (target_count == 0 || target_sum == 0)
+    throw Error("flicker", "the target does not change inside the mask (nothing to compare with)");
+  const size_t i = static_cast<size_t>(output);
+  return (sum[i] / count[i]) / (target_sum / target_count);
+}
+
+int FlickerPool::worst(int output) const {
+  if (output < 0 || static_cast<size_t>(output) >= sum.size()) throw Error("flicker", "no output " + std::to_string(output));
+  return worst_frame[static_cast<size_t>(output)];
+}
+
+FlickerMeter::FlickerMeter(int outputs) : pool_(outputs) {}
+
 void FlickerMeter::add(const cv::Mat& target, const std::vector<cv::Mat>& outputs, const cv::Mat& mask) {
-  const std::string frame = "frame " + std::to_string(frames_);
-  if (outputs.size() != sum_.size())
-    throw Error("flicker", frame + ": " + std::to_string(outputs.size()) + " outputs for a meter of " + std::to_string(sum_.size()));
-  const cv::Size size = frames_ ? prev_target_.size() : target.size();
+  const std::string frame = "frame " + std::to_string(pool_.frames);
+  if (outputs.size() != pool_.sum.size())
+    throw Error("flicker", frame + ": " + std::to_string(outputs.size()) + " outputs for a meter of " + std::to_string(pool_.sum.size()));
+  const cv::Size size = pool_.frames ? prev_target_.size() : target.size();
   if (target.type() != CV_8UC3 || target.size() != size) throw Error("flicker", frame + ": target is not 8-bit BGR of the first frame's size");
   for (const auto& o : outputs)
     if (o.type() != CV_8UC3 || o.size() != size) throw Error("flicker", frame + ": output is not 8-bit BGR of the target's size");
   if (!mask.empty() && (mask.type() != CV_8U || mask.size() != size)) throw Error("flicker", frame + ": mask is not CV_8U of the frame size");
   cv::Mat grey;
   cv::cvtColor(target, grey, cv::COLOR_BGR2GRAY);
-  if (frames_ > 0) {
+  if (pool_.frames > 0) {
     const Step st = measure_step(prev_target_, prev_grey_, target, grey, prev_outputs_, outputs, mask);
-    pool_step(st, frames_, target_sum_, target_count_, sum_, count_, worst_excess_, worst_frame_);
+    pool_step(st, pool_);
   }
   prev_target_ = target;
   prev_grey_ = grey;
   prev_outputs_ = outputs;
-  ++frames_;
+  ++pool_.frames;
 }
 
-double FlickerMeter::flicker(int output) const {
-  if (output < 0 || static_cast<size_t>(output) >= sum_.size()) throw Error("flicker", "no output " + std::to_string(output));
-  if (frames_ < 2) throw Error("flicker", "need at least 2 frames, got " + std::to_string(frames_));
-  if (target_count_ == 0 || target_sum_ == 0)
-    throw Error("flicker", "the target does not change inside the mask (nothing to compare with)");
-  const size_t i = static_cast<size_t>(output);
-  return (sum_[i] / count_[i]) / (target_sum_ / target_count_);
-}
+double FlickerMeter::flicker(int output) const { return pool_.flicker(output); }
+int FlickerMeter::worst_frame(int output) const { return pool_.worst(output); }
 
-int FlickerMeter::worst_frame(int output) const {
-  if (output < 0 || static_cast<size_t>(output) >= sum_.size()) throw Error("flicker", "no output " + std::to_string(output));
-  return worst_frame_[static_cast<size_t>(output)];
-}
-
-FaceFlickerMeter::FaceFlickerMeter(int outputs, int crop_side) : crop_side_(crop_side) {
-  if (outputs < 1) throw Error("flicker", "need at least one output, got " + std::to_string(outputs));
+FaceFlickerMeter::FaceFlickerMeter(int outputs, int crop_side) : crop_side_(crop_side), pool_(outputs) {
   if (crop_side < 32) throw Error("flicker", "a face crop of " + std::to_string(crop_side) + " px is too small (32 at least)");
-  sum_.assign(static_cast<size_t>(outputs), 0);
-  count_.assign(static_cast<size_t>(outputs), 0);
-  worst_excess_.assign(static_cast<size_t>(outputs), -1.0);
-  worst_frame_.assign(static_cast<size_t>(outputs), -1);
 }
 
 void FaceFlickerMeter::add(const cv::Mat& target, const std::vector<cv::Mat>& outputs, const cv::Mat& mask) {
-  const std::string frame = "frame " + std::to_string(frames_);
-  if (outputs.size() != sum_.size())
-    throw Error("flicker", frame + ": " + std::to_string(outputs.size()) + " outputs for a meter of " + std::to_string(sum_.size()));
-  const cv::Size size = frames_ ? size_ : target.size();
+  const std::string frame = "frame " + std::to_string(pool_.frames);
+  if (outputs.size() != pool_.sum.size())
+    throw Error("flicker", frame + ": " + std::to_string(outputs.size()) + " outputs for a meter of " + std::to_string(pool_.sum.size()));
+  const cv::Size size = pool_.frames ? size_ : target.size();
   if (target.type() != CV_8UC3 || target.size() != size) throw Error("flicker", frame + ": target is not 8-bit BGR of the first frame's size");
   for (const auto& o : outputs)
     if (o.type() != CV_8UC3 || o.size() != size) throw Error("flicker", frame + ": output is not 8-bit BGR of the target's size");
   if (mask.type() != CV_8U || mask.size() != size) throw Error("flicker", frame + ": mask is not CV_8U of the frame size");
   const cv::Rect whole(0, 0, size.width, size.height);
   const cv::Rect box = cv::boundingRect(mask);
-  if (frames_ > 0 && !box.empty() && !prev_kept_.empty()) {
+  if (pool_.frames > 0 && !box.empty() && !prev_kept_.empty()) {
     // One crop of both frames: the two faces' boxes, padded for the motion,
     // at least 32 px a side where the frame allows (the flow's pyramid);
     // within what was kept of frame t−1.
@@ -219,7 +218,7 @@ void FaceFlickerMeter::add(const cv::Mat& target, const std::vector<cv::Mat>& ou
       cv::cvtColor(pt, pg, cv::COLOR_BGR2GRAY);
       cv::cvtColor(tt, tg, cv::COLOR_BGR2GRAY);
       const Step st = measure_step(pt, pg, tt, tg, po, oo, mk);
-      pool_step(st, frames_, target_sum_, target_count_, sum_, count_, worst_excess_, worst_frame_);
+      pool_step(st, pool_);
     }
   }
   // What the next step may use of this frame: the latest face's box, padded
@@ -236,22 +235,11 @@ void FaceFlickerMeter::add(const cv::Mat& target, const std::vector<cv::Mat>& ou
     prev_outputs_.resize(outputs.size());
     for (size_t i = 0; i < outputs.size(); ++i) prev_outputs_[i] = outputs[i](prev_kept_).clone();
   }
-  ++frames_;
+  ++pool_.frames;
 }
 
-double FaceFlickerMeter::flicker(int output) const {
-  if (output < 0 || static_cast<size_t>(output) >= sum_.size()) throw Error("flicker", "no output " + std::to_string(output));
-  if (frames_ < 2) throw Error("flicker", "need at least 2 frames, got " + std::to_string(frames_));
-  if (target_count_ == 0 || target_sum_ == 0)
-    throw Error("flicker", "the target does not change inside the mask (nothing to compare with)");
-  const size_t i = static_cast<size_t>(output);
-  return (sum_[i] / count_[i]) / (target_sum_ / target_count_);
-}
-
-int FaceFlickerMeter::worst_frame(int output) const {
-  if (output < 0 || static_cast<size_t>(output) >= sum_.size()) throw Error("flicker", "no output " + std::to_string(output));
-  return worst_frame_[static_cast<size_t>(output)];
-}
+double FaceFlickerMeter::flicker(int output) const { return pool_.flicker(output); }
+int FaceFlickerMeter::worst_frame(int output) const { return pool_.worst(output); }
 
 double temporal_flicker(const std::vector<cv::Mat>& output, const std::vector<cv::Mat>& target,
                         const std::vector<cv::Mat>& masks) {
