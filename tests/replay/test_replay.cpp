@@ -32,16 +32,7 @@ std::string tmp(const std::string& name) {
   return (d / name).string();
 }
 
-std::string write_video(const Sequence& q, const std::string& name) {
-  const std::string p = tmp(name);
-  VideoWriterOptions o;
-  o.fps = q.spec.fps;
-  o.crf = 12;
-  VideoWriter w(p, q.spec.width, q.spec.height, o);
-  for (const cv::Mat& im : q.images) w.write(im);
-  w.finish();
-  return p;
-}
+std::string write_video(const Sequence& q, const std::string& name) { return fbtest::write_video(q, tmp(name)); }
 
 FixtureSpec spec(const std::string& photo, uint64_t seed, int frames) {
   FixtureSpec s;
