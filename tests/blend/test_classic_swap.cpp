@@ -53,6 +53,29 @@ Eigen::Matrix2Xf fitted_mesh(const Points68& lm) {
   return project(fit.pose, m.face(fit.weights), all).cast<float>();
 }
 
+// A 12-frame fixture, its face masks, and two "outputs": per-frame brightness
+// noise (σ 8 levels) and a constant +12 offset.
+struct FlickerInputs {
+  fixtures::Sequence seq;
+  std::vector<cv::Mat> masks, noisy, offset;
+};
+FlickerInputs flicker_inputs() {
+  fixtures::FixtureSpec s = spec();
+  s.frames = 12;
+  FlickerInputs f{fixtures::generate(s, detector()), {}, {}, {}};
+  std::mt19937 rng(5);
+  std::normal_distribution<double> brightness(0, 8);
+  for (size_t t = 0; t < f.seq.images.size(); ++t) {
+    f.masks.push_back(landmark_hull_mask(f.seq.images[t].size(), f.seq.truth[t].landmarks));
+    cv::Mat n, o;
+    f.seq.images[t].convertTo(n, -1, 1, brightness(rng));
+    f.seq.images[t].convertTo(o, -1, 1, 12);
+    f.noisy.push_back(n);
+    f.offset.push_back(o);
+  }
+  return f;
+}
+
 }  // namespace
 
 TEST_CASE("classic swap of the same face between two poses matches the target inside the hull") {
@@ -81,20 +104,9 @@ TEST_CASE("classic swap of the same face between two poses matches the target in
 }
 
 TEST_CASE("temporal flicker: the target is 1, per-frame brightness noise is > 1.5, a constant offset about 1") {
-  fixtures::FixtureSpec s = spec();
-  s.frames = 12;
-  const fixtures::Sequence seq = fixtures::generate(s, detector());
-  std::vector<cv::Mat> masks, noisy, offset;
-  std::mt19937 rng(5);
-  std::normal_distribution<double> brightness(0, 8);
-  for (size_t t = 0; t < seq.images.size(); ++t) {
-    masks.push_back(landmark_hull_mask(seq.images[t].size(), seq.truth[t].landmarks));
-    cv::Mat n, o;
-    seq.images[t].convertTo(n, -1, 1, brightness(rng));
-    seq.images[t].convertTo(o, -1, 1, 12);
-    noisy.push_back(n);
-    offset.push_back(o);
-  }
+  const FlickerInputs in = flicker_inputs();
+  const fixtures::Sequence& seq = in.seq;
+  const std::vector<cv::Mat>&masks = in.masks, &noisy = in.noisy, &offset = in.offset;
   const double self = temporal_flicker(seq.images, seq.images, masks);
   const double flicker = temporal_flicker(noisy, seq.images, masks);
   const double steady = temporal_flicker(offset, seq.images, masks);
@@ -136,20 +148,9 @@ cv::Mat framed(const cv::Mat& frame, int border, int type) {
 }
 
 TEST_CASE("face flicker: the target is 1, brightness noise > 1.5, an offset about 1, the frame around the face changes nothing") {
-  fixtures::FixtureSpec s = spec();
-  s.frames = 12;
-  const fixtures::Sequence seq = fixtures::generate(s, detector());
-  std::vector<cv::Mat> masks, noisy, offset;
-  std::mt19937 rng(5);
-  std::normal_distribution<double> brightness(0, 8);
-  for (size_t t = 0; t < seq.images.size(); ++t) {
-    masks.push_back(landmark_hull_mask(seq.images[t].size(), seq.truth[t].landmarks));
-    cv::Mat n, o;
-    seq.images[t].convertTo(n, -1, 1, brightness(rng));
-    seq.images[t].convertTo(o, -1, 1, 12);
-    noisy.push_back(n);
-    offset.push_back(o);
-  }
+  const FlickerInputs in = flicker_inputs();
+  const fixtures::Sequence& seq = in.seq;
+  const std::vector<cv::Mat>&masks = in.masks, &noisy = in.noisy, &offset = in.offset;
   FaceFlickerMeter meter(3);
   for (size_t t = 0; t < seq.images.size(); ++t) meter.add(seq.images[t], {seq.images[t], noisy[t], offset[t]}, masks[t]);
   // The same frames inside a canvas 600 px wider on each side (a face in a
