@@ -280,20 +280,11 @@ GainField GainSolver::operator()(const VertexColours& source, const VertexColour
     ta.push_back(t_lab[i][1]), tb.push_back(t_lab[i][2]);
   }
   const std::complex<double> cs(median(sa), median(sb)), ct(median(ta), median(tb));
-  // Saturating is bounded tighter than desaturating: a face made more
-  // saturated takes every feature's difference from its skin up with it (at
-  // ×2 and 34° a light face on a dark one under a teal light came out
-  // yellow-green with orange lips, d10 → grid), while a dark face on a light
-  // one needs ×0.5 (its brightened skin is twice as saturated: swiz3n → d10,
-  // at ×0.67 it stayed orange-red). The turn moves a feature's chroma by
-  // about |z|·|c|·θ, so it may grow as the scale falls, to the same
-  // displacement as 20° at ×1, and no further than 60°.
-  constexpr double kMinChroma = 3, kMaxTurn = 0.35, kMaxSaturate = 1.5, kMaxDesaturate = 3, kMaxTurnAny = 1.05;
+  constexpr double kMinChroma = 3, kMaxTurn = 0.35, kMaxScale = 1.5;  // radians (≈ 20°), ×/÷
   if (std::abs(cs) >= kMinChroma && std::abs(ct) >= kMinChroma) {
     const std::complex<double> z = ct / cs;
-    const double scale = std::clamp(std::abs(z), 1 / kMaxDesaturate, kMaxSaturate);
-    const double max_turn = std::min(kMaxTurnAny, kMaxTurn / std::min(1.0, scale));
-    const double turn = std::clamp(std::arg(z), -max_turn, max_turn);
+    const double scale = std::clamp(std::abs(z), 1 / kMaxScale, kMaxScale);
+    const double turn = std::clamp(std::arg(z), -kMaxTurn, kMaxTurn);
     const std::complex<double> zc = std::polar(scale, turn);
     out.chroma = cv::Vec2f(static_cast<float>(zc.real()), static_cast<float>(zc.imag()));
   }

@@ -28,15 +28,10 @@
 //        (a soft knee at 224) instead of clipping.
 //     2. COLOUR, one similarity of the CIE Lab chroma plane about grey per
 //        frame, z ∈ ℂ with (a + ib) ↦ z (a + ib): it takes the brightened
-//        source skin's median chroma onto the target's. |z| is within
-//        [1/3, 1.5]: more saturated takes every feature's difference from
-//        the skin up with it (at ×2 and 34° a light face put on a dark one
+//        source skin's median chroma onto the target's (|z| within ×/÷1.5,
+//        the turn within ±20°: at ×2 and 34° a light face put on a dark one
 //        under a teal light came out yellow-green with orange lips, d10 →
-//        grid), while a dark face brightened onto a light one is twice as
-//        saturated as the target's skin and needs ×0.5. The turn moves a
-//        feature's chroma c by about |z|·|c|·θ, so it is bounded by
-//        20°/min(1, |z|), at most 60° (vr_4's graded pink skin takes −35°
-//        to −60° from every other clip). Grey stays grey — eye whites and teeth do not take
+//        grid). Grey stays grey — eye whites and teeth do not take
 //        the skin's tint, which a per-channel gain would give them (a dark
 //        skin brightened into a light one turned the eye whites lilac) — and
 //        no vertex gets a hue of its own (a tinted eye socket, a beard lit pink).

@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <complex>
 #include <vector>
 
 #include <opencv2/imgproc.hpp>
@@ -137,48 +136,6 @@ TEST_CASE("colour: the transfer recovers a tone change and a side light, ignores
   VertexColours few = s;
   std::fill(few.valid.begin(), few.valid.end(), 0);
   CHECK_FALSE(gain_field(topo, few, t, skin).valid);
-}
-
-TEST_CASE("colour: the chroma may fall to a third and turn further as it falls, but rise only to ×1.5 and 20°") {
-  const FaceModel& m = model();
-  const size_t k = static_cast<size_t>(m.vertex_count());
-  const std::vector<uint8_t> skin = skin_vertices(m);
-  prepare_lab_tables();
-  auto bgr_of = [](double l, double a, double b) {
-    cv::Mat px(1, 1, CV_32FC3, cv::Scalar(l, a, b));
-    cv::cvtColor(px, px, cv::COLOR_Lab2BGR);
-    return cv::Vec3f(px.at<cv::Vec3f>(0, 0) * 255.0f);
-  };
-  // Both skins at one lightness, so the brightness gain is 1 and z is the
-  // chroma ratio of the two: source chroma c_s at hue h_s, target c_t at h_t.
-  auto chroma_of = [&](double cs, double hs_deg, double ct, double ht_deg) {
-    const double d = 3.14159265358979 / 180;
-    const VertexColours s = constant(k, bgr_of(60, cs * std::cos(hs_deg * d), cs * std::sin(hs_deg * d)));
-    const VertexColours t = constant(k, bgr_of(60, ct * std::cos(ht_deg * d), ct * std::sin(ht_deg * d)));
-    const GainField g = gain_field(m.topology(), s, t, skin);
-    REQUIRE(g.valid);
-    return std::complex<double>(g.chroma[0], g.chroma[1]);
-  };
-  const double deg = 180 / 3.14159265358979;
-  // A dark face brightened onto a light one: twice the target's chroma, 30° yellower (swiz3n → d10).
-  const std::complex<double> dark = chroma_of(56, 73, 28, 43);
-  INFO("dark onto light: |z| " << std::abs(dark) << ", turn " << std::arg(dark) * deg << "°");
-  CHECK(std::abs(std::abs(dark) - 0.5) < 0.03);
-  CHECK(std::abs(std::arg(dark) * deg + 30) < 2);
-  // Onto a graded pink skin (vr_4): ×0.35 and −65° needed; the turn stops at 20°/|z| ≈ 57°.
-  const std::complex<double> pink = chroma_of(56, 70, 19.6, 5);
-  INFO("onto pink: |z| " << std::abs(pink) << ", turn " << std::arg(pink) * deg << "°");
-  CHECK(std::abs(std::abs(pink) - 0.35) < 0.03);
-  CHECK(std::abs(std::arg(pink) * deg + 20 / std::abs(pink)) < 0.5);
-  // Far greyer: the scale stops at a third, the turn at 60°.
-  const std::complex<double> grey = chroma_of(60, 70, 10, -20);
-  CHECK(std::abs(std::abs(grey) - 1 / 3.0) < 0.01);
-  CHECK(std::abs(std::arg(grey) * deg + 60) < 1);
-  // A light face onto a saturated one (d10 → swiz3n: ×2.2, 34° needed): ×1.5 and 20°.
-  const std::complex<double> up = chroma_of(19, 40, 42, 74);
-  INFO("light onto saturated: |z| " << std::abs(up) << ", turn " << std::arg(up) * deg << "°");
-  CHECK(std::abs(std::abs(up) - 1.5) < 0.01);
-  CHECK(std::abs(std::arg(up) * deg - 20) < 1);
 }
 
 TEST_CASE("colour: gains are smoothed per vertex in time, invalid frames filled from their neighbours") {
