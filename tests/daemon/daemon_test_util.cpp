@@ -293,4 +293,11 @@ nlohmann::json wait_status(const std::string& state_dir, const std::function<boo
   return last;
 }
 
+nlohmann::json wait_first_take(const std::string& state_dir, double timeout_s, DaemonProcess* process) {
+  return wait_status(
+      state_dir,
+      [](const nlohmann::json& j) { return (j["takes_done"] == 1 || j["takes_failed"] == 1) && j["state"] == "idle"; },
+      timeout_s, process);
+}
+
 }  // namespace facebooth::test

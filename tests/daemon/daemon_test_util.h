@@ -89,5 +89,7 @@ class DaemonProcess {
 // returns the last status read (null if none could be read).
 nlohmann::json wait_status(const std::string& state_dir, const std::function<bool(const nlohmann::json&)>& pred,
                            double timeout_s, DaemonProcess* process = nullptr);
+// wait_status() until the first take has ended (done or failed) and the daemon is idle again.
+nlohmann::json wait_first_take(const std::string& state_dir, double timeout_s, DaemonProcess* process = nullptr);
 
 }  // namespace facebooth::test

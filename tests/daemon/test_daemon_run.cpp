@@ -58,9 +58,7 @@ TEST_CASE("faceboothd: a press records a take and composites it (dubbing: the ta
                               "[replay]\naudio = \"source\"\n[audio]\ncapture = \"test:440\"\n[status]\nlisten = \"127.0.0.1:" +
                                   std::to_string(port) + "\"\n[privacy]\nkeep_takes_h = 24\n");  // the take is looked at below
   DaemonProcess d(b.config, b.log);
-  const json s = wait_status(
-      b.state, [](const json& j) { return (j["takes_done"] == 1 || j["takes_failed"] == 1) && j["state"] == "idle"; },
-      180, &d);
+  const json s = wait_first_take(b.state, 180, &d);
   INFO(log_of(b));
   REQUIRE(s["takes_done"] == 1);
   CHECK(s["takes_failed"] == 0);
@@ -115,9 +113,7 @@ TEST_CASE("faceboothd: with replay.stream on the take is composited while it rec
   const Booth b = write_booth("stream", "file:" + clips.source + "?pace=real", clips.prepared, "0.2 press\n",
                               "[replay]\naudio = \"none\"\nstream = \"on\"\n[privacy]\nkeep_takes_h = 24\n");
   DaemonProcess d(b.config, b.log);
-  const json s = wait_status(
-      b.state, [](const json& j) { return (j["takes_done"] == 1 || j["takes_failed"] == 1) && j["state"] == "idle"; },
-      180, &d);
+  const json s = wait_first_take(b.state, 180, &d);
   INFO(log_of(b));
   REQUIRE(s["takes_done"] == 1);
   const auto jobs = daemon::load_jobs(b.state);

@@ -19,7 +19,7 @@ TEST_CASE("faceboothd: a real talking-face clip as the camera, 3 s take into a p
                               "[take]\nlength_s = 3\n[replay]\naudio = \"none\"\n"
                               "[privacy]\nkeep_takes_h = 24\n");  // the take is probed below
   DaemonProcess d(b.config, b.log);
-  const json s = wait_status(b.state, [](const json& j) { return (j["takes_done"] == 1 || j["takes_failed"] == 1) && j["state"] == "idle"; }, 240, &d);
+  const json s = wait_first_take(b.state, 240, &d);
   INFO(read_text(b.log));
   REQUIRE(s["takes_done"] == 1);
   const VideoInfo v = probe(s["last_result"]);

@@ -26,11 +26,7 @@ const FaceModel& model() {
   return m;
 }
 
-std::string tmp(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / "facebooth-test-replay";
-  fs::create_directories(d);
-  return (d / name).string();
-}
+std::string tmp(const std::string& name) { return fbtest::temp_file("facebooth-test-replay", name); }
 
 std::string write_video(const Sequence& q, const std::string& name) { return fbtest::write_video(q, tmp(name)); }
 

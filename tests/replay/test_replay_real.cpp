@@ -20,11 +20,7 @@ const FaceModel& model() {
 
 std::string media(const std::string& name) { return std::string(FACEBOOTH_SHARED_DIR) + "/media/" + name; }
 
-std::string tmp(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / "facebooth-test-replay-real";
-  fs::create_directories(d);
-  return (d / name).string();
-}
+std::string tmp(const std::string& name) { return fbtest::temp_file("facebooth-test-replay-real", name); }
 
 }  // namespace
 

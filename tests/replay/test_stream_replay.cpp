@@ -27,11 +27,7 @@ const FaceModel& model() {
   return m;
 }
 
-std::string tmp(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / "facebooth-test-stream-replay";
-  fs::create_directories(d);
-  return (d / name).string();
-}
+std::string tmp(const std::string& name) { return fbtest::temp_file("facebooth-test-stream-replay", name); }
 
 std::string write_video(const Sequence& q, const std::string& name) { return fbtest::write_video(q, tmp(name)); }
 
