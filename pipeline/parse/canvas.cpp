@@ -103,13 +103,13 @@ cv::Scalar line_lab(const Canvas& c, const cv::Rect& roi, const std::vector<cv::
 }
 
 // How far (canvas pixels, ≥ 0) a brow's dark ridge lies above its landmark
-// line: the upward shift, within 0.3 IOD, where the line is darkest against
+// line: the upward shift, within 0.45 IOD, where the line is darkest against
 // what lies 0.12 IOD above and below it, if that ridge is clearly darker
 // (8 L levels) than the ridge at the landmarks. 0 when the brow is where its
 // points say. (A fringe is no such ridge: a dark one is as dark above its
 // edge, a grey one no darker than the skin.) O(the band's box) a shift.
 int brow_lift(const Canvas& c, const std::vector<cv::Point>& line) {
-  const int thick = std::max(1, c.len(0.06)), gap = c.len(0.12), reach = c.len(0.3);
+  const int thick = std::max(1, c.len(0.06)), gap = c.len(0.12), reach = c.len(0.45);
   const cv::Rect roi = (cv::boundingRect(line) + cv::Size(2 * thick + 1, reach + 2 * gap + 2 * thick + 1) -
                         cv::Point(thick, reach + gap + thick)) & cv::Rect(0, 0, c.size.width, c.size.height);
   if (roi.area() == 0) return 0;

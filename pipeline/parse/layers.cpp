@@ -287,7 +287,8 @@ int64_t overlay_target_brows(cv::Mat& out, const cv::Mat& target, const cv::Mat&
   return n;
 }
 
-int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse& parse, const BrowSides* sides) {
+int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse& parse, const BrowSides* sides,
+                           const cv::Mat& target, float feather_px) {
   if (!parse.valid || parse.box.area() == 0) return 0;
   const int reach = std::max(2, static_cast<int>(std::lround(0.3 * parse.iod_px)));
   const cv::Rect roi = cv::Rect(parse.box.x - reach, parse.box.y - reach, parse.box.width + 2 * reach,
@@ -295,11 +296,26 @@ int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse&
   if (roi.area() == 0) return 0;
   const cv::Mat in_region = region(roi);
   if (cv::countNonZero(in_region) == 0) return 0;
+  cv::Mat brows = labels_where(parse.labels(roi), is_brow);
+  const cv::Rect labelled = cv::boundingRect(brows);
+  if (labelled.area() == 0) return 0;
+  // What the new face covers whole: the region less its feather, whose ramp
+  // still mixes in the target (a brow there shows as a dark smudge inside
+  // the seam). Eroded over the labels' box only: a sub-matrix's erosion
+  // reads its neighbours from the whole frame.
+  const bool ramp = feather_px > 0 && !target.empty();
+  const int rings = ramp ? static_cast<int>(std::ceil(feather_px)) : 0;
+  cv::Mat opaque = in_region;
+  if (ramp) {
+    opaque = cv::Mat(roi.size(), CV_8U, cv::Scalar(0));  // a buffer of its own: `= zeros()` would write into the region
+    cv::Mat opaque_box = opaque(labelled);
+    cv::erode(in_region(labelled), opaque_box, cv::Mat(), cv::Point(-1, -1), rings, cv::BORDER_REPLICATE);
+  }
+  brows &= ~opaque;
   // The region grown by `reach` only over the brow labels' box: a dilation
   // of a sub-matrix reads its neighbours past the box from the whole frame,
   // so these are the whole box's pixels (0.3 IOD a side over the whole box
   // took half a 1080p replay).
-  cv::Mat brows = labels_where(parse.labels(roi), is_brow) & ~in_region;
   const cv::Rect candidates = cv::boundingRect(brows);
   if (candidates.area() == 0) return 0;
   cv::Mat near = cv::Mat::zeros(roi.size(), CV_8U), near_box = near(candidates);
@@ -311,12 +327,42 @@ int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse&
   const int64_t n = cv::countNonZero(brows);
   if (n == 0) return 0;
   cv::dilate(brows, brows, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
-  brows &= ~in_region;  // the new face is not repainted
+  brows &= ~opaque;  // the new face is not repainted
   const cv::Rect box = cv::boundingRect(brows);
   const cv::Rect pad = cv::Rect(box.x - 6, box.y - 6, box.width + 12, box.height + 12) & cv::Rect(0, 0, roi.width, roi.height);
   cv::Mat patch = out(roi)(pad), filled;
-  cv::inpaint(patch, brows(pad), filled, 3, cv::INPAINT_TELEA);
-  filled.copyTo(patch, brows(pad));
+  const cv::Mat mask = brows(pad);
+  // Painted from what lies around them: the new face inside, the target's
+  // skin outside.
+  cv::inpaint(patch, mask, filled, 3, cv::INPAINT_TELEA);
+  if (!ramp) {
+    filled.copyTo(patch, mask);
+    return n;
+  }
+  // Outside the region the painted pixels are the result. Under the ramp
+  // the result is α·face + (1 − α)·target: the target's share goes to the
+  // painted pixels, out + (1 − α)·(painted − target), and the source's own
+  // brow there keeps its α. α as blend_frame's: 1 + the 3 × 3 erosions of
+  // the region a pixel survives, over feather + 1.
+  const cv::Mat before = target(roi)(pad);
+  cv::Mat dist = in_region(pad) / 255, eroded;
+  for (int k = 1; k <= rings; ++k) {
+    cv::erode(in_region(pad), eroded, cv::Mat(), cv::Point(-1, -1), k, cv::BORDER_REPLICATE);
+    dist += eroded / 255;
+  }
+  for (int y = 0; y < patch.rows; ++y) {
+    const uint8_t* m = mask.ptr<uint8_t>(y);
+    const uint8_t* d = dist.ptr<uint8_t>(y);
+    const cv::Vec3b* t = before.ptr<cv::Vec3b>(y);
+    const cv::Vec3b* f = filled.ptr<cv::Vec3b>(y);
+    cv::Vec3b* o = patch.ptr<cv::Vec3b>(y);
+    for (int x = 0; x < patch.cols; ++x) {
+      if (!m[x]) continue;
+      const float keep = 1.0f - std::min(1.0f, static_cast<float>(d[x]) / (feather_px + 1));  // the target's share
+      for (int c = 0; c < 3; ++c)
+        o[x][c] = cv::saturate_cast<uint8_t>(static_cast<float>(o[x][c]) + keep * (static_cast<float>(f[x][c]) - static_cast<float>(t[x][c])));
+    }
+  }
   return n;
 }
 

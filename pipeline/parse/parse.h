@@ -236,14 +236,18 @@ int64_t overlay_target_beard(cv::Mat& out, const cv::Mat& target, const cv::Mat&
 // pixels outside `region` but within 0.3 IOD of it (a brow's tail past the
 // seam, a brow lower than the source's), specks opened away — painted over
 // from the skin around them (Telea inpainting of the label grown 2 px):
-// the source's brows are the face's only brows. Returns the pixels found.
-// O(the face box).
+// the source's brows are the face's only brows. With the target and the
+// blend's inward feather (BlendOptions::feather_px): a brow under the
+// feather's ramp, where the result still mixes in the target, loses the
+// target's share there too (the target without its brows takes its place
+// in the mix), so no dark smudge is left inside the seam. Returns the
+// pixels found. O(the face box).
 //
 // With `sides`: a brow of the target on a side where the source's brow lies
 // under its fringe (BrowSides) is left: it is the face's brow there.
 struct BrowSides;
 int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse& parse,
-                           const BrowSides* sides = nullptr);
+                           const BrowSides* sides = nullptr, const cv::Mat& target = cv::Mat(), float feather_px = 0);
 // Which brow a pixel of a frame is nearer, on a face's projected mesh
 // (align's target_xy), and whether the source's brow there lies under its
 // fringe (ParseModel::brows_under_hair of the source's model).

@@ -60,7 +60,8 @@ SyntheticFace synthetic_face(const SyntheticOptions& o) {
   // The neck, so the face does not float.
   cv::rectangle(img, cv::Point(cvRound(lm[8].x - 45), cvRound(lm[8].y - 20)), cv::Point(cvRound(lm[8].x + 45), 480), o.skin, cv::FILLED);
   f.brows = cv::Mat::zeros(size, CV_8U);
-  for (int from : {17, 22}) cv::polylines(f.brows, pts(lm, from, from + 4, {0, 3}), false, 255, 7);
+  const cv::Point2f lift(0, static_cast<float>(3 - o.brow_lift * f.iod));
+  for (int from : {17, 22}) cv::polylines(f.brows, pts(lm, from, from + 4, lift), false, 255, 7);
   img.setTo(cv::Scalar(50, 60, 80), f.brows);
   for (int from : {36, 42}) {
     cv::fillPoly(img, std::vector<std::vector<cv::Point>>{pts(lm, from, from + 5)}, cv::Scalar(225, 225, 225));

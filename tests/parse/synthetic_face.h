@@ -1,6 +1,7 @@
 // A drawn face whose parts are known: the default model's mean face projected
 // frontally, skin on its triangles, hair over the head, brows, eyes, lips;
-// optionally a fringe of hair across the left forehead and thin glasses.
+// optionally a fringe of hair across the left forehead, thin glasses and
+// brows raised above their landmarks.
 // For the parse tests and the parse figures of the quality tests.
 #pragma once
 
@@ -25,6 +26,7 @@ struct SyntheticOptions {
   bool fringe = false;
   bool glasses = false;
   cv::Point2f shift{0, 0};            // moves the whole face (px)
+  double brow_lift = 0;               // brows drawn this far (IOD) above their landmarks: raised past where the points follow
   cv::Scalar skin{125, 150, 205};     // BGR
   cv::Scalar hair{150, 150, 150};
   uint64_t seed = 1;

@@ -61,6 +61,31 @@ TEST_CASE("synthetic: a grey fringe on pale skin is hair, the clean forehead and
   }
 }
 
+TEST_CASE("synthetic: brows raised 0.4 of an eye distance above their landmarks are brows, not hair") {
+  // The landmarks lag a brow raised high; read as hair, a target's brow
+  // came back over the new face as a second one.
+  SyntheticOptions o;
+  o.brow_lift = 0.4;
+  for (double ppi : {32.0, 64.0}) {
+    ParseOptions options;
+    options.pixels_per_iod = ppi;
+    std::vector<FaceInput> faces;
+    for (uint64_t seed : {11u, 12u, 13u}) {
+      SyntheticOptions s = o;
+      s.seed = seed;
+      faces.push_back(synthetic_face(s).input);
+    }
+    const ParseModel m = build_parse_model(faces, &synthetic_model().topology(), options);
+    const SyntheticFace f = synthetic_face(o);
+    const FaceParse p = parse_face(m, &synthetic_model().topology(), f.input, options);
+    const double brows = part_fraction(p, f.brows, {FacePart::Brows});
+    const double hair = part_fraction(p, f.brows, {FacePart::Hair});
+    std::printf("synthetic brows raised 0.4 IOD (%.0f px/IOD): brows %.3f, hair %.3f\n", ppi, brows, hair);
+    CHECK(brows >= 0.8);
+    CHECK(hair <= 0.1);
+  }
+}
+
 TEST_CASE("synthetic: drawn rims are glasses, the same face without them has no glasses pixel") {
   SyntheticOptions o;
   o.glasses = true;
@@ -161,6 +186,46 @@ TEST_CASE("synthetic: the target's brows beside the new face are painted over, n
   CHECK(skin - brow_before > 30);
   CHECK(changed_in_region == 0);
   CHECK(changed_far == 0);
+}
+
+TEST_CASE("synthetic: a target's brow under the blend's feather loses the target's share, the face inside it is kept") {
+  // The new face (clean skin) reaches 12 px into the right brow; over its
+  // outer 6 px the blend's ramp mixes in the target: α = distance / 7.
+  const SyntheticFace f = synthetic_face({});
+  const FaceParse p = parse_face(model_of({}), &synthetic_model().topology(), f.input);
+  const cv::Rect right = cv::boundingRect(f.brows & rect_of(f.image.size(), f.image.cols / 2, f.image.cols));
+  REQUIRE(right.area() > 0);
+  const int edge = right.x + 12, feather = 6;
+  cv::Mat region = cv::Mat::zeros(f.image.size(), CV_8U);
+  region(cv::Rect(0, 0, edge, f.image.rows)).setTo(255);
+  const cv::Vec3b new_skin(static_cast<uint8_t>(cv::mean(f.image, f.clean_skin)[0]), static_cast<uint8_t>(cv::mean(f.image, f.clean_skin)[1]),
+                           static_cast<uint8_t>(cv::mean(f.image, f.clean_skin)[2]));
+  cv::Mat blended = f.image.clone();
+  for (int y = 0; y < blended.rows; ++y)
+    for (int x = 0; x < edge; ++x) {
+      const float alpha = std::min(1.0f, static_cast<float>(edge - x) / (feather + 1));
+      cv::Vec3b& o = blended.at<cv::Vec3b>(y, x);
+      for (int c = 0; c < 3; ++c) o[c] = cv::saturate_cast<uint8_t>(alpha * new_skin[c] + (1 - alpha) * o[c]);
+    }
+  const cv::Mat under_ramp = f.brows & rect_of(f.image.size(), edge - feather, edge);
+  const cv::Mat opaque = rect_of(f.image.size(), 0, edge - feather - 1);
+  cv::Mat grey_before;
+  cv::cvtColor(blended, grey_before, cv::COLOR_BGR2GRAY);
+  const double skin = cv::mean(grey_before, f.clean_skin & opaque)[0];
+  for (int px : {0, feather}) {
+    cv::Mat out = blended.clone();
+    erase_target_brows(out, region, p, nullptr, f.image, static_cast<float>(px));
+    cv::Mat grey, changed;
+    cv::cvtColor(out, grey, cv::COLOR_BGR2GRAY);
+    cv::absdiff(grey, grey_before, changed);
+    const double ramp_grey = cv::mean(grey, under_ramp)[0];
+    const int changed_opaque = cv::countNonZero(changed & opaque);
+    std::printf("synthetic brow under a %d px feather: grey %.1f -> %.1f (skin %.1f), changed where opaque %d\n", px,
+                cv::mean(grey_before, under_ramp)[0], ramp_grey, skin, changed_opaque);
+    CHECK(changed_opaque == 0);
+    if (px == 0) CHECK(skin - ramp_grey > 30);  // without it the ramp keeps half the brow
+    else CHECK(std::abs(ramp_grey - skin) < 15);
+  }
 }
 
 TEST_CASE("synthetic: a target's beard comes back over the new skin, never over the new lips") {
