@@ -287,30 +287,86 @@ int64_t overlay_target_brows(cv::Mat& out, const cv::Mat& target, const cv::Mat&
   return n;
 }
 
+namespace {
+
+// The region's pixels the new face covers whole (CV_8U of `roi`'s size):
+// the region less the blend's feather, whose ramp still mixes in the
+// target. Eroded over `box` only (outside it: 0): a sub-matrix's erosion
+// reads its neighbours from the whole frame. No feather: the region.
+cv::Mat opaque_part(const cv::Mat& in_region, const cv::Rect& box, int rings) {
+  if (rings <= 0) return in_region;
+  cv::Mat opaque(in_region.size(), CV_8U, cv::Scalar(0));  // a buffer of its own: `= zeros()` would write into the region
+  cv::Mat opaque_box = opaque(box);
+  cv::erode(in_region(box), opaque_box, cv::Mat(), cv::Point(-1, -1), rings, cv::BORDER_REPLICATE);
+  return opaque;
+}
+
+// `mask` (CV_8U of `roi`'s size, never on `opaque`) painted over in out(roi)
+// from what lies around it (Telea): the new face inside, the target's skin
+// outside. Outside the region the painted pixels are the result. Under the
+// feather's ramp the result is α·face + (1 − α)·target: the target's share
+// goes to the painted pixels, out + (1 − α)·(painted − target), and the
+// source's own pixels there keep their α. α as blend_frame's: 1 + the 3 × 3
+// erosions of the region a pixel survives, over feather + 1. Without the
+// target or a feather, the painted pixels replace the mask's.
+void paint_over(cv::Mat& out, const cv::Mat& target, const cv::Mat& in_region, const cv::Rect& roi, const cv::Mat& mask,
+                float feather_px) {
+  const cv::Rect box = cv::boundingRect(mask);
+  if (box.area() == 0) return;
+  const cv::Rect pad = cv::Rect(box.x - 6, box.y - 6, box.width + 12, box.height + 12) & cv::Rect(0, 0, roi.width, roi.height);
+  cv::Mat patch = out(roi)(pad), filled;
+  const cv::Mat m = mask(pad);
+  cv::inpaint(patch, m, filled, 3, cv::INPAINT_TELEA);
+  if (feather_px <= 0 || target.empty()) {
+    filled.copyTo(patch, m);
+    return;
+  }
+  const cv::Mat before = target(roi)(pad);
+  cv::Mat dist = in_region(pad) / 255, eroded;
+  for (int k = 1; k <= static_cast<int>(std::ceil(feather_px)); ++k) {
+    cv::erode(in_region(pad), eroded, cv::Mat(), cv::Point(-1, -1), k, cv::BORDER_REPLICATE);
+    dist += eroded / 255;
+  }
+  for (int y = 0; y < patch.rows; ++y) {
+    const uint8_t* w = m.ptr<uint8_t>(y);
+    const uint8_t* d = dist.ptr<uint8_t>(y);
+    const cv::Vec3b* t = before.ptr<cv::Vec3b>(y);
+    const cv::Vec3b* f = filled.ptr<cv::Vec3b>(y);
+    cv::Vec3b* o = patch.ptr<cv::Vec3b>(y);
+    for (int x = 0; x < patch.cols; ++x) {
+      if (!w[x]) continue;
+      const float share = 1.0f - std::min(1.0f, static_cast<float>(d[x]) / (feather_px + 1));  // the target's
+      for (int c = 0; c < 3; ++c)
+        o[x][c] = cv::saturate_cast<uint8_t>(static_cast<float>(o[x][c]) + share * (static_cast<float>(f[x][c]) - static_cast<float>(t[x][c])));
+    }
+  }
+}
+
+// The parse's box grown by `reach` px, within the frame.
+cv::Rect grown_box(const FaceParse& parse, int reach, cv::Size frame) {
+  return cv::Rect(parse.box.x - reach, parse.box.y - reach, parse.box.width + 2 * reach, parse.box.height + 2 * reach) &
+         cv::Rect(0, 0, frame.width, frame.height);
+}
+
+int rings_of(const cv::Mat& target, float feather_px) {
+  return feather_px > 0 && !target.empty() ? static_cast<int>(std::ceil(feather_px)) : 0;
+}
+
+}  // namespace
+
 int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse& parse, const BrowSides* sides,
                            const cv::Mat& target, float feather_px) {
   if (!parse.valid || parse.box.area() == 0) return 0;
   const int reach = std::max(2, static_cast<int>(std::lround(0.3 * parse.iod_px)));
-  const cv::Rect roi = cv::Rect(parse.box.x - reach, parse.box.y - reach, parse.box.width + 2 * reach,
-                                parse.box.height + 2 * reach) & cv::Rect(0, 0, out.cols, out.rows);
+  const cv::Rect roi = grown_box(parse, reach, out.size());
   if (roi.area() == 0) return 0;
   const cv::Mat in_region = region(roi);
   if (cv::countNonZero(in_region) == 0) return 0;
   cv::Mat brows = labels_where(parse.labels(roi), is_brow);
   const cv::Rect labelled = cv::boundingRect(brows);
   if (labelled.area() == 0) return 0;
-  // What the new face covers whole: the region less its feather, whose ramp
-  // still mixes in the target (a brow there shows as a dark smudge inside
-  // the seam). Eroded over the labels' box only: a sub-matrix's erosion
-  // reads its neighbours from the whole frame.
-  const bool ramp = feather_px > 0 && !target.empty();
-  const int rings = ramp ? static_cast<int>(std::ceil(feather_px)) : 0;
-  cv::Mat opaque = in_region;
-  if (ramp) {
-    opaque = cv::Mat(roi.size(), CV_8U, cv::Scalar(0));  // a buffer of its own: `= zeros()` would write into the region
-    cv::Mat opaque_box = opaque(labelled);
-    cv::erode(in_region(labelled), opaque_box, cv::Mat(), cv::Point(-1, -1), rings, cv::BORDER_REPLICATE);
-  }
+  // A brow under the feather's ramp shows as a dark smudge inside the seam.
+  const cv::Mat opaque = opaque_part(in_region, labelled, rings_of(target, feather_px));
   brows &= ~opaque;
   // The region grown by `reach` only over the brow labels' box: a dilation
   // of a sub-matrix reads its neighbours past the box from the whole frame,
@@ -328,41 +384,48 @@ int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse&
   if (n == 0) return 0;
   cv::dilate(brows, brows, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
   brows &= ~opaque;  // the new face is not repainted
-  const cv::Rect box = cv::boundingRect(brows);
-  const cv::Rect pad = cv::Rect(box.x - 6, box.y - 6, box.width + 12, box.height + 12) & cv::Rect(0, 0, roi.width, roi.height);
-  cv::Mat patch = out(roi)(pad), filled;
-  const cv::Mat mask = brows(pad);
-  // Painted from what lies around them: the new face inside, the target's
-  // skin outside.
-  cv::inpaint(patch, mask, filled, 3, cv::INPAINT_TELEA);
-  if (!ramp) {
-    filled.copyTo(patch, mask);
-    return n;
+  paint_over(out, target, in_region, roi, brows, rings_of(target, feather_px) > 0 ? feather_px : 0);
+  return n;
+}
+
+int64_t erase_target_eye_fringes(cv::Mat& out, const cv::Mat& region, const FaceParse& parse, const cv::Mat& target,
+                                 float feather_px) {
+  if (!parse.valid || parse.box.area() == 0) return 0;
+  const cv::Rect roi = grown_box(parse, 2, out.size());
+  if (roi.area() == 0) return 0;
+  const cv::Mat in_region = region(roi);
+  cv::Mat eyes = labels_where(parse.labels(roi), [](FacePart p) { return p == FacePart::Eyes; });
+  const cv::Rect labelled = cv::boundingRect(eyes);
+  if (labelled.area() == 0 || cv::countNonZero(in_region(labelled)) == 0) return 0;
+  const int rings = rings_of(target, feather_px);
+  const cv::Mat opaque = opaque_part(in_region, labelled, rings);
+  // Only an eye the new face replaces (most of it under the opaque part)
+  // loses what sticks out of it: a whole eye left beside the region (the far
+  // eye of a turned head) is the face's eye.
+  cv::Mat comp, stats, centroids;
+  const int k = cv::connectedComponentsWithStats(eyes, comp, stats, centroids, 8, CV_32S);
+  std::vector<int> inside(static_cast<size_t>(k), 0);
+  for (int y = labelled.y; y < labelled.y + labelled.height; ++y) {
+    const int32_t* l = comp.ptr<int32_t>(y);
+    const uint8_t* o = opaque.ptr<uint8_t>(y);
+    for (int x = labelled.x; x < labelled.x + labelled.width; ++x)
+      if (l[x] > 0 && o[x]) ++inside[static_cast<size_t>(l[x])];
   }
-  // Outside the region the painted pixels are the result. Under the ramp
-  // the result is α·face + (1 − α)·target: the target's share goes to the
-  // painted pixels, out + (1 − α)·(painted − target), and the source's own
-  // brow there keeps its α. α as blend_frame's: 1 + the 3 × 3 erosions of
-  // the region a pixel survives, over feather + 1.
-  const cv::Mat before = target(roi)(pad);
-  cv::Mat dist = in_region(pad) / 255, eroded;
-  for (int k = 1; k <= rings; ++k) {
-    cv::erode(in_region(pad), eroded, cv::Mat(), cv::Point(-1, -1), k, cv::BORDER_REPLICATE);
-    dist += eroded / 255;
-  }
-  for (int y = 0; y < patch.rows; ++y) {
-    const uint8_t* m = mask.ptr<uint8_t>(y);
-    const uint8_t* d = dist.ptr<uint8_t>(y);
-    const cv::Vec3b* t = before.ptr<cv::Vec3b>(y);
-    const cv::Vec3b* f = filled.ptr<cv::Vec3b>(y);
-    cv::Vec3b* o = patch.ptr<cv::Vec3b>(y);
-    for (int x = 0; x < patch.cols; ++x) {
-      if (!m[x]) continue;
-      const float keep = 1.0f - std::min(1.0f, static_cast<float>(d[x]) / (feather_px + 1));  // the target's share
-      for (int c = 0; c < 3; ++c)
-        o[x][c] = cv::saturate_cast<uint8_t>(static_cast<float>(o[x][c]) + keep * (static_cast<float>(f[x][c]) - static_cast<float>(t[x][c])));
+  cv::Mat fringe = cv::Mat::zeros(roi.size(), CV_8U);
+  for (int y = labelled.y; y < labelled.y + labelled.height; ++y) {
+    const int32_t* l = comp.ptr<int32_t>(y);
+    const uint8_t* o = opaque.ptr<uint8_t>(y);
+    uint8_t* f = fringe.ptr<uint8_t>(y);
+    for (int x = labelled.x; x < labelled.x + labelled.width; ++x) {
+      const auto c = static_cast<size_t>(l[x]);
+      if (l[x] > 0 && !o[x] && 2 * inside[c] >= stats.at<int32_t>(l[x], cv::CC_STAT_AREA)) f[x] = 255;
     }
   }
+  const int64_t n = cv::countNonZero(fringe);
+  if (n == 0) return 0;
+  cv::dilate(fringe, fringe, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
+  fringe &= ~opaque;
+  paint_over(out, target, in_region, roi, fringe, rings > 0 ? feather_px : 0);
   return n;
 }
 

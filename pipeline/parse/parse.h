@@ -248,6 +248,14 @@ int64_t overlay_target_beard(cv::Mat& out, const cv::Mat& target, const cv::Mat&
 struct BrowSides;
 int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse& parse,
                            const BrowSides* sides = nullptr, const cv::Mat& target = cv::Mat(), float feather_px = 0);
+// What sticks out of a target's eye the new face replaces — its lashes, a
+// liner's wing past the eye's corner: the Eyes pixels outside the opaque
+// part of `region` (the region less the feather, as erase_target_brows) of
+// an Eyes component at least half under it, painted over the same way. An
+// eye mostly outside the region (a turned head's far eye) is left. Returns
+// the pixels found. O(the eyes' box).
+int64_t erase_target_eye_fringes(cv::Mat& out, const cv::Mat& region, const FaceParse& parse,
+                                 const cv::Mat& target = cv::Mat(), float feather_px = 0);
 // Which brow a pixel of a frame is nearer, on a face's projected mesh
 // (align's target_xy), and whether the source's brow there lies under its
 // fringe (ParseModel::brows_under_hair of the source's model).

@@ -115,6 +115,7 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
     if (target_parse.valid && options_.parse) {
       const BrowSides sides = brow_sides(topology_, a.target_xy, parse_->source.brows_under_hair);
       r.target_brows_erased = erase_target_brows(b.image, b.region, target_parse, &sides, fp.target, bo.feather_px);
+      r.target_eyes_erased = erase_target_eye_fringes(b.image, b.region, target_parse, fp.target, bo.feather_px);
       r.target_brows_kept = overlay_target_brows(b.image, fp.target, b.region, target_parse, sides);
       r.target_beard = overlay_target_beard(b.image, fp.target, b.region, target_parse, topology_, a.target_xy);
       r.target_front = overlay_target_front(b.image, fp.target, b.region, target_parse);

@@ -86,6 +86,7 @@ bool OutputWriter::hold(size_t k, Composite& c) {
     source_foreign_ += c.source_foreign;
     target_front_ += c.target_front;
     target_brows_erased_ += c.target_brows_erased;
+    target_eyes_erased_ += c.target_eyes_erased;
     target_brows_kept_ += c.target_brows_kept;
     target_beard_ += c.target_beard;
     add_figures(k, c);
@@ -172,6 +173,7 @@ void OutputWriter::finish(ReplayResult& result) {
       result.metrics["source_foreign_px"] = static_cast<double>(source_foreign_) / n;
       result.metrics["target_front_px"] = static_cast<double>(target_front_) / n;
       result.metrics["target_brows_erased_px"] = static_cast<double>(target_brows_erased_) / n;
+      result.metrics["target_eyes_erased_px"] = static_cast<double>(target_eyes_erased_) / n;
       result.metrics["target_brows_kept_px"] = static_cast<double>(target_brows_kept_) / n;
       result.metrics["target_beard_px"] = static_cast<double>(target_beard_) / n;
     }

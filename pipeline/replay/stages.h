@@ -332,6 +332,7 @@ struct Composite {
   int64_t source_foreign = 0;   // pixels of the region the source's parse kept out (its hair, occluders, background)
   int64_t target_front = 0;     // pixels of the target's glasses, hands and hair put back over the new face
   int64_t target_brows_erased = 0;  // pixels of the target's brows beside the new face, painted over
+  int64_t target_eyes_erased = 0;   // pixels of the target's lashes and liner past the new eyes, painted over
   int64_t target_brows_kept = 0;    // pixels of the target's brows put back where the source's lie under its fringe
   int64_t target_beard = 0;         // pixels of the target's beard put back over the new face
   // Fault figures (when the clips were parsed): the source's hair, occluders
@@ -409,7 +410,7 @@ class OutputWriter {
   double psnr_sum_ = 0;
   int psnr_n_ = 0;
   int64_t uncovered_ = 0;
-  int64_t source_foreign_ = 0, target_front_ = 0, target_brows_erased_ = 0, target_brows_kept_ = 0, target_beard_ = 0;
+  int64_t source_foreign_ = 0, target_front_ = 0, target_brows_erased_ = 0, target_eyes_erased_ = 0, target_brows_kept_ = 0, target_beard_ = 0;
   // The fault figures over the written frames, and where each is worst.
   int64_t foreign_composited_ = 0, foreign_worst_ = 0;
   int64_t foreign_worst_frame_ = -1;

@@ -228,6 +228,47 @@ TEST_CASE("synthetic: a target's brow under the blend's feather loses the target
   }
 }
 
+TEST_CASE("a target's liner wing past the new eye is painted over, an eye the new face does not cover is left") {
+  // A parse made by hand: on grey skin, an eye the region covers but for a
+  // liner's wing past its corner, and a second eye wholly outside it.
+  const cv::Size size(240, 160);
+  cv::Mat target(size, CV_8UC3, cv::Scalar(150, 150, 150));
+  FaceParse p;
+  p.labels = cv::Mat(size, CV_8U, cv::Scalar(static_cast<int>(FacePart::Skin)));
+  p.box = cv::Rect(0, 0, size.width, size.height);
+  p.iod_px = 60;
+  p.valid = true;
+  cv::Mat covered_eye = cv::Mat::zeros(size, CV_8U), wing = cv::Mat::zeros(size, CV_8U), other_eye = cv::Mat::zeros(size, CV_8U);
+  cv::ellipse(covered_eye, cv::Point(70, 80), cv::Size(24, 9), 0, 0, 360, 255, cv::FILLED);
+  cv::line(wing, cv::Point(92, 78), cv::Point(118, 66), 255, 3);
+  cv::ellipse(other_eye, cv::Point(190, 80), cv::Size(20, 8), 0, 0, 360, 255, cv::FILLED);
+  for (const cv::Mat* m : {&covered_eye, &wing, &other_eye}) {
+    target.setTo(cv::Scalar(40, 40, 40), *m);
+    p.labels.setTo(static_cast<int>(FacePart::Eyes), *m);
+  }
+  cv::Mat region = cv::Mat::zeros(size, CV_8U);
+  region(cv::Rect(0, 0, 100, size.height)).setTo(255);
+  cv::Mat out = target.clone();  // the new face: clean skin of another grey over the region
+  out.setTo(cv::Scalar(160, 160, 160), region);
+  const cv::Mat wing_outside = wing & ~region;
+  REQUIRE(cv::countNonZero(wing_outside) > 30);
+  const int64_t found = erase_target_eye_fringes(out, region, p);
+  cv::Mat grey, before;
+  cv::cvtColor(out, grey, cv::COLOR_BGR2GRAY);
+  cv::cvtColor(target, before, cv::COLOR_BGR2GRAY);
+  cv::Mat changed;
+  cv::absdiff(grey, before, changed);
+  changed.setTo(0, region);
+  const double wing_grey = cv::mean(grey, wing_outside)[0];
+  const int other_changed = cv::countNonZero(changed & other_eye);
+  std::printf("liner wing: %lld px found, wing grey 40 -> %.1f (skin 150/160), other eye's pixels changed %d\n",
+              static_cast<long long>(found), wing_grey, other_changed);
+  CHECK(found == cv::countNonZero(wing_outside));
+  CHECK(wing_grey > 140);
+  CHECK(other_changed == 0);
+  CHECK(cv::countNonZero(changed & ~wing_outside & ~other_eye) <= 4 * cv::countNonZero(wing_outside));  // only around the wing
+}
+
 TEST_CASE("synthetic: a target's beard comes back over the new skin, never over the new lips") {
   const SyntheticFace f = synthetic_face({});
   const Topology& topo = synthetic_model().topology();
