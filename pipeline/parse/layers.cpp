@@ -384,7 +384,7 @@ int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse&
   if (n == 0) return 0;
   cv::dilate(brows, brows, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
   brows &= ~opaque;  // the new face is not repainted
-  paint_over(out, target, in_region, roi, brows, rings_of(target, feather_px) > 0 ? feather_px : 0);
+  paint_over(out, target, in_region, roi, brows, feather_px);
   return n;
 }
 
@@ -402,30 +402,28 @@ int64_t erase_target_eye_fringes(cv::Mat& out, const cv::Mat& region, const Face
   // Only an eye the new face replaces (most of it under the opaque part)
   // loses what sticks out of it: a whole eye left beside the region (the far
   // eye of a turned head) is the face's eye.
-  cv::Mat comp, stats, centroids;
-  const int k = cv::connectedComponentsWithStats(eyes, comp, stats, centroids, 8, CV_32S);
+  cv::Mat comp, stats, centroids;  // over the eyes' box: comp's (x, y) is roi's (labelled.x + x, labelled.y + y)
+  const int k = cv::connectedComponentsWithStats(eyes(labelled), comp, stats, centroids, 8, CV_32S);
   std::vector<int> inside(static_cast<size_t>(k), 0);
-  for (int y = labelled.y; y < labelled.y + labelled.height; ++y) {
+  for (int y = 0; y < labelled.height; ++y) {
     const int32_t* l = comp.ptr<int32_t>(y);
-    const uint8_t* o = opaque.ptr<uint8_t>(y);
-    for (int x = labelled.x; x < labelled.x + labelled.width; ++x)
+    const uint8_t* o = opaque.ptr<uint8_t>(labelled.y + y) + labelled.x;
+    for (int x = 0; x < labelled.width; ++x)
       if (l[x] > 0 && o[x]) ++inside[static_cast<size_t>(l[x])];
   }
   cv::Mat fringe = cv::Mat::zeros(roi.size(), CV_8U);
-  for (int y = labelled.y; y < labelled.y + labelled.height; ++y) {
+  for (int y = 0; y < labelled.height; ++y) {
     const int32_t* l = comp.ptr<int32_t>(y);
-    const uint8_t* o = opaque.ptr<uint8_t>(y);
-    uint8_t* f = fringe.ptr<uint8_t>(y);
-    for (int x = labelled.x; x < labelled.x + labelled.width; ++x) {
-      const auto c = static_cast<size_t>(l[x]);
-      if (l[x] > 0 && !o[x] && 2 * inside[c] >= stats.at<int32_t>(l[x], cv::CC_STAT_AREA)) f[x] = 255;
-    }
+    const uint8_t* o = opaque.ptr<uint8_t>(labelled.y + y) + labelled.x;
+    uint8_t* f = fringe.ptr<uint8_t>(labelled.y + y) + labelled.x;
+    for (int x = 0; x < labelled.width; ++x)
+      if (l[x] > 0 && !o[x] && 2 * inside[static_cast<size_t>(l[x])] >= stats.at<int32_t>(l[x], cv::CC_STAT_AREA)) f[x] = 255;
   }
   const int64_t n = cv::countNonZero(fringe);
   if (n == 0) return 0;
   cv::dilate(fringe, fringe, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
   fringe &= ~opaque;
-  paint_over(out, target, in_region, roi, fringe, rings > 0 ? feather_px : 0);
+  paint_over(out, target, in_region, roi, fringe, feather_px);
   return n;
 }
 
