@@ -77,8 +77,14 @@ bool OutputWriter::hold(size_t k, Composite& c) {
                     !held_target_.empty() &&
                     repeats_frame(c.target, held_target_, face_box(static_cast<size_t>(pairs_.pairs[k].target)));
   if (hold) {
+    // All that the held composite changed comes back: its region and what
+    // was painted beside it (the target's brows and eye fringes), which
+    // would otherwise show again while the film stands still.
     c.out = c.target.clone();
-    held_out_.copyTo(c.out, held_region_);
+    cv::Mat changed, unchanged;
+    cv::absdiff(held_out_, held_target_, changed);
+    cv::inRange(changed, cv::Scalar::all(0), cv::Scalar::all(0), unchanged);
+    held_out_.copyTo(c.out, ~unchanged);
     c.region = held_region_;
     ++held_;
   } else {
