@@ -67,6 +67,7 @@
 // Thread-safety: every function is pure; call concurrently on different data.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <string>
@@ -188,6 +189,19 @@ struct BlendOutput {
 };
 
 BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options = {});
+
+// The composite's inward feather, over `roi` (inside the frame) of a
+// frame-sized CV_8U `region` (0 / 255): CV_8U, 1 + the number of 3 × 3
+// erosions of the region a pixel survives, up to ⌈feather_px⌉ + 1, and 0
+// outside the region. The frame's edge counts as inside (it is no seam).
+// Pixels past `roi` are read from `region`, so a sub-rectangle gets the
+// values of the whole frame. blend_frame() composites with α =
+// feather_alpha(steps, feather_px); what paints over its result under the
+// ramp (parse.h's erasers) takes the same α from here.
+cv::Mat feather_steps(const cv::Mat& region, const cv::Rect& roi, float feather_px);
+inline float feather_alpha(int steps, float feather_px) {
+  return std::min(1.0f, static_cast<float>(steps) / (feather_px + 1));
+}
 
 // The boundary of the union of the triangles whose three vertices are
 // source-labelled, as closed vertex loops (each boundary edge used once,

@@ -295,6 +295,24 @@ VertexMembrane vertex_membrane(const BlendInput& in, const BlendOptions& options
 }
 
 
+cv::Mat feather_steps(const cv::Mat& region, const cv::Rect& roi, float feather_px) {
+  if (region.type() != CV_8U) throw Error("blend", "feather region is not CV_8U");
+  const cv::Rect frame(0, 0, region.cols, region.rows);
+  if ((roi & frame) != roi) throw Error("blend", "feather rectangle leaves the frame");
+  // A 1–3 px ramp hardly shows the chessboard metric, and erosion costs a
+  // tenth of a distance transform. Eroded over `roi` grown by the rings: a
+  // pixel of `roi` is then never within reach of the grown box's own border,
+  // and at the frame's edge both replicate.
+  const int rings = static_cast<int>(std::ceil(std::max(0.0f, feather_px)));
+  const cv::Rect grown = cv::Rect(roi.x - rings, roi.y - rings, roi.width + 2 * rings, roi.height + 2 * rings) & frame;
+  cv::Mat steps = region(grown) / 255, eroded = region(grown).clone();
+  for (int i = 0; i < rings; ++i) {
+    cv::erode(eroded, eroded, cv::Mat(), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+    steps += eroded / 255;
+  }
+  return steps(cv::Rect(roi.tl() - grown.tl(), roi.size()));
+}
+
 BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
   check_input(in);
   const Topology& topo = *in.topology;
@@ -337,23 +355,9 @@ BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
     out.membrane.setTo(cv::Scalar::all(0), region_box == 0);
   }
 
-  // Inward feather: α = min(1, dist / (feather + 1)), dist = 1 + the number of
-  // 3×3 erosions a pixel survives (chessboard distance to the outside; for a
-  // 1–3 px ramp the metric hardly shows, and erosion costs a tenth of a
-  // distance transform).
-  const int rings = static_cast<int>(std::ceil(std::max(0.0f, options.feather_px)));
+  // Inward feather (feather_steps()): α = min(1, steps / (feather + 1)).
   const cv::Rect roi = cv::Rect(box.x - 1, box.y - 1, box.width + 2, box.height + 2) & cv::Rect(0, 0, w, h);
-  cv::Mat dist;
-  if (rings > 0) {
-    cv::Mat inside = out.region(roi) / 255, eroded = out.region(roi).clone();
-    dist = inside.clone();
-    for (int i = 0; i < rings; ++i) {
-      // Outside the frame counts as inside: the frame edge is no seam.
-      cv::erode(eroded, eroded, cv::Mat(), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
-      dist += eroded / 255;
-    }
-  }
-  const float ramp = options.feather_px + 1;
+  const cv::Mat steps = feather_steps(out.region, roi, options.feather_px);
   // The ratio membrane's floor per source level, L·ln(ε/(S + ε)): the same
   // floats as computing it per pixel, 256 logs instead of one a channel and pixel.
   std::array<float, 256> ratio_lo{};
@@ -368,10 +372,10 @@ BlendOutput blend_frame(const BlendInput& in, const BlendOptions& options) {
     const auto* m = out.membrane.ptr<cv::Vec3f>(y - box.y);  // index x − box.x
     const auto* s = in.aligned_source.ptr<cv::Vec3b>(y);
     auto* o = out.image.ptr<cv::Vec3b>(y);
-    const uint8_t* dr = rings > 0 ? dist.ptr<uint8_t>(y - roi.y) : nullptr;
+    const uint8_t* dr = steps.ptr<uint8_t>(y - roi.y);
     for (int x = roi.x; x < roi.x + roi.width; ++x) {
       if (!g[x]) continue;
-      const float alpha = dr ? std::min(1.0f, static_cast<float>(dr[x - roi.x]) / ramp) : 1.0f;
+      const float alpha = feather_alpha(dr[x - roi.x], options.feather_px);
       // Below 0: r shortened alike in all channels (S's hue). Past 255: the
       // corrected pixel scaled down whole, keeping its own hue (blend.h).
       float scale = 1;

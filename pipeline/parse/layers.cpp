@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/photo.hpp>
 
+#include "pipeline/blend/blend.h"
 #include "pipeline/parse/parse.h"
 
 namespace facebooth {
@@ -303,13 +304,13 @@ cv::Mat opaque_part(const cv::Mat& in_region, const cv::Rect& box, int rings) {
 
 // `mask` (CV_8U of `roi`'s size, never on `opaque`) painted over in out(roi)
 // from what lies around it (Telea): the new face inside, the target's skin
-// outside. Outside the region the painted pixels are the result. Under the
-// feather's ramp the result is α·face + (1 − α)·target: the target's share
-// goes to the painted pixels, out + (1 − α)·(painted − target), and the
-// source's own pixels there keep their α. α as blend_frame's: 1 + the 3 × 3
-// erosions of the region a pixel survives, over feather + 1. Without the
-// target or a feather, the painted pixels replace the mask's.
-void paint_over(cv::Mat& out, const cv::Mat& target, const cv::Mat& in_region, const cv::Rect& roi, const cv::Mat& mask,
+// outside. Outside the frame-sized `region` the painted pixels are the
+// result. Under the feather's ramp the result is α·face + (1 − α)·target:
+// the target's share goes to the painted pixels, out + (1 − α)·(painted −
+// target), and the source's own pixels there keep their α — blend_frame()'s
+// α, from feather_steps(). Without the target or a feather, the painted
+// pixels replace the mask's.
+void paint_over(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const cv::Rect& roi, const cv::Mat& mask,
                 float feather_px) {
   const cv::Rect box = cv::boundingRect(mask);
   if (box.area() == 0) return;
@@ -322,20 +323,16 @@ void paint_over(cv::Mat& out, const cv::Mat& target, const cv::Mat& in_region, c
     return;
   }
   const cv::Mat before = target(roi)(pad);
-  cv::Mat dist = in_region(pad) / 255, eroded;
-  for (int k = 1; k <= static_cast<int>(std::ceil(feather_px)); ++k) {
-    cv::erode(in_region(pad), eroded, cv::Mat(), cv::Point(-1, -1), k, cv::BORDER_REPLICATE);
-    dist += eroded / 255;
-  }
+  const cv::Mat steps = feather_steps(region, pad + roi.tl(), feather_px);
   for (int y = 0; y < patch.rows; ++y) {
     const uint8_t* w = m.ptr<uint8_t>(y);
-    const uint8_t* d = dist.ptr<uint8_t>(y);
+    const uint8_t* d = steps.ptr<uint8_t>(y);
     const cv::Vec3b* t = before.ptr<cv::Vec3b>(y);
     const cv::Vec3b* f = filled.ptr<cv::Vec3b>(y);
     cv::Vec3b* o = patch.ptr<cv::Vec3b>(y);
     for (int x = 0; x < patch.cols; ++x) {
       if (!w[x]) continue;
-      const float share = 1.0f - std::min(1.0f, static_cast<float>(d[x]) / (feather_px + 1));  // the target's
+      const float share = 1.0f - feather_alpha(d[x], feather_px);  // the target's
       for (int c = 0; c < 3; ++c)
         o[x][c] = cv::saturate_cast<uint8_t>(static_cast<float>(o[x][c]) + share * (static_cast<float>(f[x][c]) - static_cast<float>(t[x][c])));
     }
@@ -384,7 +381,7 @@ int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse&
   if (n == 0) return 0;
   cv::dilate(brows, brows, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
   brows &= ~opaque;  // the new face is not repainted
-  paint_over(out, target, in_region, roi, brows, feather_px);
+  paint_over(out, target, region, roi, brows, feather_px);
   return n;
 }
 
@@ -423,7 +420,7 @@ int64_t erase_target_eye_fringes(cv::Mat& out, const cv::Mat& region, const Face
   if (n == 0) return 0;
   cv::dilate(fringe, fringe, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
   fringe &= ~opaque;
-  paint_over(out, target, in_region, roi, fringe, feather_px);
+  paint_over(out, target, region, roi, fringe, feather_px);
   return n;
 }
 

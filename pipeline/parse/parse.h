@@ -239,7 +239,7 @@ int64_t overlay_target_beard(cv::Mat& out, const cv::Mat& target, const cv::Mat&
 // the source's brows are the face's only brows. With the target and the
 // blend's inward feather (BlendOptions::feather_px): a brow under the
 // feather's ramp, where the result still mixes in the target, loses the
-// target's share there too (the target without its brows takes its place
+// target's share there too (α as blend_frame()'s: blend.h feather_steps()) (the target without its brows takes its place
 // in the mix), so no dark smudge is left inside the seam. Returns the
 // pixels found. O(the face box).
 //
