@@ -22,14 +22,14 @@
 // reported once per clip as metric "track_seconds").
 //   bench_quality [--pairs SUBSTR,…] [--methods seam,classic] [--stride N] [--core-rings N] [--parse on|off]
 //                 [--media DIR] [--keep] [--stream on|off|both] [--seam-window W] [--seam-step S]
-//                 [--retime-horizon H] [--colour-lookahead L]
+//                 [--retime-horizon H] [--colour-lookahead L] [--parse-span P]
 // --pairs keeps the pairs whose name ("d10->vr_4", "d10->d10") contains one of
 // the strings; results go to a temporary folder (removed unless --keep).
 // --stream on|off|both: the streaming replay (StreamingReplay, the daemon's:
 // the source fed frame by frame, sliding windows) instead of / beside
 // replay() — a line each, "stream": true|false, the methods it cannot stream
 // (classic) skipped; --seam-window W --seam-step S --retime-horizon H
-// --colour-lookahead L set its windows (StreamOptions).
+// --colour-lookahead L --parse-span P set its windows (StreamOptions).
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -99,8 +99,9 @@ int main(int argc, char** argv) try {
     else if (a == "--seam-step") so.seam_step = std::stoi(value());
     else if (a == "--retime-horizon") so.retime_horizon = std::stoi(value());
     else if (a == "--colour-lookahead") so.colour_lookahead = std::stoi(value());
+    else if (a == "--parse-span") so.parse_span = std::stoi(value());
     else throw Error(a, "unknown option (--pairs, --methods, --stride, --core-rings, --parse, --media, --keep, --stream, "
-                        "--seam-window, --seam-step, --retime-horizon, --colour-lookahead)");
+                        "--seam-window, --seam-step, --retime-horizon, --colour-lookahead, --parse-span)");
   }
   const std::vector<Clip> clips = {{"d10", "clip_lp_d10_woman_selfie_talking.mp4"},
                                    {"vr_4", "clip_vr_4_woman_bluebg_talking.mp4"},
@@ -225,7 +226,8 @@ int main(int argc, char** argv) try {
       if (p.first == p.second) j["psnr_face_vs_target"] = q.at("psnr_face_vs_target");
       if (stream)
         j["stream_options"] = {{"seam_window", so.seam_window}, {"seam_step", so.seam_step},
-                               {"retime_horizon", so.retime_horizon}, {"colour_lookahead", so.colour_lookahead}};
+                               {"retime_horizon", so.retime_horizon}, {"colour_lookahead", so.colour_lookahead},
+                               {"parse_span", so.parse_span}};
       std::printf("%s\n", j.dump().c_str());
       std::fflush(stdout);
     }

@@ -43,6 +43,19 @@ cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes) {
   return out;
 }
 
+cv::Mat smooth_outline(const cv::Mat& mask, double sigma_px, double level) {
+  const cv::Rect box = cv::boundingRect(mask);
+  if (box.area() == 0 || sigma_px <= 0) return mask.clone();
+  const int reach = static_cast<int>(std::ceil(3 * sigma_px));
+  const cv::Rect roi = cv::Rect(box.x - reach, box.y - reach, box.width + 2 * reach, box.height + 2 * reach) &
+                       cv::Rect(0, 0, mask.cols, mask.rows);
+  cv::Mat blurred;
+  cv::GaussianBlur(mask(roi), blurred, cv::Size(2 * reach + 1, 2 * reach + 1), sigma_px, sigma_px, cv::BORDER_REPLICATE);
+  cv::Mat out = cv::Mat::zeros(mask.size(), CV_8U), out_roi = out(roi);
+  cv::threshold(blurred, out_roi, level * 255.0 - 0.5, 255, cv::THRESH_BINARY);
+  return out;
+}
+
 bool stays_in_front(FacePart p) {
   return p == FacePart::Glasses || p == FacePart::Occluder || p == FacePart::Hair || p == FacePart::FacialHair;
 }
@@ -187,6 +200,9 @@ int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat&
   // brow read as hair), are the parse's noise.
   cv::morphologyEx(area, area, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
   area = reaching_in(area, in_region);
+  // The labels come in the canvas' steps: a hair's edge down the new face's
+  // side would show them as a staircase.
+  if (parse.iod_px > 0) area = smooth_outline(area, 0.03 * parse.iod_px, 0.35) & in_region;
   const int64_t n = cv::countNonZero(glasses) + cv::countNonZero(area);
   if (n == 0) return 0;
   // A pixel's grow and a 3×3 soften: a rim's anti-aliased edge comes back

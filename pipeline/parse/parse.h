@@ -200,6 +200,14 @@ EyeLine eye_line(const Topology& topology, const Eigen::Matrix2Xf& xy);
 // below it a "hair" label is mostly the dark rim of the aligned face or a
 // shadowed jaw the parse misreads).
 cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes);
+// `mask` (CV_8U, 0 / 255) with its outline smoothed: a Gaussian of σ =
+// sigma_px, then 255 where it reaches `level` (of 1). The parse's labels come
+// in steps of its canvas' pixels (a stepped seam where the source's hair is
+// kept out); steps and notches narrower than about 2σ go and corners round.
+// Below ½ the level grows a straight edge by σ·Φ⁻¹(1 − level) (0.67σ at ¼);
+// a strand much thinner than σ, or a sharp corner's tip, may still go.
+// O(the mask's box).
+cv::Mat smooth_outline(const cv::Mat& mask, double sigma_px, double level);
 // What of the target stays in front of the new face: its glasses, hands, hair over the face, its beard.
 bool stays_in_front(FacePart p);
 // CV_8U, 255 where the parse's label passes `which` (labels_where: of any label image or part of one).

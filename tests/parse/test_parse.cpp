@@ -269,6 +269,100 @@ TEST_CASE("a target's liner wing past the new eye is painted over, an eye the ne
   CHECK(cv::countNonZero(changed & ~wing_outside & ~other_eye) <= 4 * cv::countNonZero(wing_outside));  // only around the wing
 }
 
+namespace {
+
+// Per column of `mask`, the first row from the top that is 0 (its lower edge
+// when filled from the top), and how far those rows stray from their
+// straight-line fit.
+double edge_straying(const cv::Mat& mask, int x0, int x1) {
+  std::vector<double> xs, ys;
+  for (int x = x0; x < x1; ++x) {
+    int y = 0;
+    while (y < mask.rows && mask.at<uint8_t>(y, x)) ++y;
+    xs.push_back(x);
+    ys.push_back(y);
+  }
+  const double n = static_cast<double>(xs.size());
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  for (size_t i = 0; i < xs.size(); ++i) sx += xs[i], sy += ys[i], sxx += xs[i] * xs[i], sxy += xs[i] * ys[i];
+  const double slope = (n * sxy - sx * sy) / (n * sxx - sx * sx), icpt = (sy - slope * sx) / n;
+  double worst = 0;
+  for (size_t i = 0; i < xs.size(); ++i) worst = std::max(worst, std::abs(ys[i] - (icpt + slope * xs[i])));
+  return worst;
+}
+
+cv::Mat staircase(cv::Size size, int step) {  // filled from the top down to a diagonal in steps of `step` px
+  cv::Mat m = cv::Mat::zeros(size, CV_8U);
+  for (int x = 0; x < size.width; ++x) m(cv::Rect(x, 0, 1, 30 + step * (x / step))).setTo(255);
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("a label's staircase outline comes out straight, a strand wider than sigma and the area are kept") {
+  const cv::Mat stairs = staircase({160, 200}, 8);
+  const cv::Mat smooth = smooth_outline(stairs, 4, 0.5);
+  const double before = edge_straying(stairs, 20, 140), after = edge_straying(smooth, 20, 140);
+  const double area_change = static_cast<double>(cv::countNonZero(smooth)) / cv::countNonZero(stairs) - 1;
+  // A bar 6 px wide (1.5 σ) down the middle of an empty image, at level 0.35.
+  cv::Mat strand = cv::Mat::zeros(120, 60, CV_8U);
+  strand(cv::Rect(27, 10, 6, 100)).setTo(255);
+  const cv::Mat kept = smooth_outline(strand, 4, 0.35);
+  const int centre_kept = cv::countNonZero(kept(cv::Rect(30, 10, 1, 100)));
+  // A straight edge at level 1/4 moves out by 0.67 sigma (2.7 px at 4).
+  cv::Mat half = cv::Mat::zeros(80, 40, CV_8U);
+  half(cv::Rect(0, 0, 40, 40)).setTo(255);
+  const int grown_rows = cv::countNonZero(smooth_outline(half, 4, 0.25)(cv::Rect(20, 0, 1, 80))) - 40;
+  std::printf("staircase of 8 px: edge strays %.1f px -> %.1f px, area %+.2f %%; a 6 px strand keeps %d/100 of its centre; "
+              "an edge grows %d rows at level 1/4\n", before, after, 100 * area_change, centre_kept, grown_rows);
+  CHECK(before > 3.5);
+  CHECK(after < 1.6);
+  CHECK(std::abs(area_change) < 0.02);
+  CHECK(centre_kept >= 90);
+  CHECK(grown_rows >= 2);
+  CHECK(grown_rows <= 3);
+  CHECK(cv::countNonZero(smooth_outline(cv::Mat::zeros(10, 10, CV_8U), 4, 0.5)) == 0);
+}
+
+TEST_CASE("a target's hair down the new face's side comes back with a straight edge, not the parse's steps") {
+  // The target's hair (dark) over the top right of the frame down to a
+  // straight diagonal, and a parse made by hand that labels it in the
+  // canvas' steps (8 px) about that line; a region of the whole frame, the
+  // new face a flat grey beside the target's skin. Where the label passes
+  // the hair the target's skin comes back: the edge between what came back
+  // and the new face is the label's outline.
+  const cv::Size size(160, 200);
+  const cv::Mat labelled = staircase(size, 8);
+  cv::Mat hair = cv::Mat::zeros(size, CV_8U);
+  for (int x = 0; x < size.width; ++x) hair(cv::Rect(x, 0, 1, 26 + x)).setTo(255);
+  cv::Mat target(size, CV_8UC3, cv::Scalar(140, 140, 140));
+  target.setTo(cv::Scalar(30, 30, 30), hair);
+  FaceParse p;
+  p.labels = cv::Mat(size, CV_8U, cv::Scalar(static_cast<int>(FacePart::Skin)));
+  p.labels.setTo(static_cast<int>(FacePart::Hair), labelled);
+  p.box = cv::Rect(8, 8, size.width - 16, size.height - 16);
+  p.iod_px = 130;  // σ 0.03 IOD = 3.9 px
+  p.valid = true;
+  cv::Mat region = cv::Mat::zeros(size, CV_8U);
+  region(cv::Rect(10, 10, size.width - 20, size.height - 20)).setTo(255);  // the hair reaches in past its edge
+  cv::Mat out = target.clone();
+  out.setTo(cv::Scalar(170, 170, 170), region);
+  REQUIRE(overlay_target_front(out, target, region, p) > 0);
+  cv::Mat grey, back;
+  cv::cvtColor(out, grey, cv::COLOR_BGR2GRAY);
+  cv::threshold(grey, back, 165, 255, cv::THRESH_BINARY_INV);  // the target's, or mostly
+  const double straying = edge_straying(back, 30, 130), label = edge_straying(labelled, 30, 130);
+  cv::Mat deep_hair;  // the hair 3 px or more from its edge, inside the region
+  cv::erode(hair, deep_hair, cv::Mat(), cv::Point(-1, -1), 3);
+  deep_hair &= region;
+  const double kept = cv::mean(grey, deep_hair)[0];
+  std::printf("hair over the new face: the edge of what came back strays %.1f px (the labels' %.1f); the hair's grey %.1f (30)\n",
+              straying, label, kept);
+  CHECK(label > 3.5);
+  CHECK(straying < 1.6);
+  CHECK(kept < 34);
+}
+
 TEST_CASE("synthetic: a target's beard comes back over the new skin, never over the new lips") {
   const SyntheticFace f = synthetic_face({});
   const Topology& topo = synthetic_model().topology();
