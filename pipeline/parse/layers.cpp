@@ -201,8 +201,10 @@ int64_t overlay_target_front(cv::Mat& out, const cv::Mat& target, const cv::Mat&
   cv::morphologyEx(area, area, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
   area = reaching_in(area, in_region);
   // The labels come in the canvas' steps: a hair's edge down the new face's
-  // side would show them as a staircase.
-  if (parse.iod_px > 0) area = smooth_outline(area, 0.03 * parse.iod_px, 0.35) & in_region;
+  // side would show them as a staircase. At level ½ a straight edge stays
+  // where it is (at 0.35 the hair grew over the new face: d13 → lwbsza's
+  // distance to the source 0.496 → 0.507).
+  if (parse.iod_px > 0) area = smooth_outline(area, 0.03 * parse.iod_px, 0.5) & in_region;
   const int64_t n = cv::countNonZero(glasses) + cv::countNonZero(area);
   if (n == 0) return 0;
   // A pixel's grow and a 3×3 soften: a rim's anti-aliased edge comes back

@@ -202,8 +202,9 @@ EyeLine eye_line(const Topology& topology, const Eigen::Matrix2Xf& xy);
 cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes);
 // `mask` (CV_8U, 0 / 255) with its outline smoothed: a Gaussian of σ =
 // sigma_px, then 255 where it reaches `level` (of 1). The parse's labels come
-// in steps of its canvas' pixels (a stepped seam where the source's hair is
-// kept out); steps and notches narrower than about 2σ go and corners round.
+// in steps of its canvas' pixels (overlay_target_front: the target's hair
+// down the new face's side came back as a staircase); steps and notches
+// narrower than about 2σ go and corners round.
 // Below ½ the level grows a straight edge by σ·Φ⁻¹(1 − level) (0.67σ at ¼);
 // a strand much thinner than σ, or a sharp corner's tip, may still go.
 // O(the mask's box).

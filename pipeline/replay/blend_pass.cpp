@@ -96,9 +96,8 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   cv::Mat foreign;
   if (source_parse.valid) {  // the source's hair, occluders and background never enter the target
     foreign = foreign_mask(source_parse, eye_line(topology_, a.target_xy));
-    const double iod = inter_ocular(target_.track.frames[static_cast<size_t>(p.target)]);
-    foreign |= smooth_outline(foreign, 0.04 * iod, 0.25);  // a round edge, not the canvas' steps, and nothing less
-    foreign.setTo(0, brow_guard(topology_, a.target_xy, iod, foreign.size(), &source_parse));
+    foreign.setTo(0, brow_guard(topology_, a.target_xy, inter_ocular(target_.track.frames[static_cast<size_t>(p.target)]),
+                                foreign.size(), &source_parse));
     if (options_.parse) {
       r.source_foreign = cv::countNonZero(foreign & in.valid);
       in.valid.setTo(0, foreign);
