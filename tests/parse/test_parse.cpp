@@ -322,6 +322,16 @@ TEST_CASE("a label's staircase outline comes out straight, a strand wider than s
   CHECK(grown_rows >= 2);
   CHECK(grown_rows <= 3);
   CHECK(cv::countNonZero(smooth_outline(cv::Mat::zeros(10, 10, CV_8U), 4, 0.5)) == 0);
+  // A 1080p face's σ (8 px) over steps of 16: blurred on a shrunk mask.
+  const cv::Mat big_stairs = staircase({320, 400}, 16);
+  const cv::Mat big_smooth = smooth_outline(big_stairs, 8, 0.5);
+  const double big_before = edge_straying(big_stairs, 40, 280), big_after = edge_straying(big_smooth, 40, 280);
+  const double big_change = static_cast<double>(cv::countNonZero(big_smooth)) / cv::countNonZero(big_stairs) - 1;
+  std::printf("staircase of 16 px, sigma 8: edge strays %.1f px -> %.1f px, area %+.2f %%\n", big_before, big_after,
+              100 * big_change);
+  CHECK(big_before > 7);
+  CHECK(big_after < 2.5);
+  CHECK(std::abs(big_change) < 0.02);
 }
 
 TEST_CASE("a target's hair down the new face's side comes back with a straight edge, not the parse's steps") {
