@@ -57,12 +57,17 @@ cv::Mat smooth_outline(const cv::Mat& mask, double sigma_px, double level) {
   if (f == 1) {
     cv::GaussianBlur(mask(roi), blurred, cv::Size(2 * reach + 1, 2 * reach + 1), sigma_px, sigma_px, cv::BORDER_REPLICATE);
   } else {
-    cv::Mat small;
-    cv::resize(mask(roi), small, cv::Size((roi.width + f - 1) / f, (roi.height + f - 1) / f), 0, 0, cv::INTER_AREA);
+    // Padded to whole multiples of f: INTER_AREA by a fractional factor
+    // takes its slow path (1.27 against 0.47 ms for a 700 px box).
+    cv::Mat padded, small, big;
+    cv::copyMakeBorder(mask(roi), padded, 0, (roi.height + f - 1) / f * f - roi.height, 0,
+                       (roi.width + f - 1) / f * f - roi.width, cv::BORDER_REPLICATE);
+    cv::resize(padded, small, cv::Size(padded.cols / f, padded.rows / f), 0, 0, cv::INTER_AREA);
     const double s = sigma_px / f;
     const int r = static_cast<int>(std::ceil(3 * s));
     cv::GaussianBlur(small, small, cv::Size(2 * r + 1, 2 * r + 1), s, s, cv::BORDER_REPLICATE);
-    cv::resize(small, blurred, roi.size(), 0, 0, cv::INTER_LINEAR);
+    cv::resize(small, big, padded.size(), 0, 0, cv::INTER_LINEAR);
+    blurred = big(cv::Rect(0, 0, roi.width, roi.height));
   }
   cv::Mat out = cv::Mat::zeros(mask.size(), CV_8U), out_roi = out(roi);
   cv::threshold(blurred, out_roi, level * 255.0 - 0.5, 255, cv::THRESH_BINARY);
@@ -321,15 +326,21 @@ int64_t overlay_target_brows(cv::Mat& out, const cv::Mat& target, const cv::Mat&
 
 namespace {
 
+int rings_of(const cv::Mat& target, float feather_px) {
+  return feather_px > 0 && !target.empty() ? static_cast<int>(std::ceil(feather_px)) : 0;
+}
+
 // The region's pixels the new face covers whole (CV_8U of `roi`'s size):
-// the region less the blend's feather, whose ramp still mixes in the
-// target. Eroded over `box` only (outside it: 0): a sub-matrix's erosion
-// reads its neighbours from the whole frame. No feather: the region.
-cv::Mat opaque_part(const cv::Mat& in_region, const cv::Rect& box, int rings) {
-  if (rings <= 0) return in_region;
-  cv::Mat opaque(in_region.size(), CV_8U, cv::Scalar(0));  // a buffer of its own: `= zeros()` would write into the region
+// where blend_frame()'s feather α is 1, past every ring of feather_steps()
+// (0 outside `box`, a rectangle of roi). Without the target or a feather:
+// the region.
+cv::Mat opaque_part(const cv::Mat& region, const cv::Rect& roi, const cv::Rect& box, const cv::Mat& target,
+                    float feather_px) {
+  const int rings = rings_of(target, feather_px);
+  if (rings <= 0) return region(roi);
+  cv::Mat opaque(roi.size(), CV_8U, cv::Scalar(0));  // a buffer of its own: `= zeros()` would write into the region
   cv::Mat opaque_box = opaque(box);
-  cv::erode(in_region(box), opaque_box, cv::Mat(), cv::Point(-1, -1), rings, cv::BORDER_REPLICATE);
+  cv::compare(feather_steps(region, box + roi.tl(), feather_px), rings, opaque_box, cv::CMP_GT);
   return opaque;
 }
 
@@ -376,10 +387,6 @@ cv::Rect grown_box(const FaceParse& parse, int reach, cv::Size frame) {
          cv::Rect(0, 0, frame.width, frame.height);
 }
 
-int rings_of(const cv::Mat& target, float feather_px) {
-  return feather_px > 0 && !target.empty() ? static_cast<int>(std::ceil(feather_px)) : 0;
-}
-
 }  // namespace
 
 int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse& parse, const BrowSides* sides,
@@ -394,7 +401,7 @@ int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse&
   const cv::Rect labelled = cv::boundingRect(brows);
   if (labelled.area() == 0) return 0;
   // A brow under the feather's ramp shows as a dark smudge inside the seam.
-  const cv::Mat opaque = opaque_part(in_region, labelled, rings_of(target, feather_px));
+  const cv::Mat opaque = opaque_part(region, roi, labelled, target, feather_px);
   brows &= ~opaque;
   // The region grown by `reach` only over the brow labels' box: a dilation
   // of a sub-matrix reads its neighbours past the box from the whole frame,
@@ -425,8 +432,7 @@ int64_t erase_target_eye_fringes(cv::Mat& out, const cv::Mat& region, const Face
   cv::Mat eyes = labels_where(parse.labels(roi), [](FacePart p) { return p == FacePart::Eyes; });
   const cv::Rect labelled = cv::boundingRect(eyes);
   if (labelled.area() == 0 || cv::countNonZero(in_region(labelled)) == 0) return 0;
-  const int rings = rings_of(target, feather_px);
-  const cv::Mat opaque = opaque_part(in_region, labelled, rings);
+  const cv::Mat opaque = opaque_part(region, roi, labelled, target, feather_px);
   // Only an eye the new face replaces (most of it under the opaque part)
   // loses what sticks out of it: a whole eye left beside the region (the far
   // eye of a turned head) is the face's eye.
