@@ -264,14 +264,8 @@ struct CompositePreview::Impl {
       if (sp.valid) {
         const EyeLine eyes = eye_line(topo, a.target_xy);
         foreign = foreign_mask(sp, eyes);
+        foreign_vertex = foreign_vertices(sp, eyes, foreign, a.target_xy);
         foreign.setTo(0, brow_guard(topo, a.target_xy, iod[j], foreign.size(), &sp));
-        foreign_vertex.assign(mask.size(), 0);
-        for (size_t v = 0; v < foreign_vertex.size(); ++v) {
-          const FacePart part = static_cast<FacePart>(sp.vertex_labels[v]);
-          const auto k = static_cast<Eigen::Index>(v);
-          foreign_vertex[v] = part == FacePart::Occluder ||
-                              (part == FacePart::Hair && eyes.above(cv::Point2f(a.target_xy(0, k), a.target_xy(1, k))));
-        }
         for (int32_t v : core) foreign_vertex[static_cast<size_t>(v)] = 0;
       }
     }

@@ -2,11 +2,13 @@
 // out, which of the target stays in front of the new face.
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include <opencv2/imgproc.hpp>
 #include <opencv2/photo.hpp>
 
 #include "pipeline/blend/blend.h"
+#include "pipeline/common/error.h"
 #include "pipeline/parse/parse.h"
 
 namespace facebooth {
@@ -34,11 +36,63 @@ cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes) {
   cv::Mat hair = part_mask(parse, [](FacePart p) { return p == FacePart::Hair; });
   cv::Mat out = part_mask(parse, [](FacePart p) { return p == FacePart::Occluder; });
   const cv::Rect box = cv::boundingRect(hair);
+  if (box.area() == 0) return out;
+  auto above = [&](int x, int y) { return eyes.above(cv::Point2f(static_cast<float>(x), static_cast<float>(y))); };
   for (int y = box.y; y < box.y + box.height; ++y) {
     const uint8_t* h = hair.ptr<uint8_t>(y);
     uint8_t* o = out.ptr<uint8_t>(y);
     for (int x = box.x; x < box.x + box.width; ++x)
-      if (h[x] && eyes.above(cv::Point2f(static_cast<float>(x), static_cast<float>(y)))) o[x] = 255;
+      if (h[x] && above(x, y)) o[x] = 255;
+  }
+  // Below the eye line, the strands that hang from above it: what of the
+  // hair is left after an opening kStrandWidth eye distances wide, in the
+  // pieces that reach up to the line (within kStrandReach). A dark rim
+  // along the aligned face's edge or a misread shadow is thinner, or lies
+  // lower, alone.
+  const int r = static_cast<int>(std::lround(0.5 * kStrandWidth * parse.iod_px));
+  if (r < 1) return out;
+  const cv::Mat disc = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1));
+  cv::Mat opened, pieces;
+  cv::morphologyEx(hair(box), opened, cv::MORPH_OPEN, disc, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+  const float reach = static_cast<float>(kStrandReach * parse.iod_px);
+  for (int y = 0; y < box.height; ++y) {  // below the line only: the part above is out already
+    uint8_t* o = opened.ptr<uint8_t>(y);
+    for (int x = 0; x < box.width; ++x)
+      if (o[x] && above(box.x + x, box.y + y)) o[x] = 0;
+  }
+  const int n = cv::connectedComponents(opened, pieces, 8, CV_32S);
+  if (n <= 1) return out;
+  std::vector<uint8_t> hangs(static_cast<size_t>(n), 0);
+  for (int y = 0; y < box.height; ++y) {
+    const int32_t* c = pieces.ptr<int32_t>(y);
+    for (int x = 0; x < box.width; ++x)
+      if (c[x] > 0 && (eyes.point - cv::Point2f(static_cast<float>(box.x + x), static_cast<float>(box.y + y))).dot(eyes.up) <= reach)
+        hangs[static_cast<size_t>(c[x])] = 1;
+  }
+  for (int y = 0; y < box.height; ++y) {
+    const int32_t* c = pieces.ptr<int32_t>(y);
+    uint8_t* o = out.ptr<uint8_t>(box.y + y) + box.x;
+    for (int x = 0; x < box.width; ++x)
+      if (c[x] > 0 && hangs[static_cast<size_t>(c[x])]) o[x] = 255;
+  }
+  return out;
+}
+
+std::vector<uint8_t> foreign_vertices(const FaceParse& parse, const EyeLine& eyes, const cv::Mat& foreign,
+                                      const Eigen::Matrix2Xf& xy) {
+  const size_t k = static_cast<size_t>(xy.cols());
+  if (parse.vertex_labels.size() != k) throw Error("parse", "vertex labels do not match the mesh");
+  std::vector<uint8_t> out(k, 0);
+  const cv::Rect frame(0, 0, foreign.cols, foreign.rows);
+  for (size_t v = 0; v < k; ++v) {
+    const FacePart part = static_cast<FacePart>(parse.vertex_labels[v]);
+    const cv::Point2f at(xy(0, static_cast<Eigen::Index>(v)), xy(1, static_cast<Eigen::Index>(v)));
+    if (part == FacePart::Occluder) {
+      out[v] = 1;
+    } else if (part == FacePart::Hair) {
+      const cv::Point px(static_cast<int>(std::lround(at.x)), static_cast<int>(std::lround(at.y)));
+      out[v] = eyes.above(at) || (frame.contains(px) && foreign.at<uint8_t>(px) != 0);
+    }
   }
   return out;
 }

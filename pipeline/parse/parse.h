@@ -195,11 +195,21 @@ struct EyeLine {
   bool above(cv::Point2f p) const { return (p - point).dot(up) > 0; }
 };
 EyeLine eye_line(const Topology& topology, const Eigen::Matrix2Xf& xy);
-// CV_8U: what of a source may not enter the target — its occluders anywhere
-// and its hair above the eye line (where a fringe or a temple's hair lies;
-// below it a "hair" label is mostly the dark rim of the aligned face or a
-// shadowed jaw the parse misreads).
+// CV_8U: what of a source may not enter the target — its occluders anywhere,
+// its hair above the eye line (where a fringe or a temple's hair lies), and
+// below the line the strands that hang from there: the hair left by an
+// opening kStrandWidth eye distances wide, in the pieces that come within
+// kStrandReach eye distances of the line (long hair down a cheek). Other
+// "hair" below the line is mostly the dark rim of the aligned face (thinner)
+// or a shadowed jaw (lower, alone) the parse misreads, and stays.
+// O(the hair's box) plus one opening of it.
+constexpr double kStrandWidth = 0.08, kStrandReach = 0.15;
 cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes);
+// K flags: the vertices (xy, 2 × K frame pixels) the parse calls an occluder,
+// or hair that is foreign: above the eye line, or on `foreign`
+// (foreign_mask()'s, a hanging strand). parse.vertex_labels must be K.
+std::vector<uint8_t> foreign_vertices(const FaceParse& parse, const EyeLine& eyes, const cv::Mat& foreign,
+                                      const Eigen::Matrix2Xf& xy);
 // `mask` (CV_8U, 0 / 255) with its outline smoothed: a Gaussian of σ =
 // sigma_px, then 255 where it reaches `level` (of 1). The parse's labels come
 // in steps of its canvas' pixels (overlay_target_front: the target's hair

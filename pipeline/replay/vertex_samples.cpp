@@ -175,11 +175,9 @@ void VertexSampler::add_foreign(FrameSamples& s, const AlignedFrame& a, const Fa
   std::vector<uint8_t> kept(s.occluded.size(), 0);
   for (int32_t v : guarded) kept[static_cast<size_t>(v)] = 1;
   const EyeLine eyes = eye_line(model_.topology(), a.target_xy);
+  const std::vector<uint8_t> foreign = foreign_vertices(p, eyes, foreign_mask(p, eyes), a.target_xy);
   for (size_t v = 0; v < s.occluded.size(); ++v) {
-    const FacePart part = static_cast<FacePart>(p.vertex_labels[v]);
-    const cv::Point2f at(a.target_xy(0, static_cast<Eigen::Index>(v)), a.target_xy(1, static_cast<Eigen::Index>(v)));
-    const bool foreign = part == FacePart::Occluder || (part == FacePart::Hair && eyes.above(at));
-    if (!kept[v] && a.visible[v] && foreign && region_.mask[v]) {
+    if (!kept[v] && a.visible[v] && foreign[v] && region_.mask[v]) {
       s.occluded[v] = 1;
       ++s.foreign;
     }
