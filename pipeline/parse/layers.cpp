@@ -48,33 +48,50 @@ cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes) {
   // hair is left after an opening kStrandWidth eye distances wide, in the
   // pieces that reach up to the line (within kStrandReach). A dark rim
   // along the aligned face's edge or a misread shadow is thinner, or lies
-  // lower, alone.
-  const int r = static_cast<int>(std::lround(0.5 * kStrandWidth * parse.iod_px));
+  // lower, alone. On a grid f px a cell (the parse's own canvas is coarser
+  // still): at 1080p a full-size opening and labelling cost 15 ms a call.
+  const double r = 0.5 * kStrandWidth * parse.iod_px;
   if (r < 1) return out;
-  const cv::Mat disc = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1));
-  cv::Mat opened, pieces;
-  cv::morphologyEx(hair(box), opened, cv::MORPH_OPEN, disc, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
-  const float reach = static_cast<float>(kStrandReach * parse.iod_px);
-  for (int y = 0; y < box.height; ++y) {  // below the line only: the part above is out already
-    uint8_t* o = opened.ptr<uint8_t>(y);
-    for (int x = 0; x < box.width; ++x)
-      if (o[x] && above(box.x + x, box.y + y)) o[x] = 0;
+  const int f = std::max(1, static_cast<int>(r / 2));
+  const cv::Rect grid(box.x, box.y, (box.width + f - 1) / f * f, (box.height + f - 1) / f * f);
+  cv::Mat padded = cv::Mat::zeros(grid.size(), CV_8U);
+  const cv::Rect inside = grid & cv::Rect(0, 0, hair.cols, hair.rows);
+  hair(inside).copyTo(padded(inside - grid.tl()));
+  cv::Mat small, pieces;
+  cv::resize(padded, small, cv::Size(grid.width / f, grid.height / f), 0, 0, cv::INTER_AREA);
+  small = small >= 128;
+  const int rs = std::max(1, static_cast<int>(std::lround(r / f)));
+  cv::morphologyEx(small, small, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, {2 * rs + 1, 2 * rs + 1}),
+                   cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+  auto centre = [&](int x, int y) {  // a cell's centre in the frame
+    return cv::Point2f(static_cast<float>(grid.x + (x + 0.5) * f), static_cast<float>(grid.y + (y + 0.5) * f));
+  };
+  for (int y = 0; y < small.rows; ++y) {  // below the line only: the part above is out already
+    uint8_t* o = small.ptr<uint8_t>(y);
+    for (int x = 0; x < small.cols; ++x)
+      if (o[x] && eyes.above(centre(x, y))) o[x] = 0;
   }
-  const int n = cv::connectedComponents(opened, pieces, 8, CV_32S);
+  const int n = cv::connectedComponents(small, pieces, 8, CV_32S);
   if (n <= 1) return out;
+  const float reach = static_cast<float>(kStrandReach * parse.iod_px);
   std::vector<uint8_t> hangs(static_cast<size_t>(n), 0);
-  for (int y = 0; y < box.height; ++y) {
+  for (int y = 0; y < small.rows; ++y) {
     const int32_t* c = pieces.ptr<int32_t>(y);
-    for (int x = 0; x < box.width; ++x)
-      if (c[x] > 0 && (eyes.point - cv::Point2f(static_cast<float>(box.x + x), static_cast<float>(box.y + y))).dot(eyes.up) <= reach)
-        hangs[static_cast<size_t>(c[x])] = 1;
+    for (int x = 0; x < small.cols; ++x)
+      if (c[x] > 0 && (eyes.point - centre(x, y)).dot(eyes.up) <= reach) hangs[static_cast<size_t>(c[x])] = 1;
   }
-  for (int y = 0; y < box.height; ++y) {
+  for (int y = 0; y < small.rows; ++y) {
     const int32_t* c = pieces.ptr<int32_t>(y);
-    uint8_t* o = out.ptr<uint8_t>(box.y + y) + box.x;
-    for (int x = 0; x < box.width; ++x)
-      if (c[x] > 0 && hangs[static_cast<size_t>(c[x])]) o[x] = 255;
+    uint8_t* o = small.ptr<uint8_t>(y);
+    for (int x = 0; x < small.cols; ++x) o[x] = c[x] > 0 && hangs[static_cast<size_t>(c[x])] ? 255 : 0;
   }
+  // Back at full size, grown a cell (the grid's edge cells were half hair),
+  // and only where the parse says hair.
+  if (f > 1) cv::dilate(small, small, cv::Mat());
+  cv::Mat strands;
+  cv::resize(small, strands, grid.size(), 0, 0, cv::INTER_NEAREST);
+  cv::Mat part = out(inside);
+  cv::bitwise_or(part, strands(inside - grid.tl()) & hair(inside), part);
   return out;
 }
 

@@ -374,34 +374,36 @@ TEST_CASE("a target's hair down the new face's side comes back with a straight e
 }
 
 TEST_CASE("a source's hair hanging from above the eyes down a cheek stays out; a thin dark rim and a lone shadow do not") {
-  // A 400 px frame, eyes on the line y = 200 (up is −y), an eye distance of 100 px.
-  FaceParse p;
-  p.labels = cv::Mat(400, 400, CV_8U, cv::Scalar(static_cast<int>(FacePart::Skin)));
-  p.box = cv::Rect(0, 0, 400, 400);
-  p.iod_px = 100;
-  p.valid = true;
-  const auto hair = static_cast<int>(FacePart::Hair);
-  cv::rectangle(p.labels, cv::Rect(0, 0, 400, 120), cv::Scalar(hair), cv::FILLED);    // the head's hair
-  cv::rectangle(p.labels, cv::Rect(60, 120, 20, 200), cv::Scalar(hair), cv::FILLED);  // a strand, 0.2 wide, down to y 320
-  cv::rectangle(p.labels, cv::Rect(340, 120, 4, 200), cv::Scalar(hair), cv::FILLED);  // a rim, 0.04 wide, joined at the top
-  cv::rectangle(p.labels, cv::Rect(180, 300, 40, 30), cv::Scalar(hair), cv::FILLED);  // a shadow under the mouth, alone
-  EyeLine eyes;
-  eyes.point = cv::Point2f(200, 200);
-  eyes.up = cv::Point2f(0, -1);
-  const cv::Mat out = foreign_mask(p, eyes);
-  auto share = [&](cv::Rect r) { return cv::countNonZero(out(r)) / static_cast<double>(r.area()); };
-  const double strand = share(cv::Rect(60, 201, 20, 119)), rim = share(cv::Rect(340, 201, 4, 119)),
-               shadow = share(cv::Rect(180, 300, 40, 30)), head = share(cv::Rect(0, 0, 400, 120)),
-               skin = share(cv::Rect(100, 150, 200, 140));
-  std::printf("hanging hair: strand below the eyes %.3f, rim %.3f, lone shadow %.3f, head %.3f, skin %.3f\n", strand, rim,
-              shadow, head, skin);
-  CHECK(strand >= 0.98);  // all but its end's corners, which the opening's disc rounds (0.995)
-  CHECK(rim == 0.0);
-  CHECK(shadow == 0.0);
-  CHECK(head == 1.0);
-  CHECK(skin == 0.0);
-  // Above the line the thin rim is hair over a temple, as before.
-  CHECK(share(cv::Rect(340, 121, 4, 78)) == 1.0);
+  // A 400 px frame, eyes on the line y = 200 (up is −y), an eye distance of
+  // 100 px; and the same twice the size (the work is done on a coarser grid).
+  for (int s : {1, 2}) {
+    FaceParse p;
+    p.labels = cv::Mat(400 * s, 400 * s, CV_8U, cv::Scalar(static_cast<int>(FacePart::Skin)));
+    p.box = cv::Rect(0, 0, 400 * s, 400 * s);
+    p.iod_px = 100 * s;
+    p.valid = true;
+    auto R = [s](int x, int y, int w, int h) { return cv::Rect(x * s, y * s, w * s, h * s); };
+    const auto hair = static_cast<int>(FacePart::Hair);
+    cv::rectangle(p.labels, R(0, 0, 400, 120), cv::Scalar(hair), cv::FILLED);    // the head's hair
+    cv::rectangle(p.labels, R(60, 120, 20, 200), cv::Scalar(hair), cv::FILLED);  // a strand, 0.2 wide, down to y 320
+    cv::rectangle(p.labels, R(340, 120, 4, 200), cv::Scalar(hair), cv::FILLED);  // a rim, 0.04 wide, joined at the top
+    cv::rectangle(p.labels, R(180, 300, 40, 30), cv::Scalar(hair), cv::FILLED);  // a shadow under the mouth, alone
+    EyeLine eyes;
+    eyes.point = cv::Point2f(200.0f * s, 200.0f * s);
+    eyes.up = cv::Point2f(0, -1);
+    const cv::Mat out = foreign_mask(p, eyes);
+    auto share = [&](cv::Rect r) { return cv::countNonZero(out(r)) / static_cast<double>(r.area()); };
+    const double strand = share(R(60, 201, 20, 119)), rim = share(R(340, 201, 4, 119)), shadow = share(R(180, 300, 40, 30)),
+                 head = share(R(0, 0, 400, 120)), skin = share(R(100, 150, 200, 140));
+    std::printf("hanging hair (x%d): strand below the eyes %.3f, rim %.3f, lone shadow %.3f, head %.3f, skin %.3f\n", s,
+                strand, rim, shadow, head, skin);
+    CHECK(strand >= 0.98);  // all of it, or all but its end's corners
+    CHECK(rim == 0.0);
+    CHECK(shadow == 0.0);
+    CHECK(head == 1.0);
+    CHECK(skin == 0.0);
+    CHECK(share(R(340, 121, 4, 78)) == 1.0);  // above the line the thin rim is hair over a temple, as before
+  }
 }
 
 TEST_CASE("synthetic: a target's beard comes back over the new skin, never over the new lips") {
