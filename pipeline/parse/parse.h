@@ -202,7 +202,8 @@ EyeLine eye_line(const Topology& topology, const Eigen::Matrix2Xf& xy);
 // kStrandReach eye distances of the line (long hair down a cheek). Other
 // "hair" below the line is mostly the dark rim of the aligned face (thinner)
 // or a shadowed jaw (lower, alone) the parse misreads, and stays.
-// O(the hair's box) plus one opening of it.
+// O(the hair's box): the opening and the labelling run on cells of
+// ⌊0.02 IOD⌋ px (≈ 0.6 canvas px of the parse), grown back by one.
 constexpr double kStrandWidth = 0.08, kStrandReach = 0.15;
 cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes);
 // K flags: the vertices (xy, 2 × K frame pixels) the parse calls an occluder,
