@@ -373,7 +373,7 @@ TEST_CASE("a target's hair down the new face's side comes back with a straight e
   CHECK(kept < 34);
 }
 
-TEST_CASE("a source's hair hanging from above the eyes down a cheek stays out; a thin dark rim and a lone shadow do not") {
+TEST_CASE("a source's hair hanging from above the eyes down a cheek stays out, a thin dark rim and a lone shadow do not") {
   // A 400 px frame, eyes on the line y = 200 (up is −y), an eye distance of
   // 100 px; and the same twice the size (the work is done on a coarser grid).
   for (int s : {1, 2}) {
