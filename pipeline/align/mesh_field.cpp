@@ -36,10 +36,19 @@ MeshField interpolate_on_mesh(const std::vector<std::array<int32_t, 3>>& triangl
   out.values = cv::Mat::zeros(out.box.size(), CV_32FC3);
   out.drawn = cv::Mat::zeros(out.box.size(), CV_8U);
   if (out.box.empty()) return out;
+  // The face's own winding is the one most of its area has. Triangles turned
+  // the other way (the far side of a turned head, a fold where a cheek
+  // creases) are drawn first, so where they overlap the front the front's
+  // values show: drawn last-over, a fold put the value of vertices far apart
+  // on the surface side by side, a step in the field.
+  double winding = 0;
+  for (const auto& t : triangles) winding += area2(pos(t[0]), pos(t[1]), pos(t[2]));
+  for (int pass = 0; pass < 2; ++pass)
   for (const auto& t : triangles) {
     const Eigen::Vector2d a = pos(t[0]), b = pos(t[1]), c = pos(t[2]);
     const double area = area2(a, b, c);
     if (std::abs(area) < 1e-12) continue;
+    if ((area * winding > 0) != (pass == 1)) continue;
     const cv::Rect r = pixels(a, b, c);
     if (r.empty()) continue;
     const int x0 = r.x, x1 = r.x + r.width - 1, y0 = r.y, y1 = r.y + r.height - 1;
