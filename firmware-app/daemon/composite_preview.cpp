@@ -245,6 +245,7 @@ struct CompositePreview::Impl {
     AlignOptions ao;
     ao.cover_scale = scale;
     AlignedFrame a = align_frame(topo, face, state.pose, source, ts.pose, timg.size(), ao);
+    show_folded_vertices(topo, a);
     cv::Mat valid = valid_source(a, kValidMargin);
     if (timing) timing->align_ms += ms_since(t0);
 
@@ -263,7 +264,9 @@ struct CompositePreview::Impl {
       const FaceParse sp = visitor->parse(in);
       if (sp.valid) {
         const EyeLine eyes = eye_line(topo, a.target_xy);
-        foreign = foreign_mask(sp, eyes);
+        cv::Mat strands = hanging_strands(sp, eyes);  // its hair down a cheek painted over from its skin, as replay does
+        if (parse && fill_strands(a.image, sp, strands, a.coverage) > 0) strands = cv::Mat();
+        foreign = foreign_mask(sp, eyes, strands);
         foreign_vertex = foreign_vertices(sp, eyes, foreign, a.target_xy);
         foreign.setTo(0, brow_guard(topo, a.target_xy, iod[j], foreign.size(), &sp));
         for (int32_t v : core) foreign_vertex[static_cast<size_t>(v)] = 0;

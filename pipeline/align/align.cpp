@@ -166,6 +166,30 @@ AlignedFrame align_frame(const Topology& topo, const Eigen::VectorXf& source_fac
   return out;
 }
 
+int show_folded_vertices(const Topology& topo, AlignedFrame& aligned) {
+  const size_t k = aligned.visible.size();
+  if (static_cast<size_t>(aligned.target_xy.cols()) != k) throw Error("align", "visible flags do not match the vertices");
+  std::vector<uint8_t> hidden_beside(k, 0), on_mesh(k, 0);
+  for (const auto& tri : topo.triangles)
+    for (int i = 0; i < 3; ++i) {
+      const size_t v = static_cast<size_t>(tri[i]);
+      on_mesh[v] = 1;
+      if (!aligned.visible[static_cast<size_t>(tri[(i + 1) % 3])] || !aligned.visible[static_cast<size_t>(tri[(i + 2) % 3])])
+        hidden_beside[v] = 1;
+    }
+  int shown = 0;
+  for (size_t v = 0; v < k; ++v) {
+    if (aligned.visible[v] || hidden_beside[v] || !on_mesh[v]) continue;
+    const auto e = static_cast<Eigen::Index>(v);
+    const int x = static_cast<int>(std::lround(aligned.target_xy(0, e))), y = static_cast<int>(std::lround(aligned.target_xy(1, e)));
+    if (x < 0 || y < 0 || x >= aligned.coverage.cols || y >= aligned.coverage.rows || !aligned.coverage.at<uint8_t>(y, x))
+      continue;
+    aligned.visible[v] = 1;
+    ++shown;
+  }
+  return shown;
+}
+
 cv::Mat valid_source(const AlignedFrame& aligned, int margin_px) {
   if (aligned.coverage.empty()) return cv::Mat();
   if (margin_px <= 0) return aligned.coverage.clone();

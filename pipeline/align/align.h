@@ -99,6 +99,15 @@ cv::Mat mask_pixels(const AlignedFrame& aligned, const Topology& topology, const
 // erode.
 cv::Mat valid_source(const AlignedFrame& aligned, int margin_px = 2);
 
+// For compositing: a vertex hidden only by a fold of the surface around it
+// — every vertex it shares a triangle with visible, its own pixel drawn (a
+// tracked cheek creased by a wide-open mouth, where it dips just behind its
+// neighbours) — is made visible: the face is seen there, through the fold's
+// front, and the seam would otherwise cut a hole of its triangles into the
+// new face for the target's own cheek to show through. Returns how many.
+// O(K + triangles).
+int show_folded_vertices(const Topology& topology, AlignedFrame& aligned);
+
 // A per-vertex field rasterised barycentrically across `triangles` at the
 // projected positions xy (pixel centres at integer coordinates; shared edges
 // are drawn by both triangles with the same values): `values` where `drawn`

@@ -33,23 +33,34 @@ EyeLine eye_line(const Topology& topology, const Eigen::Matrix2Xf& xy) {
 }
 
 cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes) {
-  cv::Mat hair = part_mask(parse, [](FacePart p) { return p == FacePart::Hair; });
+  return foreign_mask(parse, eyes, hanging_strands(parse, eyes));
+}
+
+cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes, const cv::Mat& strands) {
+  const cv::Mat hair = part_mask(parse, [](FacePart p) { return p == FacePart::Hair; });
   cv::Mat out = part_mask(parse, [](FacePart p) { return p == FacePart::Occluder; });
   const cv::Rect box = cv::boundingRect(hair);
-  if (box.area() == 0) return out;
-  auto above = [&](int x, int y) { return eyes.above(cv::Point2f(static_cast<float>(x), static_cast<float>(y))); };
   for (int y = box.y; y < box.y + box.height; ++y) {
     const uint8_t* h = hair.ptr<uint8_t>(y);
     uint8_t* o = out.ptr<uint8_t>(y);
     for (int x = box.x; x < box.x + box.width; ++x)
-      if (h[x] && above(x, y)) o[x] = 255;
+      if (h[x] && eyes.above(cv::Point2f(static_cast<float>(x), static_cast<float>(y)))) o[x] = 255;
   }
-  // Below the eye line, the strands that hang from above it: what of the
-  // hair is left after an opening kStrandWidth eye distances wide, in the
-  // pieces that reach up to the line (within kStrandReach). A dark rim
-  // along the aligned face's edge or a misread shadow is thinner, or lies
-  // lower, alone. On a grid f px a cell (the parse's own canvas is coarser
-  // still): at 1080p a full-size opening and labelling cost 15 ms a call.
+  if (!strands.empty()) out |= strands;
+  return out;
+}
+
+cv::Mat hanging_strands(const FaceParse& parse, const EyeLine& eyes) {
+  const cv::Mat hair = part_mask(parse, [](FacePart p) { return p == FacePart::Hair; });
+  cv::Mat out = cv::Mat::zeros(hair.size(), CV_8U);
+  const cv::Rect box = cv::boundingRect(hair);
+  if (box.area() == 0) return out;
+  // What of the hair below the eye line is left after an opening
+  // kStrandWidth eye distances wide, in the pieces that reach up to the line
+  // (within kStrandReach). A dark rim along the aligned face's edge or a
+  // misread shadow is thinner, or lies lower, alone. On a grid f px a cell
+  // (the parse's own canvas is coarser still): at 1080p a full-size opening
+  // and labelling cost 15 ms a call.
   const double r = 0.5 * kStrandWidth * parse.iod_px;
   if (r < 1) return out;
   const int f = std::max(1, static_cast<int>(r / 2));
@@ -57,8 +68,9 @@ cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes) {
   cv::Mat padded = cv::Mat::zeros(grid.size(), CV_8U);
   const cv::Rect inside = grid & cv::Rect(0, 0, hair.cols, hair.rows);
   hair(inside).copyTo(padded(inside - grid.tl()));
-  cv::Mat small, pieces;
+  cv::Mat small, pieces, any_hair;
   cv::resize(padded, small, cv::Size(grid.width / f, grid.height / f), 0, 0, cv::INTER_AREA);
+  any_hair = small > 0;
   small = small >= 128;
   const int rs = std::max(1, static_cast<int>(std::lround(r / f)));
   cv::morphologyEx(small, small, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, {2 * rs + 1, 2 * rs + 1}),
@@ -66,7 +78,7 @@ cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes) {
   auto centre = [&](int x, int y) {  // a cell's centre in the frame
     return cv::Point2f(static_cast<float>(grid.x + (x + 0.5) * f), static_cast<float>(grid.y + (y + 0.5) * f));
   };
-  for (int y = 0; y < small.rows; ++y) {  // below the line only: the part above is out already
+  for (int y = 0; y < small.rows; ++y) {  // below the line only
     uint8_t* o = small.ptr<uint8_t>(y);
     for (int x = 0; x < small.cols; ++x)
       if (o[x] && eyes.above(centre(x, y))) o[x] = 0;
@@ -85,14 +97,123 @@ cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes) {
     uint8_t* o = small.ptr<uint8_t>(y);
     for (int x = 0; x < small.cols; ++x) o[x] = c[x] > 0 && hangs[static_cast<size_t>(c[x])] ? 255 : 0;
   }
+  // With the hair they run on into, up to kStrandTaper eye distances on:
+  // a strand's tapering end is thinner than the opening, but the same strand.
+  if (cv::countNonZero(small) == 0) return out;
+  const int taper = static_cast<int>(std::ceil(kStrandTaper * parse.iod_px / f));
+  for (int i = 0; i < taper; ++i) {
+    cv::dilate(small, small, cv::Mat());
+    small &= any_hair;
+  }
   // Back at full size, grown a cell (the grid's edge cells were half hair),
-  // and only where the parse says hair.
+  // only where the parse says hair, and below the line.
   if (f > 1) cv::dilate(small, small, cv::Mat());
   cv::Mat strands;
   cv::resize(small, strands, grid.size(), 0, 0, cv::INTER_NEAREST);
   cv::Mat part = out(inside);
-  cv::bitwise_or(part, strands(inside - grid.tl()) & hair(inside), part);
+  cv::bitwise_and(strands(inside - grid.tl()), hair(inside), part);
+  for (int y = inside.y; y < inside.y + inside.height; ++y) {
+    uint8_t* o = out.ptr<uint8_t>(y);
+    for (int x = inside.x; x < inside.x + inside.width; ++x)
+      if (o[x] && eyes.above(cv::Point2f(static_cast<float>(x), static_cast<float>(y)))) o[x] = 0;
+  }
   return out;
+}
+
+int64_t fill_strands(cv::Mat& image, const FaceParse& parse, const cv::Mat& strands, const cv::Mat& coverage) {
+  if (strands.empty() || image.size() != strands.size() || parse.iod_px <= 0) return 0;
+  if (!coverage.empty() && coverage.size() != image.size()) throw Error("parse", "coverage does not match the frame");
+  const cv::Mat drawn_strands = coverage.empty() ? strands : (strands & coverage);
+  const cv::Rect core = cv::boundingRect(drawn_strands);
+  if (core.area() == 0) return 0;
+  const double iod = parse.iod_px;
+  const int f = std::max(1, static_cast<int>(0.02 * iod));  // a cell, px
+  const int margin = static_cast<int>(std::lround((kStrandDarkReach + 0.2) * iod));
+  cv::Rect roi(core.x - margin, core.y - margin, core.width + 2 * margin, core.height + 2 * margin);
+  roi &= cv::Rect(0, 0, image.cols, image.rows);
+  roi.width = roi.width / f * f;
+  roi.height = roi.height / f * f;
+  if (roi.width < f || roi.height < f) return 0;
+  const cv::Size cells(roi.width / f, roi.height / f);
+  const cv::Mat labels = parse.labels(roi);
+  const cv::Mat drawn = coverage.empty() ? cv::Mat(roi.size(), CV_8U, cv::Scalar(255)) : (coverage(roi) != 0);
+  const cv::Mat skin = (labels == static_cast<uint8_t>(FacePart::Skin)) & drawn;
+  // Never next to an eye, a brow or the lips: their lashes and edges stay
+  // crisp (the labels come in the parse's coarse steps).
+  cv::Mat features = (labels == static_cast<uint8_t>(FacePart::Eyes)) | (labels == static_cast<uint8_t>(FacePart::Brows)) |
+                     (labels == static_cast<uint8_t>(FacePart::Lips)) | (labels == static_cast<uint8_t>(FacePart::Mouth));
+  const int keep_off = std::max(1, static_cast<int>(std::lround(0.04 * iod)));
+  cv::dilate(features, features, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * keep_off + 1, 2 * keep_off + 1}));
+  cv::Mat fill = drawn_strands(roi) & ~features;
+  // The strand's edge: its pixels are hair and skin at once, and the parse
+  // (coarser than the frame) reads them as skin up to a tenth of an eye
+  // distance in. The skin darker than the skin around it (kStrandDark of a
+  // local mean of the skin off the strands, σ 0.15 IOD), reached from the
+  // strand within kStrandDarkReach across such skin, is the strand's too.
+  cv::Mat grey;
+  cv::cvtColor(image(roi), grey, cv::COLOR_BGR2GRAY);
+  cv::Mat known = skin & ~fill;
+  cv::Mat grey_f, known_f, sum_small, weight_small;
+  grey.convertTo(grey_f, CV_32F);
+  known.convertTo(known_f, CV_32F, 1.0 / 255);
+  cv::resize(grey_f.mul(known_f), sum_small, cells, 0, 0, cv::INTER_AREA);
+  cv::resize(known_f, weight_small, cells, 0, 0, cv::INTER_AREA);
+  const double sigma = 0.15 * iod / f;
+  cv::GaussianBlur(sum_small, sum_small, cv::Size(), sigma);
+  cv::GaussianBlur(weight_small, weight_small, cv::Size(), sigma);
+  cv::Mat reference_small = sum_small / cv::max(weight_small, 1e-3), reference;
+  reference_small.setTo(0, weight_small < 0.05);  // no skin near: nothing reads as darker than it
+  cv::resize(reference_small, reference, roi.size(), 0, 0, cv::INTER_LINEAR);
+  cv::Mat dark = (grey_f < reference * kStrandDark) & skin & ~features;
+  cv::Mat seed_small, pass_small, grown;
+  cv::resize(fill, seed_small, cells, 0, 0, cv::INTER_AREA);
+  cv::resize(dark, pass_small, cells, 0, 0, cv::INTER_AREA);
+  seed_small = seed_small > 0;
+  pass_small = pass_small > 0;
+  grown = seed_small.clone();
+  for (int i = 0, n = static_cast<int>(std::ceil(kStrandDarkReach * iod / f)); i < n; ++i) {
+    cv::dilate(grown, grown, cv::Mat());
+    grown &= pass_small | seed_small;
+  }
+  cv::resize(grown, grown, roi.size(), 0, 0, cv::INTER_NEAREST);
+  fill |= grown & dark;
+  // And a rim of kStrandEdge around it all, over skin and hair.
+  const int edge = std::max(1, static_cast<int>(std::lround(kStrandEdge * iod)));
+  cv::dilate(fill, fill, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * edge + 1, 2 * edge + 1}));
+  fill &= (skin | (labels == static_cast<uint8_t>(FacePart::Hair))) & drawn & ~features;
+  const int64_t painted = cv::countNonZero(fill);
+  if (painted == 0) return 0;
+  // The colour from the skin off it all: Telea inpainting on the cells (the
+  // fill is smooth skin: its detail is the cells'), a cell known only where
+  // all of it is.
+  known = skin & ~fill;
+  cv::Mat small, small_known, holes, filled, up;
+  cv::resize(image(roi), small, cells, 0, 0, cv::INTER_AREA);
+  cv::resize(known, small_known, cells, 0, 0, cv::INTER_AREA);
+  holes = small_known < 250;
+  if (cv::countNonZero(holes) == static_cast<int>(holes.total())) return 0;  // no skin to paint from
+  cv::inpaint(small, holes, filled, 3, cv::INPAINT_TELEA);
+  cv::resize(filled, up, roi.size(), 0, 0, cv::INTER_LINEAR);
+  // Faded in over a cell on either side of its edge (never over a feature).
+  cv::Mat alpha;
+  cv::dilate(fill, alpha, cv::getStructuringElement(cv::MORPH_RECT, {2 * f + 1, 2 * f + 1}));
+  alpha.convertTo(alpha, CV_32F, 1.0 / 255);
+  cv::GaussianBlur(alpha, alpha, cv::Size(), f);
+  cv::Mat out = image(roi);
+  for (int y = 0; y < roi.height; ++y) {
+    cv::Vec3b* o = out.ptr<cv::Vec3b>(y);
+    const cv::Vec3b* u = up.ptr<cv::Vec3b>(y);
+    const float* w = alpha.ptr<float>(y);
+    const uint8_t* d = drawn.ptr<uint8_t>(y);
+    const uint8_t* q = features.ptr<uint8_t>(y);
+    const uint8_t* m = fill.ptr<uint8_t>(y);
+    for (int x = 0; x < roi.width; ++x) {
+      const float a = m[x] ? 1.0f : std::min(1.0f, w[x]);
+      if (a <= 0 || !d[x] || (q[x] && !m[x])) continue;
+      for (int ch = 0; ch < 3; ++ch) o[x][ch] = cv::saturate_cast<uint8_t>(a * u[x][ch] + (1 - a) * o[x][ch]);
+    }
+  }
+  return painted;
 }
 
 std::vector<uint8_t> foreign_vertices(const FaceParse& parse, const EyeLine& eyes, const cv::Mat& foreign,

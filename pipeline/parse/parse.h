@@ -206,6 +206,28 @@ EyeLine eye_line(const Topology& topology, const Eigen::Matrix2Xf& xy);
 // ⌊0.02 IOD⌋ px (≈ 0.6 canvas px of the parse), grown back by one.
 constexpr double kStrandWidth = 0.08, kStrandReach = 0.15;
 cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes);
+// The same with the hanging strands given: foreign_mask(parse, eyes) is
+// foreign_mask(parse, eyes, hanging_strands(parse, eyes)); an empty
+// `strands` leaves them in (fill_strands() painted them over).
+cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes, const cv::Mat& strands);
+// CV_8U, 255 on the hair below the eye line that hangs from above it (the
+// rule above) with the hair it runs on into up to kStrandTaper eye distances
+// on (a strand's tapering end, thinner than the opening), nothing above the
+// line.
+constexpr double kStrandTaper = 0.15;
+cv::Mat hanging_strands(const FaceParse& parse, const EyeLine& eyes);
+// Paints the hanging strands of `image` (the parsed frame: an aligned
+// source) over from the face's skin around them, so a strand down a cheek
+// neither enters the target nor leaves a hole the target's own cheek shows
+// through (a different face's fold, stubble, blush in the middle of the new
+// one). The strands grown kStrandEdge eye distances (their mixed edge reads
+// as skin), over Skin and Hair pixels, drawn ones (coverage ≠ 0; empty: all);
+// the colour comes from the Skin pixels off them (Telea inpainting on cells
+// of ⌊0.02 IOD⌋ px: the fill is smooth skin), faded in over a cell. Returns
+// the pixels painted (0: nothing to paint, or no skin to paint from).
+// O(the strands' box).
+constexpr double kStrandEdge = 0.02, kStrandDark = 0.9, kStrandDarkReach = 0.12;
+int64_t fill_strands(cv::Mat& image, const FaceParse& parse, const cv::Mat& strands, const cv::Mat& coverage);
 // K flags: the vertices (xy, 2 × K frame pixels) the parse calls an occluder,
 // or hair that is foreign: above the eye line, or on `foreign`
 // (foreign_mask()'s, a hanging strand). parse.vertex_labels must be K.

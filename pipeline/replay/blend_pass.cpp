@@ -83,7 +83,18 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   // The source parsed again pixel by pixel (before the gain: in the source's
   // colours) where its hair or hands reached a vertex of this frame in the
   // first pass, or for the fault figures.
-  if (parse_ && (s.foreign > 0 || options_.flicker)) source_parse = parse_aligned_source(*parse_, topology_, a);
+  if (parse_ && (s.foreign > 0 || s.filled > 0 || options_.flicker))
+    source_parse = parse_aligned_source(*parse_, topology_, a);
+  // Its hair down a cheek painted over, as the vertex pass did (it keeps
+  // its alignments unpainted: the same parse, the same paint).
+  cv::Mat strands;
+  if (source_parse.valid) {
+    strands = hanging_strands(source_parse, eye_line(topology_, a.target_xy));
+    if (options_.parse) {
+      r.strands_filled = fill_strands(a.image, source_parse, strands, a.coverage);
+      if (r.strands_filled > 0) strands = cv::Mat();
+    }
+  }
   if (options_.colour == ColourMode::Auto) apply_gain_in_place(a.image, a.coverage, topology_, a.target_xy, s.gain);
   BlendInput in;
   in.topology = &topology_;
@@ -95,7 +106,7 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   in.valid = valid_source(a, kValidMargin);
   cv::Mat foreign;
   if (source_parse.valid) {  // the source's hair, occluders and background never enter the target
-    foreign = foreign_mask(source_parse, eye_line(topology_, a.target_xy));
+    foreign = foreign_mask(source_parse, eye_line(topology_, a.target_xy), strands);
     foreign.setTo(0, brow_guard(topology_, a.target_xy, inter_ocular(target_.track.frames[static_cast<size_t>(p.target)]),
                                 foreign.size(), &source_parse));
     if (options_.parse) {

@@ -90,6 +90,7 @@ bool OutputWriter::hold(size_t k, Composite& c) {
   } else {
     uncovered_ += c.uncovered;
     source_foreign_ += c.source_foreign;
+    strands_filled_ += c.strands_filled;
     target_front_ += c.target_front;
     target_brows_erased_ += c.target_brows_erased;
     target_eyes_erased_ += c.target_eyes_erased;
@@ -177,6 +178,7 @@ void OutputWriter::finish(ReplayResult& result) {
     const double n = std::max<double>(1, static_cast<double>(pairs_.pairs.size()));
     if (options_.parse) {  // per written frame: what the parse kept out of, and in front of, the new face
       result.metrics["source_foreign_px"] = static_cast<double>(source_foreign_) / n;
+      result.metrics["source_strands_filled_px"] = static_cast<double>(strands_filled_) / n;
       result.metrics["target_front_px"] = static_cast<double>(target_front_) / n;
       result.metrics["target_brows_erased_px"] = static_cast<double>(target_brows_erased_) / n;
       result.metrics["target_eyes_erased_px"] = static_cast<double>(target_eyes_erased_) / n;

@@ -156,6 +156,7 @@ FaceParse parse_target(const ParseModels& models, const Topology& topology, cons
 class PairAligner {
  public:
   PairAligner(const TrackedClip& source, const TrackedClip& target, const FaceModel& model, cv::Size size);
+  // align_frame() of the pair, then show_folded_vertices().
   AlignedFrame align(const Pairing& p, const cv::Mat& source_image) const;
   double cover_scale() const { return options_.cover_scale; }
   cv::Size size() const { return size_; }
@@ -198,6 +199,7 @@ struct FrameSamples {
   std::vector<uint8_t> trusted;           // V: both faces show skin here: the membrane may use this seam difference
   std::vector<uint8_t> occluded;          // V: the source's face covered from outside (its hair): stays the target's
   int foreign = 0;                        // vertices the source's parse calls hair, occluder or background
+  int filled = 0;                         // 1: the source's hair down a cheek was painted over (parse.h fill_strands)
 };
 
 // Samples one frame pair: aligns it, reads the per-vertex colours, finds the
@@ -222,8 +224,9 @@ class VertexSampler {
  private:
   std::vector<int32_t> frame_core(const FrameSamples& s, const Pairing& p, const cv::Mat& target_image,
                                   const std::vector<int32_t>& source_features) const;
+  // strands: the hanging strands still foreign (empty: painted over, or none).
   void add_foreign(FrameSamples& s, const AlignedFrame& a, const FaceParse& source_parse,
-                   const std::vector<int32_t>& guarded) const;
+                   const std::vector<int32_t>& guarded, const cv::Mat& strands) const;
   const TrackedClip& source_;
   const TrackedClip& target_;
   const FaceModel& model_;
@@ -330,6 +333,7 @@ struct Composite {
   cv::Mat out, target, region;  // the result, the target frame, the composited pixels (CV_8U)
   int64_t uncovered = 0;        // composited pixels the aligned source did not cover (must be 0)
   int64_t source_foreign = 0;   // pixels of the region the source's parse kept out (its hair, occluders, background)
+  int64_t strands_filled = 0;   // pixels of the source's hair down a cheek painted over from its skin
   int64_t target_front = 0;     // pixels of the target's glasses, hands and hair put back over the new face
   int64_t target_brows_erased = 0;  // pixels of the target's brows beside the new face, painted over
   int64_t target_eyes_erased = 0;   // pixels of the target's lashes and liner past the new eyes, painted over
@@ -410,7 +414,7 @@ class OutputWriter {
   double psnr_sum_ = 0;
   int psnr_n_ = 0;
   int64_t uncovered_ = 0;
-  int64_t source_foreign_ = 0, target_front_ = 0, target_brows_erased_ = 0, target_eyes_erased_ = 0, target_brows_kept_ = 0, target_beard_ = 0;
+  int64_t source_foreign_ = 0, strands_filled_ = 0, target_front_ = 0, target_brows_erased_ = 0, target_eyes_erased_ = 0, target_brows_kept_ = 0, target_beard_ = 0;
   // The fault figures over the written frames, and where each is worst.
   int64_t foreign_composited_ = 0, foreign_worst_ = 0;
   int64_t foreign_worst_frame_ = -1;

@@ -33,8 +33,10 @@ PairAligner::PairAligner(const TrackedClip& source, const TrackedClip& target, c
 
 AlignedFrame PairAligner::align(const Pairing& p, const cv::Mat& source_image) const {
   const size_t s = static_cast<size_t>(p.source), t = static_cast<size_t>(p.target);
-  return align_frame(model_.topology(), source_.track.face(model_, s), source_.track.frames[s].pose, source_image,
-                     target_.track.frames[t].pose, size_, options_);
+  AlignedFrame a = align_frame(model_.topology(), source_.track.face(model_, s), source_.track.frames[s].pose,
+                               source_image, target_.track.frames[t].pose, size_, options_);
+  show_folded_vertices(model_.topology(), a);
+  return a;
 }
 
 // --- one frame pair ----------------------------------------------------------
@@ -91,6 +93,23 @@ FrameSamples VertexSampler::sample(const Pairing& p, const FramePair& fp, GainSo
   const Clock::time_point ta = Clock::now();
   a = aligner_.align(p, fp.source);
   align_seconds += seconds_since(ta);
+  // The source's parse, in its own colours. Its hair that hangs down a
+  // cheek is painted over from the skin around it (on a copy: `a` is kept
+  // as aligned, and the blend pass paints it the same way) before anything
+  // reads the aligned source: the seam then runs as if the cheek were bare.
+  FaceParse source_parse;
+  cv::Mat strands, image = a.image;
+  if (parse_) source_parse = parse_aligned_source(*parse_, topo, a);
+  if (source_parse.valid) {
+    strands = hanging_strands(source_parse, eye_line(topo, a.target_xy));
+    if (cv::countNonZero(strands) > 0) {
+      image = a.image.clone();
+      if (fill_strands(image, source_parse, strands, a.coverage) > 0) {
+        s.filled = 1;
+        strands = cv::Mat();
+      }
+    }
+  }
   const int radius = sample_radius(inter_ocular(target_.track.frames[static_cast<size_t>(p.target)]));
   std::vector<uint8_t> want(s.active.size());
   for (size_t v = 0; v < want.size(); ++v) want[v] = (mask[v] || skin_[v]) && a.visible[v];
@@ -98,7 +117,7 @@ FrameSamples VertexSampler::sample(const Pairing& p, const FramePair& fp, GainSo
   // seam and the membrane compare like with like: a take into itself gives
   // differences of exactly 0, not a patch-edge bias along the outline.
   const cv::Mat valid = valid_source(a, kValidMargin);
-  const VertexColours sc = robust_vertex_colours(a.image, valid, a.target_xy, want, radius);
+  const VertexColours sc = robust_vertex_colours(image, valid, a.target_xy, want, radius);
   const VertexColours tc = robust_vertex_colours(fp.target, valid, a.target_xy, want, radius);
   // A vertex takes part only where the aligned source is valid around it
   // and shows the source's face, not something over it: the seam's hard
@@ -127,9 +146,7 @@ FrameSamples VertexSampler::sample(const Pairing& p, const FramePair& fp, GainSo
   // The same vertices and their ring join the frame's source core: the seam
   // runs above the brow, not across it, even where it ran lower a moment
   // ago (the cut's edges in time hold it).
-  FaceParse source_parse;
   std::vector<int32_t> core_features = source_features;
-  if (parse_) source_parse = parse_aligned_source(*parse_, topo, a);
   if (source_parse.valid) {
     std::vector<uint8_t> brow(source_parse.vertex_labels.size(), 0);
     for (size_t v = 0; v < brow.size(); ++v)
@@ -147,7 +164,7 @@ FrameSamples VertexSampler::sample(const Pairing& p, const FramePair& fp, GainSo
   }
   s.occluded = judged ? occluded_from_outside(topo, edges_, source_skin, skin_, guarded)
                       : std::vector<uint8_t>(s.active.size(), 0);
-  if (source_parse.valid) add_foreign(s, a, source_parse, guarded);
+  if (source_parse.valid) add_foreign(s, a, source_parse, guarded, strands);
   for (size_t v = 0; v < s.active.size(); ++v) s.active[v] = mask[v] && a.visible[v] && sc.valid[v] && tc.valid[v];
   if (colour_ == ColourMode::Auto) s.gain = fit_gain(sc, tc, skin_);
   s.source = sc.colour;
@@ -171,11 +188,11 @@ FrameSamples VertexSampler::sample(const Pairing& p, const FramePair& fp, GainSo
 // takes no part in the seam, as an occluder from outside does (its own
 // brows, eyes, nose and mouth excepted: a parse never takes those away).
 void VertexSampler::add_foreign(FrameSamples& s, const AlignedFrame& a, const FaceParse& p,
-                                const std::vector<int32_t>& guarded) const {
+                                const std::vector<int32_t>& guarded, const cv::Mat& strands) const {
   std::vector<uint8_t> kept(s.occluded.size(), 0);
   for (int32_t v : guarded) kept[static_cast<size_t>(v)] = 1;
   const EyeLine eyes = eye_line(model_.topology(), a.target_xy);
-  const std::vector<uint8_t> foreign = foreign_vertices(p, eyes, foreign_mask(p, eyes), a.target_xy);
+  const std::vector<uint8_t> foreign = foreign_vertices(p, eyes, foreign_mask(p, eyes, strands), a.target_xy);
   for (size_t v = 0; v < s.occluded.size(); ++v) {
     if (!kept[v] && a.visible[v] && foreign[v] && region_.mask[v]) {
       s.occluded[v] = 1;

@@ -280,3 +280,57 @@ TEST_CASE("valid_source erodes only around the aligned box, with the whole frame
   CHECK(checked >= 90);
   CHECK(at_edge >= 5);
 }
+
+TEST_CASE("a vertex hidden only by a fold among visible neighbours is shown, a hidden patch or an undrawn one is not") {
+  const Topology& topo = test::face_model().topology();
+  const Pose frontal = pose(0, 0, 0, 16, {320, 150});
+  const Drawn img = draw(topo, face(), frontal);
+  AlignedFrame a = align_frame(topo, face(), frontal, img.image, frontal, kSize);
+  // The mean face, frontal, has a few vertices just behind the surface of
+  // its own: shown once, then nothing is left.
+  const int own = show_folded_vertices(topo, a);
+  WARN("folded vertices of the frontal mean face: " << own);
+  CHECK(own <= 8);
+  const size_t K = a.visible.size();
+  // Neighbours from the triangles; an interior vertex whose whole ring is visible.
+  std::vector<std::vector<size_t>> ring(K);
+  for (const auto& t : topo.triangles)
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j)
+        if (i != j) ring[static_cast<size_t>(t[i])].push_back(static_cast<size_t>(t[j]));
+  auto all_visible = [&](size_t v) {
+    return a.visible[v] && std::all_of(ring[v].begin(), ring[v].end(), [&](size_t u) { return a.visible[u] != 0; });
+  };
+  size_t fold = K, pair_a = K, pair_b = K;
+  for (size_t v = 0; v < K && (fold == K || pair_a == K); ++v) {
+    if (!all_visible(v)) continue;
+    if (fold == K) {
+      fold = v;
+    } else if (std::find(ring[fold].begin(), ring[fold].end(), v) == ring[fold].end()) {
+      for (size_t u : ring[v])
+        if (u != fold && all_visible(u) && std::find(ring[fold].begin(), ring[fold].end(), u) == ring[fold].end()) {
+          pair_a = v, pair_b = u;
+          break;
+        }
+    }
+  }
+  REQUIRE(fold < K);
+  REQUIRE(pair_a < K);
+  const std::vector<uint8_t> before = a.visible;
+  CHECK(show_folded_vertices(topo, a) == 0);  // nothing hidden by a fold: nothing changes
+  CHECK(a.visible == before);
+  a.visible[fold] = 0;   // folded under its ring
+  a.visible[pair_a] = 0;  // two neighbours hidden together: a hidden patch, not a fold
+  a.visible[pair_b] = 0;
+  CHECK(show_folded_vertices(topo, a) == 1);
+  CHECK(a.visible[fold] == 1);
+  CHECK(a.visible[pair_a] == 0);
+  CHECK(a.visible[pair_b] == 0);
+  // Where its pixel was not drawn, it stays hidden.
+  a.visible[fold] = 0;
+  const auto e = static_cast<Eigen::Index>(fold);
+  cv::circle(a.coverage, cv::Point(static_cast<int>(std::lround(a.target_xy(0, e))), static_cast<int>(std::lround(a.target_xy(1, e)))), 2,
+             cv::Scalar(0), cv::FILLED);
+  CHECK(show_folded_vertices(topo, a) == 0);
+  CHECK(a.visible[fold] == 0);
+}

@@ -387,6 +387,7 @@ TEST_CASE("a source's hair hanging from above the eyes down a cheek stays out, a
     cv::rectangle(p.labels, R(0, 0, 400, 120), cv::Scalar(hair), cv::FILLED);    // the head's hair
     cv::rectangle(p.labels, R(60, 120, 20, 200), cv::Scalar(hair), cv::FILLED);  // a strand, 0.2 wide, down to y 320
     cv::rectangle(p.labels, R(340, 120, 4, 200), cv::Scalar(hair), cv::FILLED);  // a rim, 0.04 wide, joined at the top
+    cv::rectangle(p.labels, R(68, 320, 4, 12), cv::Scalar(hair), cv::FILLED);    // the strand's tip, thinner than the opening
     cv::rectangle(p.labels, R(180, 300, 40, 30), cv::Scalar(hair), cv::FILLED);  // a shadow under the mouth, alone
     EyeLine eyes;
     eyes.point = cv::Point2f(200.0f * s, 200.0f * s);
@@ -403,7 +404,74 @@ TEST_CASE("a source's hair hanging from above the eyes down a cheek stays out, a
     CHECK(head == 1.0);
     CHECK(skin == 0.0);
     CHECK(share(R(340, 121, 4, 78)) == 1.0);  // above the line the thin rim is hair over a temple, as before
+    CHECK(share(R(68, 320, 4, 12)) == 1.0);   // the tip goes with its strand
+    const cv::Mat strands = hanging_strands(p, eyes);
+    CHECK(cv::countNonZero(strands(R(0, 0, 400, 200))) == 0);  // nothing above the line
+    CHECK(cv::countNonZero(strands(R(60, 201, 20, 119))) == cv::countNonZero(out(R(60, 201, 20, 119))));
   }
+}
+
+TEST_CASE("a strand down a cheek is painted over from the skin around it, its dark edge too, and nothing else") {
+  // Skin with a left-to-right shading ramp; a dark strand 24 px wide from
+  // above the eye line (y 200) down to y 330, whose outer 4 px each side are
+  // half hair, half skin and read as skin; an eye beside it; an eye
+  // distance of 100 px.
+  const int n = 400;
+  cv::Mat image(n, n, CV_8UC3);
+  auto skin_at = [](int x) { return cv::Vec3b(150, static_cast<uint8_t>(150 + x / 10), static_cast<uint8_t>(200 + x / 10)); };
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x) image.at<cv::Vec3b>(y, x) = skin_at(x);
+  cv::rectangle(image, cv::Rect(58, 120, 24, 210), cv::Scalar(40, 30, 45), cv::FILLED);
+  for (int side : {0, 1}) cv::rectangle(image, cv::Rect(side ? 82 : 54, 120, 4, 210), cv::Scalar(95, 90, 120), cv::FILLED);
+  cv::rectangle(image, cv::Rect(120, 205, 40, 20), cv::Scalar(30, 30, 30), cv::FILLED);  // the eye
+  FaceParse p;
+  p.labels = cv::Mat(n, n, CV_8U, cv::Scalar(static_cast<int>(FacePart::Skin)));
+  p.labels(cv::Rect(0, 0, n, 120)).setTo(static_cast<int>(FacePart::Hair));
+  p.labels(cv::Rect(58, 120, 24, 210)).setTo(static_cast<int>(FacePart::Hair));
+  p.labels(cv::Rect(120, 205, 40, 20)).setTo(static_cast<int>(FacePart::Eyes));
+  p.box = cv::Rect(0, 0, n, n);
+  p.iod_px = 100;
+  p.valid = true;
+  EyeLine eyes;
+  eyes.point = cv::Point2f(200, 200);
+  eyes.up = cv::Point2f(0, -1);
+  const cv::Mat before = image.clone();
+  const cv::Mat coverage(n, n, CV_8U, cv::Scalar(255));
+  const cv::Mat strands = hanging_strands(p, eyes);
+  const int64_t painted = fill_strands(image, p, strands, coverage);
+  // How far the strand's place (its edge included) is from the skin that
+  // was there, below the eye line, and what changed elsewhere.
+  double worst = 0, sum = 0;
+  int count = 0;
+  for (int y = 210; y < 325; ++y)
+    for (int x = 54; x < 86; ++x) {
+      const cv::Vec3b a = image.at<cv::Vec3b>(y, x), b = skin_at(x);
+      double d = 0;
+      for (int c = 0; c < 3; ++c) d = std::max(d, std::abs(static_cast<double>(a[c]) - b[c]));
+      worst = std::max(worst, d);
+      sum += d;
+      ++count;
+    }
+  cv::Mat diff;
+  cv::absdiff(image, before, diff);
+  cv::cvtColor(diff, diff, cv::COLOR_BGR2GRAY);
+  const int eye_changed = cv::countNonZero(diff(cv::Rect(120, 205, 40, 20)));
+  const int far_changed = cv::countNonZero(diff(cv::Rect(150, 240, 250, 160)));
+  const int above_changed = cv::countNonZero(diff(cv::Rect(54, 120, 32, 55)));  // more than 0.25 IOD above the line
+  std::printf("strand fill: %lld px painted; below the eyes off the skin by %.1f mean, %.1f worst; changed: eye %d, far skin %d, above the line %d\n",
+              static_cast<long long>(painted), sum / count, worst, eye_changed, far_changed, above_changed);
+  CHECK(painted > 24 * 110);
+  CHECK(sum / count < 4);  // the strand and its edge are skin again
+  CHECK(worst < 20);
+  CHECK(eye_changed == 0);
+  CHECK(far_changed == 0);
+  CHECK(above_changed == 0);  // above the line it is foreign hair, kept out, not painted (its edge fades in)
+  // With no skin to paint from, nothing is painted.
+  cv::Mat all_hair = before.clone();
+  FaceParse q = p;
+  q.labels.setTo(static_cast<int>(FacePart::Hair));
+  CHECK(fill_strands(all_hair, q, strands, coverage) == 0);
+  CHECK(cv::norm(all_hair, before, cv::NORM_INF) == 0);
 }
 
 TEST_CASE("synthetic: a target's beard comes back over the new skin, never over the new lips") {
