@@ -265,7 +265,7 @@ struct CompositePreview::Impl {
       if (sp.valid) {
         const EyeLine eyes = eye_line(topo, a.target_xy);
         cv::Mat strands = hanging_strands(sp, eyes);  // its hair down a cheek painted over from its skin, as replay does
-        if (parse && fill_strands(a.image, sp, strands, a.coverage) > 0) strands = cv::Mat();
+        if (parse) fill_strands(a.image, sp, strands, a.coverage);
         foreign = foreign_mask(sp, eyes, strands);
         foreign_vertex = foreign_vertices(sp, eyes, foreign, a.target_xy);
         foreign.setTo(0, brow_guard(topo, a.target_xy, iod[j], foreign.size(), &sp));

@@ -110,7 +110,9 @@ int show_folded_vertices(const Topology& topology, AlignedFrame& aligned);
 
 // A per-vertex field rasterised barycentrically across `triangles` at the
 // projected positions xy (pixel centres at integer coordinates; shared edges
-// are drawn by both triangles with the same values): `values` where `drawn`
+// are drawn by both triangles with the same values; where triangles overlap,
+// those wound as most of the mesh's area is win over those turned the other
+// way — a fold, a turned head's far side): `values` where `drawn`
 // is 255, 0 elsewhere. Both cover only `box`, the bounding box of the drawn
 // triangles clipped to the frame (row y, column x of them is image pixel
 // (box.x + x, box.y + y)): nothing is allocated for the rest of the frame.

@@ -120,13 +120,28 @@ cv::Mat hanging_strands(const FaceParse& parse, const EyeLine& eyes) {
   return out;
 }
 
-int64_t fill_strands(cv::Mat& image, const FaceParse& parse, const cv::Mat& strands, const cv::Mat& coverage) {
+int64_t fill_strands(cv::Mat& image, const FaceParse& parse, cv::Mat& strands, const cv::Mat& coverage) {
   if (strands.empty() || image.size() != strands.size() || parse.iod_px <= 0) return 0;
   if (!coverage.empty() && coverage.size() != image.size()) throw Error("parse", "coverage does not match the frame");
-  const cv::Mat drawn_strands = coverage.empty() ? strands : (strands & coverage);
+  const double iod = parse.iod_px;
+  // Only inside the face: along its outline the hair is the edge of the
+  // face (the seam runs there), and painting it frame by frame made the
+  // outline flicker.
+  cv::Mat drawn_strands = strands.clone();
+  if (!coverage.empty()) {
+    const cv::Rect box = cv::boundingRect(strands & coverage);
+    if (box.area() == 0) return 0;
+    const int in = std::max(1, static_cast<int>(std::lround(kStrandInside * iod)));
+    const cv::Rect grown = cv::Rect(box.x - in, box.y - in, box.width + 2 * in, box.height + 2 * in) &
+                           cv::Rect(0, 0, image.cols, image.rows);
+    cv::Mat inner;
+    cv::erode(coverage(grown), inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * in + 1, 2 * in + 1}),
+              cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+    drawn_strands.setTo(0);
+    drawn_strands(grown) = strands(grown) & inner;
+  }
   const cv::Rect core = cv::boundingRect(drawn_strands);
   if (core.area() == 0) return 0;
-  const double iod = parse.iod_px;
   const int f = std::max(1, static_cast<int>(0.02 * iod));  // a cell, px
   const int margin = static_cast<int>(std::lround((kStrandDarkReach + 0.2) * iod));
   cv::Rect roi(core.x - margin, core.y - margin, core.width + 2 * margin, core.height + 2 * margin);
@@ -213,6 +228,7 @@ int64_t fill_strands(cv::Mat& image, const FaceParse& parse, const cv::Mat& stra
       for (int ch = 0; ch < 3; ++ch) o[x][ch] = cv::saturate_cast<uint8_t>(a * u[x][ch] + (1 - a) * o[x][ch]);
     }
   }
+  strands(roi).setTo(0, fill);  // what is left is still foreign
   return painted;
 }
 

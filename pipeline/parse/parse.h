@@ -207,8 +207,8 @@ EyeLine eye_line(const Topology& topology, const Eigen::Matrix2Xf& xy);
 constexpr double kStrandWidth = 0.08, kStrandReach = 0.15;
 cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes);
 // The same with the hanging strands given: foreign_mask(parse, eyes) is
-// foreign_mask(parse, eyes, hanging_strands(parse, eyes)); an empty
-// `strands` leaves them in (fill_strands() painted them over).
+// foreign_mask(parse, eyes, hanging_strands(parse, eyes)); pass what
+// fill_strands() left of them (empty: none).
 cv::Mat foreign_mask(const FaceParse& parse, const EyeLine& eyes, const cv::Mat& strands);
 // CV_8U, 255 on the hair below the eye line that hangs from above it (the
 // rule above) with the hair it runs on into up to kStrandTaper eye distances
@@ -220,14 +220,19 @@ cv::Mat hanging_strands(const FaceParse& parse, const EyeLine& eyes);
 // source) over from the face's skin around them, so a strand down a cheek
 // neither enters the target nor leaves a hole the target's own cheek shows
 // through (a different face's fold, stubble, blush in the middle of the new
-// one). The strands grown kStrandEdge eye distances (their mixed edge reads
-// as skin), over Skin and Hair pixels, drawn ones (coverage ≠ 0; empty: all);
-// the colour comes from the Skin pixels off them (Telea inpainting on cells
-// of ⌊0.02 IOD⌋ px: the fill is smooth skin), faded in over a cell. Returns
-// the pixels painted (0: nothing to paint, or no skin to paint from).
-// O(the strands' box).
-constexpr double kStrandEdge = 0.02, kStrandDark = 0.9, kStrandDarkReach = 0.12;
-int64_t fill_strands(cv::Mat& image, const FaceParse& parse, const cv::Mat& strands, const cv::Mat& coverage);
+// one). Only the strands inside the face, kStrandInside eye distances from
+// the edge of what is drawn (coverage ≠ 0; empty: all): along the outline
+// the hair is the face's edge. With the strand's dark edge, which the coarse
+// parse reads as skin: the skin darker than kStrandDark of the skin around
+// it (σ 0.15 IOD), reached across such skin within kStrandDarkReach, and a
+// rim of kStrandEdge over skin and hair; never within 0.04 IOD of an eye, a
+// brow or the lips. The colour comes from the Skin pixels off it all (Telea
+// inpainting on cells of ⌊0.02 IOD⌋ px: the fill is smooth skin), faded in
+// over a cell. `strands` keeps what was not painted (still foreign: pass it
+// to foreign_mask). Returns the pixels painted (0: nothing to paint, or no
+// skin to paint from). O(the strands' box).
+constexpr double kStrandEdge = 0.02, kStrandDark = 0.9, kStrandDarkReach = 0.12, kStrandInside = 0.06;
+int64_t fill_strands(cv::Mat& image, const FaceParse& parse, cv::Mat& strands, const cv::Mat& coverage);
 // K flags: the vertices (xy, 2 × K frame pixels) the parse calls an occluder,
 // or hair that is foreign: above the eye line, or on `foreign`
 // (foreign_mask()'s, a hanging strand). parse.vertex_labels must be K.

@@ -90,10 +90,7 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   cv::Mat strands;
   if (source_parse.valid) {
     strands = hanging_strands(source_parse, eye_line(topology_, a.target_xy));
-    if (options_.parse) {
-      r.strands_filled = fill_strands(a.image, source_parse, strands, a.coverage);
-      if (r.strands_filled > 0) strands = cv::Mat();
-    }
+    if (options_.parse) r.strands_filled = fill_strands(a.image, source_parse, strands, a.coverage);
   }
   if (options_.colour == ColourMode::Auto) apply_gain_in_place(a.image, a.coverage, topology_, a.target_xy, s.gain);
   BlendInput in;

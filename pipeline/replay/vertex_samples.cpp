@@ -104,10 +104,7 @@ FrameSamples VertexSampler::sample(const Pairing& p, const FramePair& fp, GainSo
     strands = hanging_strands(source_parse, eye_line(topo, a.target_xy));
     if (cv::countNonZero(strands) > 0) {
       image = a.image.clone();
-      if (fill_strands(image, source_parse, strands, a.coverage) > 0) {
-        s.filled = 1;
-        strands = cv::Mat();
-      }
+      s.filled = fill_strands(image, source_parse, strands, a.coverage) > 0;
     }
   }
   const int radius = sample_radius(inter_ocular(target_.track.frames[static_cast<size_t>(p.target)]));

@@ -334,3 +334,30 @@ TEST_CASE("a vertex hidden only by a fold among visible neighbours is shown, a h
   CHECK(show_folded_vertices(topo, a) == 0);
   CHECK(a.visible[fold] == 0);
 }
+
+TEST_CASE("a mesh field shows the front where a triangle turned the other way overlaps it") {
+  // Two triangles of the face's winding side by side, and a third turned
+  // the other way folded back over the first, listed last.
+  Eigen::Matrix2Xf xy(2, 6);
+  xy << 10, 60, 10, 60, 110, 40,  //
+      10, 10, 60, 60, 10, 30;
+  const std::vector<std::array<int32_t, 3>> triangles = {{0, 1, 2}, {1, 3, 2}, {1, 4, 3}, {0, 2, 5}};
+  const std::vector<cv::Vec3f> values = {{1, 1, 1}, {1, 1, 1}, {1, 1, 1}, {1, 1, 1}, {1, 1, 1}, {9, 9, 9}};
+  double winding[4];
+  for (int t = 0; t < 4; ++t) {
+    const auto& tr = triangles[static_cast<size_t>(t)];
+    const Eigen::Vector2f a = xy.col(tr[0]), b = xy.col(tr[1]), c = xy.col(tr[2]);
+    winding[t] = (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();
+  }
+  REQUIRE(winding[0] * winding[1] > 0);
+  REQUIRE(winding[0] * winding[2] > 0);
+  REQUIRE(winding[0] * winding[3] < 0);  // the fold
+  const MeshField f = interpolate_on_mesh(triangles, xy, values, cv::Size(200, 100));
+  // A pixel inside the first triangle and the folded one: the front's value.
+  const cv::Point p(20, 30);
+  REQUIRE(f.drawn.at<uint8_t>(p - f.box.tl()) == 255);
+  CHECK(f.values.at<cv::Vec3f>(p - f.box.tl())[0] == Approx(1.0f));
+  // Where only the folded triangle lies, its own value shows (nothing in front).
+  const MeshField g = interpolate_on_mesh({{0, 2, 5}}, xy, values, cv::Size(200, 100));
+  CHECK(g.values.at<cv::Vec3f>(p - g.box.tl())[0] > 2.0f);
+}

@@ -437,7 +437,8 @@ TEST_CASE("a strand down a cheek is painted over from the skin around it, its da
   eyes.up = cv::Point2f(0, -1);
   const cv::Mat before = image.clone();
   const cv::Mat coverage(n, n, CV_8U, cv::Scalar(255));
-  const cv::Mat strands = hanging_strands(p, eyes);
+  const cv::Mat hanging = hanging_strands(p, eyes);
+  cv::Mat strands = hanging.clone();
   const int64_t painted = fill_strands(image, p, strands, coverage);
   // How far the strand's place (its edge included) is from the skin that
   // was there, below the eye line, and what changed elsewhere.
@@ -466,12 +467,28 @@ TEST_CASE("a strand down a cheek is painted over from the skin around it, its da
   CHECK(eye_changed == 0);
   CHECK(far_changed == 0);
   CHECK(above_changed == 0);  // above the line it is foreign hair, kept out, not painted (its edge fades in)
+  CHECK(cv::countNonZero(hanging) > 24 * 110);
+  CHECK(cv::countNonZero(strands) == 0);  // all of it painted: nothing of it is left foreign
   // With no skin to paint from, nothing is painted.
   cv::Mat all_hair = before.clone();
   FaceParse q = p;
   q.labels.setTo(static_cast<int>(FacePart::Hair));
-  CHECK(fill_strands(all_hair, q, strands, coverage) == 0);
+  cv::Mat left = hanging.clone();
+  CHECK(fill_strands(all_hair, q, left, coverage) == 0);
   CHECK(cv::norm(all_hair, before, cv::NORM_INF) == 0);
+  CHECK(cv::countNonZero(left) == cv::countNonZero(hanging));  // all of it still foreign
+  // Along the edge of what is drawn a strand is the face's edge: left as it is, and foreign.
+  cv::Mat edge_image = before.clone(), edge_strands = hanging.clone();
+  cv::Mat drawn = coverage.clone();
+  drawn(cv::Rect(0, 0, 70, n)).setTo(0);  // the face ends in the middle of the strand
+  fill_strands(edge_image, p, edge_strands, drawn);
+  cv::Mat edge_diff;
+  cv::absdiff(edge_image, before, edge_diff);
+  cv::cvtColor(edge_diff, edge_diff, cv::COLOR_BGR2GRAY);
+  const int edge_changed = cv::countNonZero(edge_diff(cv::Rect(70, 210, 6, 110)));
+  std::printf("strand at the face's edge: %d px of its drawn part within 0.06 IOD of the edge painted\n", edge_changed);
+  CHECK(edge_changed == 0);
+  CHECK(cv::countNonZero(edge_strands(cv::Rect(70, 210, 6, 110))) == cv::countNonZero(hanging(cv::Rect(70, 210, 6, 110))));
 }
 
 TEST_CASE("synthetic: a target's beard comes back over the new skin, never over the new lips") {
