@@ -127,21 +127,24 @@ int64_t fill_strands(cv::Mat& image, const FaceParse& parse, cv::Mat& strands, c
   // Only inside the face: along its outline the hair is the edge of the
   // face (the seam runs there), and painting it frame by frame made the
   // outline flicker.
-  cv::Mat drawn_strands = strands.clone();
-  if (!coverage.empty()) {
-    const cv::Rect box = cv::boundingRect(strands & coverage);
-    if (box.area() == 0) return 0;
+  cv::Rect area = cv::boundingRect(strands);  // where strands to paint lie
+  cv::Mat inside;                             // over `area`: the strands to paint
+  if (coverage.empty()) {
+    inside = strands(area);
+  } else {
+    area &= cv::boundingRect(coverage);
+    if (area.area() == 0) return 0;
     const int in = std::max(1, static_cast<int>(std::lround(kStrandInside * iod)));
-    const cv::Rect grown = cv::Rect(box.x - in, box.y - in, box.width + 2 * in, box.height + 2 * in) &
+    const cv::Rect grown = cv::Rect(area.x - in, area.y - in, area.width + 2 * in, area.height + 2 * in) &
                            cv::Rect(0, 0, image.cols, image.rows);
     cv::Mat inner;
-    cv::erode(coverage(grown), inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * in + 1, 2 * in + 1}),
+    cv::erode(coverage(grown), inner, cv::getStructuringElement(cv::MORPH_RECT, {2 * in + 1, 2 * in + 1}),
               cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
-    drawn_strands.setTo(0);
-    drawn_strands(grown) = strands(grown) & inner;
+    inside = strands(area) & inner(area - grown.tl());
   }
-  const cv::Rect core = cv::boundingRect(drawn_strands);
-  if (core.area() == 0) return 0;
+  const cv::Rect found = cv::boundingRect(inside);
+  if (found.area() == 0) return 0;
+  const cv::Rect core = found + area.tl();
   const int f = std::max(1, static_cast<int>(0.02 * iod));  // a cell, px
   const int margin = static_cast<int>(std::lround((kStrandDarkReach + 0.2) * iod));
   cv::Rect roi(core.x - margin, core.y - margin, core.width + 2 * margin, core.height + 2 * margin);
@@ -158,8 +161,12 @@ int64_t fill_strands(cv::Mat& image, const FaceParse& parse, cv::Mat& strands, c
   cv::Mat features = (labels == static_cast<uint8_t>(FacePart::Eyes)) | (labels == static_cast<uint8_t>(FacePart::Brows)) |
                      (labels == static_cast<uint8_t>(FacePart::Lips)) | (labels == static_cast<uint8_t>(FacePart::Mouth));
   const int keep_off = std::max(1, static_cast<int>(std::lround(0.04 * iod)));
-  cv::dilate(features, features, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * keep_off + 1, 2 * keep_off + 1}));
-  cv::Mat fill = drawn_strands(roi) & ~features;
+  cv::dilate(features, features, cv::getStructuringElement(cv::MORPH_RECT, {2 * keep_off + 1, 2 * keep_off + 1}));
+  cv::Mat fill = cv::Mat::zeros(roi.size(), CV_8U);
+  {
+    const cv::Rect both = (area & roi);
+    fill(both - roi.tl()) = inside(both - area.tl()) & ~features(both - roi.tl());
+  }
   // The strand's edge: its pixels are hair and skin at once, and the parse
   // (coarser than the frame) reads them as skin up to a tenth of an eye
   // distance in. The skin darker than the skin around it (kStrandDark of a
@@ -168,18 +175,19 @@ int64_t fill_strands(cv::Mat& image, const FaceParse& parse, cv::Mat& strands, c
   cv::Mat grey;
   cv::cvtColor(image(roi), grey, cv::COLOR_BGR2GRAY);
   cv::Mat known = skin & ~fill;
-  cv::Mat grey_f, known_f, sum_small, weight_small;
-  grey.convertTo(grey_f, CV_32F);
-  known.convertTo(known_f, CV_32F, 1.0 / 255);
-  cv::resize(grey_f.mul(known_f), sum_small, cells, 0, 0, cv::INTER_AREA);
-  cv::resize(known_f, weight_small, cells, 0, 0, cv::INTER_AREA);
+  cv::Mat sum_small, weight_small, threshold;  // cell means of the known skin's grey and of its share
+  cv::resize(grey & known, sum_small, cells, 0, 0, cv::INTER_AREA);
+  cv::resize(known, weight_small, cells, 0, 0, cv::INTER_AREA);
+  sum_small.convertTo(sum_small, CV_32F);
+  weight_small.convertTo(weight_small, CV_32F, 1.0 / 255);
   const double sigma = 0.15 * iod / f;
   cv::GaussianBlur(sum_small, sum_small, cv::Size(), sigma);
   cv::GaussianBlur(weight_small, weight_small, cv::Size(), sigma);
-  cv::Mat reference_small = sum_small / cv::max(weight_small, 1e-3), reference;
+  cv::Mat reference_small = sum_small / cv::max(weight_small, 1e-3) * kStrandDark;
   reference_small.setTo(0, weight_small < 0.05);  // no skin near: nothing reads as darker than it
-  cv::resize(reference_small, reference, roi.size(), 0, 0, cv::INTER_LINEAR);
-  cv::Mat dark = (grey_f < reference * kStrandDark) & skin & ~features;
+  reference_small.convertTo(reference_small, CV_8U);
+  cv::resize(reference_small, threshold, roi.size(), 0, 0, cv::INTER_LINEAR);
+  cv::Mat dark = (grey < threshold) & skin & ~features;
   cv::Mat seed_small, pass_small, grown;
   cv::resize(fill, seed_small, cells, 0, 0, cv::INTER_AREA);
   cv::resize(dark, pass_small, cells, 0, 0, cv::INTER_AREA);
@@ -194,7 +202,7 @@ int64_t fill_strands(cv::Mat& image, const FaceParse& parse, cv::Mat& strands, c
   fill |= grown & dark;
   // And a rim of kStrandEdge around it all, over skin and hair.
   const int edge = std::max(1, static_cast<int>(std::lround(kStrandEdge * iod)));
-  cv::dilate(fill, fill, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * edge + 1, 2 * edge + 1}));
+  cv::dilate(fill, fill, cv::getStructuringElement(cv::MORPH_RECT, {2 * edge + 1, 2 * edge + 1}));
   fill &= (skin | (labels == static_cast<uint8_t>(FacePart::Hair))) & drawn & ~features;
   const int64_t painted = cv::countNonZero(fill);
   if (painted == 0) return 0;
@@ -213,7 +221,7 @@ int64_t fill_strands(cv::Mat& image, const FaceParse& parse, cv::Mat& strands, c
   cv::Mat alpha;
   cv::dilate(fill, alpha, cv::getStructuringElement(cv::MORPH_RECT, {2 * f + 1, 2 * f + 1}));
   alpha.convertTo(alpha, CV_32F, 1.0 / 255);
-  cv::GaussianBlur(alpha, alpha, cv::Size(), f);
+  cv::blur(alpha, alpha, cv::Size(2 * f + 1, 2 * f + 1));
   cv::Mat out = image(roi);
   for (int y = 0; y < roi.height; ++y) {
     cv::Vec3b* o = out.ptr<cv::Vec3b>(y);
