@@ -224,7 +224,7 @@ class VertexSampler {
  private:
   std::vector<int32_t> frame_core(const FrameSamples& s, const Pairing& p, const cv::Mat& target_image,
                                   const std::vector<int32_t>& source_features) const;
-  // strands: the hanging strands still foreign (empty: painted over, or none).
+  // strands: what fill_strands() left of the hanging strands (still foreign; empty: none).
   void add_foreign(FrameSamples& s, const AlignedFrame& a, const FaceParse& source_parse,
                    const std::vector<int32_t>& guarded, const cv::Mat& strands) const;
   const TrackedClip& source_;
