@@ -6,6 +6,8 @@
 #include <chrono>
 #include <mutex>
 
+#include <opencv2/imgproc.hpp>
+
 #include "pipeline/replay/stages.h"
 #include "pipeline/replay/two_threads.h"
 
@@ -102,7 +104,10 @@ FrameSamples VertexSampler::sample(const Pairing& p, const FramePair& fp, GainSo
   if (parse_) source_parse = parse_aligned_source(*parse_, topo, a);
   if (source_parse.valid) {
     strands = hanging_strands(source_parse, eye_line(topo, a.target_xy));
-    if (cv::countNonZero(strands) > 0) {
+    // A copy only where some strand lies on the drawn face (hair outside
+    // it, below the eyes, is in `strands` on nearly every frame).
+    const cv::Rect on_face = cv::boundingRect(strands) & a.box & cv::Rect(0, 0, strands.cols, strands.rows);
+    if (on_face.area() > 0 && cv::countNonZero(strands(on_face) & a.coverage(on_face)) > 0) {
       image = a.image.clone();
       s.filled = fill_strands(image, source_parse, strands, a.coverage) > 0;
     }
