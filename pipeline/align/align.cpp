@@ -152,6 +152,7 @@ AlignedFrame align_frame(const Topology& topo, const Eigen::VectorXf& source_fac
     }
   }
 
+  fill_cracks(out, kCrackPx);
   out.target_xy = tgt.topRows<2>();
   out.source_xy = src.topRows<2>();
   std::vector<uint8_t> on_front(static_cast<size_t>(k), 0);
@@ -166,26 +167,92 @@ AlignedFrame align_frame(const Topology& topo, const Eigen::VectorXf& source_fac
   return out;
 }
 
+int64_t fill_cracks(AlignedFrame& aligned, int max_px) {
+  if (max_px <= 0 || aligned.coverage.empty()) return 0;
+  const int r = (max_px + 1) / 2;
+  const cv::Rect frame(0, 0, aligned.coverage.cols, aligned.coverage.rows);
+  const cv::Rect box = aligned.box.empty() ? frame : aligned.box & frame;
+  if (box.empty()) return 0;
+  // A closing fills what lies between drawn pixels less than 2r + 1 apart;
+  // over the box only (outside it nothing is drawn; the edge reads as undrawn).
+  cv::Mat closed;
+  cv::morphologyEx(aligned.coverage(box), closed, cv::MORPH_CLOSE,
+                   cv::getStructuringElement(cv::MORPH_RECT, {2 * r + 1, 2 * r + 1}), cv::Point(-1, -1), 1,
+                   cv::BORDER_CONSTANT, cv::Scalar(0));
+  cv::Mat cover = aligned.coverage(box);
+  std::vector<cv::Point> cracks;
+  for (int y = 0; y < box.height; ++y) {
+    const uint8_t *c = closed.ptr<uint8_t>(y), *o = cover.ptr<uint8_t>(y);
+    for (int x = 0; x < box.width; ++x)
+      if (c[x] && !o[x]) cracks.emplace_back(x, y);
+  }
+  // Each from the drawn pixels within r of it, as they were before any fill.
+  cv::Mat image = aligned.image(box);
+  std::vector<cv::Vec3b> fill(cracks.size());
+  for (size_t i = 0; i < cracks.size(); ++i) {
+    cv::Vec3i sum(0, 0, 0);
+    int n = 0;
+    for (int y = std::max(0, cracks[i].y - r); y <= std::min(box.height - 1, cracks[i].y + r); ++y) {
+      const uint8_t* o = cover.ptr<uint8_t>(y);
+      const cv::Vec3b* p = image.ptr<cv::Vec3b>(y);
+      for (int x = std::max(0, cracks[i].x - r); x <= std::min(box.width - 1, cracks[i].x + r); ++x)
+        if (o[x]) sum += cv::Vec3i(p[x]), ++n;
+    }
+    // The closing puts a drawn pixel within r of every pixel it adds.
+    fill[i] = n > 0 ? cv::Vec3b(static_cast<uint8_t>((sum[0] + n / 2) / n), static_cast<uint8_t>((sum[1] + n / 2) / n),
+                                static_cast<uint8_t>((sum[2] + n / 2) / n))
+                    : cv::Vec3b(0, 0, 0);
+  }
+  for (size_t i = 0; i < cracks.size(); ++i) {
+    image.at<cv::Vec3b>(cracks[i]) = fill[i];
+    cover.at<uint8_t>(cracks[i]) = 255;
+  }
+  return static_cast<int64_t>(cracks.size());
+}
+
 int show_folded_vertices(const Topology& topo, AlignedFrame& aligned) {
   const size_t k = aligned.visible.size();
   if (static_cast<size_t>(aligned.target_xy.cols()) != k) throw Error("align", "visible flags do not match the vertices");
-  std::vector<uint8_t> hidden_beside(k, 0), on_mesh(k, 0);
+  std::vector<std::vector<int32_t>> next(k);  // the hidden vertices' neighbours
+  std::vector<uint8_t> on_mesh(k, 0), on_edge(k, 0);
   for (const auto& tri : topo.triangles)
     for (int i = 0; i < 3; ++i) {
       const size_t v = static_cast<size_t>(tri[i]);
       on_mesh[v] = 1;
-      if (!aligned.visible[static_cast<size_t>(tri[(i + 1) % 3])] || !aligned.visible[static_cast<size_t>(tri[(i + 2) % 3])])
-        hidden_beside[v] = 1;
+      if (!aligned.visible[v]) {
+        next[v].push_back(tri[(i + 1) % 3]);
+        next[v].push_back(tri[(i + 2) % 3]);
+      }
     }
-  int shown = 0;
-  for (size_t v = 0; v < k; ++v) {
-    if (aligned.visible[v] || hidden_beside[v] || !on_mesh[v]) continue;
+  for (int32_t v : topo.boundary_loop) on_edge[static_cast<size_t>(v)] = 1;
+  auto drawn = [&](size_t v) {
     const auto e = static_cast<Eigen::Index>(v);
     const int x = static_cast<int>(std::lround(aligned.target_xy(0, e))), y = static_cast<int>(std::lround(aligned.target_xy(1, e)));
-    if (x < 0 || y < 0 || x >= aligned.coverage.cols || y >= aligned.coverage.rows || !aligned.coverage.at<uint8_t>(y, x))
-      continue;
-    aligned.visible[v] = 1;
-    ++shown;
+    return x >= 0 && y >= 0 && x < aligned.coverage.cols && y < aligned.coverage.rows && aligned.coverage.at<uint8_t>(y, x);
+  };
+  // Each connected patch of hidden vertices, found from its first vertex:
+  // shown when it is small, off the mesh's edge and drawn at every vertex.
+  std::vector<uint8_t> seen(k, 0);
+  std::vector<size_t> patch;
+  int shown = 0;
+  for (size_t first = 0; first < k; ++first) {
+    if (aligned.visible[first] || seen[first] || !on_mesh[first]) continue;
+    patch.assign(1, first);
+    seen[first] = 1;
+    bool fold = true;
+    for (size_t i = 0; i < patch.size(); ++i) {
+      const size_t v = patch[i];
+      fold = fold && !on_edge[v] && drawn(v);
+      for (int32_t n : next[v]) {
+        const size_t u = static_cast<size_t>(n);
+        if (aligned.visible[u] || seen[u]) continue;
+        seen[u] = 1;
+        patch.push_back(u);
+      }
+    }
+    if (!fold || patch.size() > kMaxFoldVertices) continue;
+    for (size_t v : patch) aligned.visible[v] = 1;
+    shown += static_cast<int>(patch.size());
   }
   return shown;
 }

@@ -12,7 +12,9 @@
 //     front-facing in the target pose (z-buffer) AND the same surface point is
 //     front-facing and unoccluded in the source frame (a source z-buffer), so
 //     parts the source camera never saw stay black instead of smearing the
-//     occluder's pixels in (paper, Limitations: occluded source regions).
+//     occluder's pixels in (paper, Limitations: occluded source regions);
+//     but cracks up to kCrackPx wide between drawn pixels (a crease of the
+//     source's tracked mesh) are drawn from the pixels beside them (fill_cracks).
 //     Pixel centres are at integer coordinates (OpenCV's convention).
 //   - Masks are vertex masks (K bytes, 1 = replace), so they follow the face.
 //     region_mask() and painted_mask() return closed regions: no isolated
@@ -99,13 +101,27 @@ cv::Mat mask_pixels(const AlignedFrame& aligned, const Topology& topology, const
 // erode.
 cv::Mat valid_source(const AlignedFrame& aligned, int margin_px = 2);
 
-// For compositing: a vertex hidden only by a fold of the surface around it
-// — every vertex it shares a triangle with visible, its own pixel drawn (a
-// tracked cheek creased by a wide-open mouth, where it dips just behind its
-// neighbours) — is made visible: the face is seen there, through the fold's
-// front, and the seam would otherwise cut a hole of its triangles into the
-// new face for the target's own cheek to show through. Returns how many.
-// O(K + triangles).
+// The cracks in what align_frame() drew, up to `max_px` wide between
+// drawn pixels on either side (a sliver of triangles folded in the source's
+// tracked mesh — a crease beside the nose or the mouth — fails the source
+// frame's facing test, and so would a hairline between two triangles), drawn
+// from the drawn pixels within ⌈max_px/2⌉ of each: coverage 255 there, the
+// image their mean. An undrawn area wider than that (what the source camera
+// never saw) stays undrawn. Returns the pixels filled. O(the box).
+int64_t fill_cracks(AlignedFrame& aligned, int max_px);
+constexpr int kCrackPx = 4;  // align_frame() fills the cracks up to this wide
+
+// For compositing: a small patch of vertices hidden only by a fold of the
+// surface around it — connected hidden vertices, every vertex they share a
+// triangle with visible, none on the mesh's edge, at most kMaxFoldVertices,
+// each one's own pixel drawn (a tracked cheek creased by a wide-open mouth
+// or a smile, the nose's tip dipping behind its wings) — is made visible:
+// the face is seen there, through the fold's front, and the seam would
+// otherwise cut a hole of their triangles into the new face for the
+// target's own cheek, stubble or nose to show through. A hidden area that
+// reaches the mesh's edge (the far side of a turned head) stays hidden.
+// Returns how many vertices were shown. O(K + triangles).
+constexpr size_t kMaxFoldVertices = 12;
 int show_folded_vertices(const Topology& topology, AlignedFrame& aligned);
 
 // A per-vertex field rasterised barycentrically across `triangles` at the

@@ -47,6 +47,12 @@ void ReplayDebug::composite(const FrameView& c, const Topology& topo, const std:
         if ((*c.occluded)[v])
           cv::circle(s, cv::Point2f(a.target_xy(0, static_cast<Eigen::Index>(v)), a.target_xy(1, static_cast<Eigen::Index>(v))),
                      2, cv::Scalar(255, 0, 255), cv::FILLED, cv::LINE_AA);
+    // The mask's vertices that take no part this frame (hidden, or not valid
+    // in both frames): always the target's (cyan rings).
+    for (size_t v = 0; v < c.mask->size(); ++v)
+      if ((*c.mask)[v] && !(*c.active)[v])
+        cv::circle(s, cv::Point2f(a.target_xy(0, static_cast<Eigen::Index>(v)), a.target_xy(1, static_cast<Eigen::Index>(v))),
+                   3, cv::Scalar(255, 255, 0), 1, cv::LINE_AA);
     write("seam_" + n + ".png", s);
   }
   write("aligned_" + n + ".png", preview_frame(*c.target, a, topo, *c.mask, true));

@@ -281,7 +281,7 @@ TEST_CASE("valid_source erodes only around the aligned box, with the whole frame
   CHECK(at_edge >= 5);
 }
 
-TEST_CASE("a vertex hidden only by a fold among visible neighbours is shown, a hidden patch or an undrawn one is not") {
+TEST_CASE("a small hidden patch among visible vertices is shown, a large one, one at the mesh's edge or an undrawn one is not") {
   const Topology& topo = test::face_model().topology();
   const Pose frontal = pose(0, 0, 0, 16, {320, 150});
   const Drawn img = draw(topo, face(), frontal);
@@ -292,47 +292,117 @@ TEST_CASE("a vertex hidden only by a fold among visible neighbours is shown, a h
   WARN("folded vertices of the frontal mean face: " << own);
   CHECK(own <= 8);
   const size_t K = a.visible.size();
-  // Neighbours from the triangles; an interior vertex whose whole ring is visible.
-  std::vector<std::vector<size_t>> ring(K);
+  std::vector<std::vector<size_t>> ring(K);  // neighbours from the triangles
   for (const auto& t : topo.triangles)
     for (int i = 0; i < 3; ++i)
       for (int j = 0; j < 3; ++j)
         if (i != j) ring[static_cast<size_t>(t[i])].push_back(static_cast<size_t>(t[j]));
-  auto all_visible = [&](size_t v) {
-    return a.visible[v] && std::all_of(ring[v].begin(), ring[v].end(), [&](size_t u) { return a.visible[u] != 0; });
+  std::vector<uint8_t> on_edge(K, 0);
+  for (int32_t v : topo.boundary_loop) on_edge[static_cast<size_t>(v)] = 1;
+  // The vertices within `rings` edges of v.
+  auto patch = [&](size_t v, int rings) {
+    std::vector<size_t> out{v};
+    for (int r = 0; r < rings; ++r)
+      for (size_t i = 0, n = out.size(); i < n; ++i)
+        for (size_t u : ring[out[i]])
+          if (std::find(out.begin(), out.end(), u) == out.end()) out.push_back(u);
+    return out;
   };
-  size_t fold = K, pair_a = K, pair_b = K;
-  for (size_t v = 0; v < K && (fold == K || pair_a == K); ++v) {
-    if (!all_visible(v)) continue;
-    if (fold == K) {
-      fold = v;
-    } else if (std::find(ring[fold].begin(), ring[fold].end(), v) == ring[fold].end()) {
-      for (size_t u : ring[v])
-        if (u != fold && all_visible(u) && std::find(ring[fold].begin(), ring[fold].end(), u) == ring[fold].end()) {
-          pair_a = v, pair_b = u;
-          break;
-        }
-    }
-  }
-  REQUIRE(fold < K);
-  REQUIRE(pair_a < K);
+  // Patches whose rings (one more) are visible and off the mesh's edge.
+  auto clear = [&](const std::vector<size_t>& p) {
+    for (size_t v : p)
+      if (!a.visible[v] || on_edge[v]) return false;
+    return true;
+  };
   const std::vector<uint8_t> before = a.visible;
   CHECK(show_folded_vertices(topo, a) == 0);  // nothing hidden by a fold: nothing changes
   CHECK(a.visible == before);
-  a.visible[fold] = 0;   // folded under its ring
-  a.visible[pair_a] = 0;  // two neighbours hidden together: a hidden patch, not a fold
-  a.visible[pair_b] = 0;
-  CHECK(show_folded_vertices(topo, a) == 1);
-  CHECK(a.visible[fold] == 1);
-  CHECK(a.visible[pair_a] == 0);
-  CHECK(a.visible[pair_b] == 0);
+  auto hide = [&](const std::vector<size_t>& p) {
+    for (size_t v : p) a.visible[v] = 0;
+  };
+  auto shown = [&](const std::vector<size_t>& p) {
+    return std::count_if(p.begin(), p.end(), [&](size_t v) { return a.visible[v] != 0; });
+  };
+  // Two such vertices far enough apart for their patches not to touch.
+  size_t one = K, two = K;
+  for (size_t v = 0; v < K && two == K; ++v) {
+    if (!clear(patch(v, 3))) continue;
+    if (one == K) {
+      one = v;
+      continue;
+    }
+    const std::vector<size_t> near = patch(one, 4);
+    if (std::find(near.begin(), near.end(), v) == near.end()) two = v;
+  }
+  REQUIRE(one < K);
+  REQUIRE(two < K);
+  const std::vector<size_t> fold = {one}, pair = {two, ring[two].front()};
+  hide(fold);
+  hide(pair);
+  CHECK(show_folded_vertices(topo, a) == 3);  // a vertex folded under its ring, and two together
+  CHECK(shown(fold) == 1);
+  CHECK(shown(pair) == 2);
+  // A patch of more than kMaxFoldVertices stays hidden: an area, not a fold.
+  const std::vector<size_t> area = patch(one, 2);
+  REQUIRE(area.size() > kMaxFoldVertices);
+  hide(area);
+  CHECK(show_folded_vertices(topo, a) == 0);
+  CHECK(shown(area) == 0);
+  a.visible = before;
+  // One that reaches the mesh's edge stays hidden (the far side of a turned head).
+  const size_t edge = static_cast<size_t>(topo.boundary_loop.front());
+  const std::vector<size_t> at_edge = {edge, ring[edge].front()};
+  hide(at_edge);
+  CHECK(show_folded_vertices(topo, a) == 0);
+  CHECK(shown(at_edge) == 0);
+  a.visible = before;
   // Where its pixel was not drawn, it stays hidden.
-  a.visible[fold] = 0;
-  const auto e = static_cast<Eigen::Index>(fold);
+  hide(fold);
+  const auto e = static_cast<Eigen::Index>(one);
   cv::circle(a.coverage, cv::Point(static_cast<int>(std::lround(a.target_xy(0, e))), static_cast<int>(std::lround(a.target_xy(1, e)))), 2,
              cv::Scalar(0), cv::FILLED);
   CHECK(show_folded_vertices(topo, a) == 0);
-  CHECK(a.visible[fold] == 0);
+  CHECK(shown(fold) == 0);
+}
+
+TEST_CASE("cracks between drawn pixels are drawn from their sides, a wider gap is not") {
+  AlignedFrame a;
+  a.image = cv::Mat::zeros(60, 120, CV_8UC3);
+  a.coverage = cv::Mat::zeros(60, 120, CV_8U);
+  a.box = cv::Rect(0, 0, 120, 60);
+  // A drawn block, left half one colour and right half another, cut by a
+  // 1 px and a 4 px crack and by a 9 px gap.
+  const cv::Rect block(10, 10, 100, 40);
+  a.image(cv::Rect(10, 10, 50, 40)).setTo(cv::Scalar(100, 120, 140));
+  a.image(cv::Rect(60, 10, 50, 40)).setTo(cv::Scalar(40, 60, 80));
+  a.coverage(block).setTo(255);
+  const cv::Rect hair(30, 10, 1, 40), crack(58, 10, 4, 40), gap(90, 10, 9, 40);
+  for (const cv::Rect& r : {hair, crack, gap}) {
+    a.coverage(r).setTo(0);
+    a.image(r).setTo(cv::Scalar(0, 0, 0));
+  }
+  const int64_t filled = fill_cracks(a, kCrackPx);
+  CHECK(filled == hair.area() + crack.area());
+  CHECK(cv::countNonZero(a.coverage(hair)) == hair.area());
+  CHECK(cv::countNonZero(a.coverage(crack)) == crack.area());
+  CHECK(cv::countNonZero(a.coverage(gap)) == 0);
+  CHECK(cv::countNonZero(a.coverage) == block.area() - gap.area());
+  // A hairline inside one colour takes that colour; the crack between the
+  // two halves takes colours between them.
+  const cv::Vec3b h = a.image.at<cv::Vec3b>(30, 30);
+  CHECK(h == cv::Vec3b(100, 120, 140));
+  for (int x = crack.x; x < crack.br().x; ++x) {
+    const cv::Vec3b c = a.image.at<cv::Vec3b>(30, x);
+    CHECK(c[0] >= 40);
+    CHECK(c[0] <= 100);
+  }
+  CHECK(fill_cracks(a, kCrackPx) == 0);  // nothing left to fill
+  // The outline's corners are not cracks: a drawn square gains nothing.
+  AlignedFrame square;
+  square.coverage = cv::Mat::zeros(40, 40, CV_8U);
+  square.image = cv::Mat::zeros(40, 40, CV_8UC3);
+  square.coverage(cv::Rect(10, 10, 20, 20)).setTo(255);
+  CHECK(fill_cracks(square, kCrackPx) == 0);
 }
 
 TEST_CASE("a mesh field shows the front where a triangle turned the other way overlaps it") {
