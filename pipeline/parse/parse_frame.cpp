@@ -192,6 +192,56 @@ void brows_to_hair(const Canvas& c, const std::array<bool, 2>& under_hair, cv::M
   }
 }
 
+// A brow's outer end follows the brow: past its inner four fifths (from
+// landmark 18 outwards, and from 25) it goes on as the stroke where the core
+// ends does — its middle row's line over the core's last 0.2 IOD, its
+// median thickness there — bending away from that line by at most a
+// quarter of the way it has come (the arch's fall), plus 0.03 IOD. The
+// Brows pixels there beyond that are the hair over the temple, as dark as
+// the brow, which it meets (a strand up from the tail, or the hair's edge
+// down beside the eye): Hair.
+void brow_tails_to_hair(const Canvas& c, cv::Mat& labels) {
+  const int reach = c.len(0.2), margin = c.len(0.03);
+  for (const auto& [edge, end] : {std::pair{18, 17}, std::pair{25, 26}}) {
+    const cv::Point2f e = c.lm[static_cast<size_t>(edge)], o = c.lm[static_cast<size_t>(end)];
+    if (std::abs(o.x - e.x) < 1) continue;
+    const int xe = cvRound(e.x), dir = o.x < e.x ? -1 : 1;
+    // The stroke's columns inside the core: middle row and thickness.
+    std::vector<double> xs, mids;
+    std::vector<int> thick;
+    for (int i = 0; i < reach; ++i) {
+      const int x = xe - dir * i;
+      if (x < 0 || x >= c.size.width) continue;
+      int top = -1, bottom = -1;
+      for (int y = 0; y < c.size.height; ++y)
+        if (labels.at<uint8_t>(y, x) == L(FacePart::Brows) && c.brow_band.at<uint8_t>(y, x)) {
+          if (top < 0) top = y;
+          bottom = y;
+        }
+      if (top < 0) continue;
+      xs.push_back(x - xe);
+      mids.push_back(0.5 * (top + bottom));
+      thick.push_back(bottom - top);
+    }
+    if (xs.size() * 2 < static_cast<size_t>(reach)) continue;  // no brow stroke to follow
+    double mx = 0, my = 0;
+    for (size_t i = 0; i < xs.size(); ++i) mx += xs[i] / static_cast<double>(xs.size()), my += mids[i] / static_cast<double>(xs.size());
+    double sxy = 0, sxx = 0;
+    for (size_t i = 0; i < xs.size(); ++i) sxy += (xs[i] - mx) * (mids[i] - my), sxx += (xs[i] - mx) * (xs[i] - mx);
+    const double slope = sxx > 0 ? sxy / sxx : 0;
+    std::nth_element(thick.begin(), thick.begin() + static_cast<long>(thick.size() / 2), thick.end());
+    const double half = 0.5 * thick[thick.size() / 2] + margin;
+    for (int x = xe + dir; x >= 0 && x < c.size.width; x += dir) {
+      const double dx = x - xe, mid = my + slope * (dx - mx), bend = 0.25 * std::abs(dx);
+      const int y0 = static_cast<int>(std::floor(mid - half - bend)), y1 = static_cast<int>(std::ceil(mid + half + bend));
+      for (int y = 0; y < c.size.height; ++y) {
+        uint8_t& l = labels.at<uint8_t>(y, x);
+        if (l == L(FacePart::Brows) && (y < y0 || y > y1)) l = L(FacePart::Hair);
+      }
+    }
+  }
+}
+
 // Unexplained blobs of at least `min_area` IOD² inside the face: occluders.
 // A blob must reach 0.1 IOD into the face: the shadow along a jaw line or
 // between cheek and hair is not an occluder; a hand or a phone is.
@@ -377,6 +427,7 @@ FaceParse FaceParser::parse(const FaceInput& face) {
   if (!previous_.empty() && previous_.size() != c.size) previous_.release();
   classify(c, model_, previous_, static_cast<float>(options_.stickiness), labels, unexplained);
   brows_to_hair(c, model_.brows_under_hair, labels);
+  brow_tails_to_hair(c, labels);
   add_occluders(c, unexplained, options_.occluder_min_area, labels);
   add_glasses(c, model_, labels);
   if (options_.hands) add_hands(c, model_, labels);

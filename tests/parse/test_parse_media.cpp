@@ -215,3 +215,17 @@ TEST_CASE("d10 frame 150: her raised brows are brows, the whole of them, not hai
     CHECK(part_fraction(p.parse, region, {FacePart::Hair}) <= 0.1);
   }
 }
+
+TEST_CASE("d10 frame 150: the hair's edge down beside her left brow's outer end is hair, not brow") {
+  // Past the brow's tail her dark hair runs down the temple beside the eye,
+  // as dark as the brow and touching it: read as brow, it was kept in the
+  // composite as a hook off the new brow's end.
+  const Parsed p = parse_clip("clip_lp_d10_woman_selfie_talking.mp4", 150, true);
+  const cv::Mat edge = rects(p.image.size(), {cv::Rect(341, 192, 14, 24)});
+  print_parts("d10 150 hair beside the left brow's end", p.parse, edge);
+  CHECK(part_fraction(p.parse, edge, {FacePart::Brows}) <= 0.05);
+  // The brow's own tail, just inside, stays brow.
+  const cv::Mat tail = rects(p.image.size(), {cv::Rect(318, 172, 14, 8)});
+  print_parts("d10 150 left brow's tail", p.parse, tail);
+  CHECK(part_fraction(p.parse, tail, {FacePart::Brows}) >= 0.6);
+}
