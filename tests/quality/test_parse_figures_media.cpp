@@ -124,13 +124,15 @@ TEST_CASE("parse figures on d10 into vr_4: the composite without the parse shows
                 r == &off ? "--parse off" : "--parse on", static_cast<long long>(r->parse.brow_presence.faulty_frames),
                 r->parse.brow_presence.worst, static_cast<long long>(r->parse.brows_showing.faulty_frames),
                 r->parse.brows_showing.worst, static_cast<long long>(r->parse.specks.faulty_frames));
-  // Measured: missing in 16 frames (worst 0.212) without the parse, 8 (0.344)
-  // with it; the target's brows showing at worst 0.346 and 0.211.
+  // Measured: missing in 16 frames (worst 0.212) without the parse, 10
+  // (0.307) with it; the target's brows showing at worst 0.274 and 0.078.
+  // (Before the parse ended a brow with its stroke, the temple's hair beside
+  // a brow's tail counted as brow in both clips: 0.333 and 0.158.)
   CHECK(off.parse.brow_presence.faulty_frames >= 12);
   CHECK(on.parse.brow_presence.faulty_frames <= off.parse.brow_presence.faulty_frames * 2 / 3);
   CHECK(on.parse.brow_presence.worst > off.parse.brow_presence.worst + 0.08);
-  CHECK(off.parse.brows_showing.worst > 0.3);
-  CHECK(on.parse.brows_showing.worst < 0.25);
+  CHECK(off.parse.brows_showing.worst > 0.25);
+  CHECK(on.parse.brows_showing.worst < 0.15);
   CHECK(on.parse.specks.faulty_frames == 0);
   CHECK(off.parse.source_hair.faulty_frames == 0);  // d10 has no fringe
 }
