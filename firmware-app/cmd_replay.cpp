@@ -292,6 +292,9 @@ void run_eval(const EvalArgs& a) {
   std::printf("  specks: %s a frame (%lld in all), max %s at frame %lld; %lld frames with %lld or more\n",
               f(p.specks.mean).c_str(), n(p.specks_total), f(p.specks.worst).c_str(), n(p.specks.worst_frame),
               n(p.specks.faulty_frames), n(ParseFigures::kSpecksFault));
+  std::printf("  the target's face through the new one: mean %s, max %s at frame %lld; %lld frames over %.2f\n",
+              f(p.target_inside.mean).c_str(), f(p.target_inside.worst).c_str(), n(p.target_inside.worst_frame),
+              n(p.target_inside.faulty_frames), ParseFigures::kInsideFault);
 }
 
 }  // namespace

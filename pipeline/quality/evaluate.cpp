@@ -275,6 +275,9 @@ QualityReport evaluate_result(const std::string& result_video, const QualityClip
     QualityReport q = meter.finish();
     if (parse) q.parse = parse->finish();
     else q.parse.note = parse_note;
+    // One person in both clips (a dub, a second take): the target's own face
+    // shows wherever the new one matches it, by design.
+    if (q.reference_distance < ParseFigures::kSamePersonDistance) q.parse.target_inside = FigureStat{};
     if (!options.debug_dir.empty())
       write_debug(q, meter, parse ? &*parse : nullptr, result_video, target, model, face, result_to_target);
     return q;

@@ -473,3 +473,77 @@ Specks count_specks(const cv::Mat& result, const cv::Mat& target, const cv::Mat&
 }
 
 }  // namespace facebooth
+
+namespace facebooth {
+
+PartCount target_face_inside(const cv::Mat& result, const cv::Mat& target, const cv::Mat& zone, const cv::Mat& region,
+                             const std::array<cv::Point2f, 68>& lm, cv::Mat* marks) {
+  check_same(result, zone, "target face inside");
+  check_same(result, region, "target face inside");
+  check_target(result, target, "target face inside");
+  prepare_marks(marks, result.size());
+  PartCount out;
+  const Eyes e = eyes_of(lm);
+  const double iod = std::max(e.iod, 4.0);
+  // The inside: the zone 0.3 IOD or more from the region's edge, below
+  // 0.25 IOD above the eye line (above it the seam may run on the forehead).
+  cv::Mat inside;
+  cv::distanceTransform(region != 0, inside, cv::DIST_L2, 3);
+  inside = (inside >= static_cast<float>(0.3 * iod)) & zone;
+  const cv::Point2f mid = (e.left + e.right) * 0.5f;
+  for (int y = 0; y < inside.rows; ++y) {
+    uint8_t* z = inside.ptr<uint8_t>(y);
+    for (int x = 0; x < inside.cols; ++x)
+      if (z[x] && (cv::Point2f(static_cast<float>(x), static_cast<float>(y)) - mid).dot(e.up) > 0.25 * iod) z[x] = 0;
+  }
+  const cv::Rect box = cv::boundingRect(inside);
+  if (box.empty()) return out;
+  const int pad = cvRound(0.2 * iod) + 2;
+  const cv::Rect roi = cv::Rect(box.x - pad, box.y - pad, box.width + 2 * pad, box.height + 2 * pad) &
+                       cv::Rect(0, 0, result.cols, result.rows);
+  // Texture: each image's lightness less its blur (σ 0.03 IOD), and how the
+  // two textures agree over σ 0.06 IOD (a normalised correlation).
+  cv::Mat r, t;
+  cv::cvtColor(result(roi), r, cv::COLOR_BGR2GRAY);
+  cv::cvtColor(target(roi), t, cv::COLOR_BGR2GRAY);
+  r.convertTo(r, CV_32F);
+  t.convertTo(t, CV_32F);
+  const double fine = std::max(0.6, 0.03 * iod), wide = std::max(1.0, 0.06 * iod);
+  cv::Mat rb, tb;
+  cv::GaussianBlur(r, rb, {0, 0}, fine);
+  cv::GaussianBlur(t, tb, {0, 0}, fine);
+  const cv::Mat hr = r - rb, ht = t - tb;
+  cv::Mat rt, rr, tt;
+  cv::GaussianBlur(hr.mul(ht), rt, {0, 0}, wide);
+  cv::GaussianBlur(hr.mul(hr), rr, {0, 0}, wide);
+  cv::GaussianBlur(ht.mul(ht), tt, {0, 0}, wide);
+  const cv::Mat diff = [&] {
+    cv::Mat d;
+    cv::absdiff(result(roi), target(roi), d);
+    std::vector<cv::Mat> c;
+    cv::split(d, c);
+    return cv::max(cv::max(c[0], c[1]), c[2]);
+  }();
+  const cv::Mat in = inside(roi);
+  cv::Mat shown = cv::Mat::zeros(roi.size(), CV_8U);
+  for (int y = 0; y < roi.height; ++y) {
+    const uint8_t *z = in.ptr<uint8_t>(y), *d = diff.ptr<uint8_t>(y);
+    const float *a = rt.ptr<float>(y), *b = rr.ptr<float>(y), *c = tt.ptr<float>(y);
+    uint8_t* o = shown.ptr<uint8_t>(y);
+    for (int x = 0; x < roi.width; ++x)
+      // The target's own texture, there to be seen (≥ 1.5 levels), the
+      // result's the same pixel for pixel (correlation ≥ 0.8), and its colour
+      // the target's (every channel within 8 levels).
+      if (z[x] && c[x] >= 2.25f && d[x] <= 8 && a[x] >= 0.8f * std::sqrt(b[x] * c[x])) o[x] = 255;
+  }
+  // A patch, not a scatter of pixels: opened by a disc of 0.04 IOD.
+  const int k = std::max(3, 2 * cvRound(0.02 * iod) + 1);
+  cv::morphologyEx(shown, shown, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {k, k}));
+  out.pixels = cv::countNonZero(shown);
+  if (marks) shown.copyTo((*marks)(roi));
+  const int64_t looked = cv::countNonZero(in);
+  out.fraction = looked > 0 ? static_cast<double>(out.pixels) / static_cast<double>(looked) : 0.0;
+  return out;
+}
+
+}  // namespace facebooth

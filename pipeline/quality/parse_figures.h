@@ -153,6 +153,24 @@ struct Specks {
 Specks count_specks(const cv::Mat& result, const cv::Mat& target, const cv::Mat& zone, const ParseModel& source,
                     const ParseModel& target_model, int contrast = 24, int max_area = 16, cv::Mat* marks = nullptr);
 
+// The target's own face showing through the new one — a hole or a notch
+// the seam cut into it, where the target's nose tip, moustache or stubble
+// shows (the source's hair kept out leaves such a hole above the eyes by
+// design, where the zone is the target's hair, not its skin): of the
+// `zone` (speck_zone()) 0.3 IOD or more inside `region` and below 0.25 IOD
+// above the eye line (the forehead is the seam's to choose), in patches
+// (opened by a disc of 0.04 IOD), the pixels where
+// the result is the target pixel for pixel — its fine texture (lightness
+// less a σ 0.03 IOD blur) correlates ≥ 0.8 with the target's over σ 0.06
+// IOD, where the target has texture (≥ 1.5 levels), and every channel is
+// within 8 levels. A colour-matched new skin has the target's colour but
+// not its texture. fraction = pixels / the inside's pixels. For one person
+// in both clips the target's face matches wherever the new one does:
+// evaluate_result() leaves it unjudged (frames 0, NaN) when the clips'
+// reference faces are nearer than kSamePersonDistance.
+PartCount target_face_inside(const cv::Mat& result, const cv::Mat& target, const cv::Mat& zone, const cv::Mat& region,
+                             const std::array<cv::Point2f, 68>& landmarks, cv::Mat* marks = nullptr);
+
 // A figure over a result: mean and worst over the frames it was measured on.
 struct FigureStat {
   static constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -170,6 +188,8 @@ struct ParseFigures {
   static constexpr double kPresenceFault = 0.5;    // brow presence below: brows missing or pale
   static constexpr double kShowingFault = 0.35;    // target brows showing above: a doubled brow
   static constexpr int64_t kSpecksFault = 3;       // specks in a frame at or above
+  static constexpr double kInsideFault = 0.02;     // target_inside fraction above: the target's face through a hole
+  static constexpr double kSamePersonDistance = 0.6;  // reference faces nearer (dlib's threshold): target_inside not judged
   static constexpr int64_t kMinOccluderPixels = 50;  // fewer target rim/occluder pixels (or 0.02 IOD²): not judged
   bool available = false;
   std::string note;            // why not, when !available
@@ -183,6 +203,7 @@ struct ParseFigures {
   FigureStat brows_showing;    // target_showing; worst = max
   FigureStat specks;           // blobs a frame; worst = max
   int64_t specks_total = 0;
+  FigureStat target_inside;    // fraction; worst = max
   // Per measured result frame (the figures as the meter saw them), for benches.
   struct Frame {
     int64_t index = 0;
@@ -191,6 +212,7 @@ struct ParseFigures {
     double occluder_kept = std::numeric_limits<double>::quiet_NaN(), occluder_worst_side = std::numeric_limits<double>::quiet_NaN();
     double brow_presence = std::numeric_limits<double>::quiet_NaN(), brows_showing = std::numeric_limits<double>::quiet_NaN();
     int64_t specks = 0;
+    double target_inside = 0;
   };
   std::vector<Frame> per_frame;
 };

@@ -93,11 +93,12 @@ void ParseMeter::add_result(int64_t index, const cv::Mat& result, const FaceInpu
   rims.labels = labels;
   ParseFigures::Frame f;
   f.index = index;
-  cv::Mat hair_marks, kept_marks, showing_marks, speck_marks;
+  cv::Mat hair_marks, kept_marks, showing_marks, speck_marks, inside_marks;
   cv::Mat* hm = draw_ ? &hair_marks : nullptr;
   cv::Mat* km = draw_ ? &kept_marks : nullptr;
   cv::Mat* sm = draw_ ? &showing_marks : nullptr;
   cv::Mat* pm = draw_ ? &speck_marks : nullptr;
+  cv::Mat* im = draw_ ? &inside_marks : nullptr;
 
   const PartCount hair = source_hair_in_skin(res, tgt, labels, reg, lm, source_hair_, hm);
   f.source_hair = hair.fraction, f.source_hair_px = hair.pixels;
@@ -119,9 +120,10 @@ void ParseMeter::add_result(int64_t index, const cv::Mat& result, const FaceInpu
   if (std::isfinite(shown) && expected >= 0.05) f.brow_presence = shown / expected;
   f.brows_showing = target_brows_showing(res, tgt, lm, labels, sm, source_parser_.model().brows_under_hair);
 
-  const Specks specks = count_specks(res, tgt, speck_zone(labels, reg, lm), source_parser_.model(), target_parser_.model(),
-                                     24, 16, pm);
+  const cv::Mat zone = speck_zone(labels, reg, lm);
+  const Specks specks = count_specks(res, tgt, zone, source_parser_.model(), target_parser_.model(), 24, 16, pm);
   f.specks = specks.specks;
+  f.target_inside = target_face_inside(res, tgt, zone, reg, lm, im).fraction;
   frames_.push_back(f);
 
   if (!draw_) return;
@@ -143,6 +145,7 @@ void ParseMeter::add_result(int64_t index, const cv::Mat& result, const FaceInpu
   if (worse("brows_missing", -f.brow_presence)) keep_drawing("brows_missing", index, result, cv::Mat(), {0, 0, 0}, region);
   if (f.brows_showing > 0 && worse("brows_showing", f.brows_showing)) keep_drawing("brows_showing", index, result, full(showing_marks), {0, 255, 255}, region);
   if (f.specks > 0 && worse("specks", static_cast<double>(f.specks))) keep_drawing("specks", index, result, full(speck_marks), {255, 0, 255}, region);
+  if (f.target_inside > 0 && worse("target_inside", f.target_inside)) keep_drawing("target_inside", index, result, full(inside_marks), {255, 255, 0}, region);
 }
 
 ParseFigures ParseMeter::finish() const {
@@ -158,6 +161,7 @@ ParseFigures ParseMeter::finish() const {
   r.occluder_worst_side = stat_of(frames_, &F::occluder_worst_side, true, ParseFigures::kKeptFault);
   r.brow_presence = stat_of(frames_, &F::brow_presence, true, ParseFigures::kPresenceFault);
   r.brows_showing = stat_of(frames_, &F::brows_showing, false, ParseFigures::kShowingFault);
+  r.target_inside = stat_of(frames_, &F::target_inside, false, ParseFigures::kInsideFault);
   FigureStat s;
   double sum = 0;
   for (const auto& f : frames_) {

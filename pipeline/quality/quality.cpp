@@ -436,6 +436,8 @@ nlohmann::json to_json(const QualityReport& r) {
                   {"showing_worst_frame", p.brows_showing.worst_frame}, {"doubled_frames", p.brows_showing.faulty_frames}};
   out["specks"] = {{"per_frame", num(p.specks.mean)}, {"total", p.specks_total}, {"max", num(p.specks.worst)},
                    {"worst_frame", p.specks.worst_frame}, {"faulty_frames", p.specks.faulty_frames}};
+  out["target_inside"] = {{"mean_fraction", num(p.target_inside.mean)}, {"max_fraction", num(p.target_inside.worst)},
+                          {"worst_frame", p.target_inside.worst_frame}, {"faulty_frames", p.target_inside.faulty_frames}};
   return out;
 }
 

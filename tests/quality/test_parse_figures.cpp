@@ -187,3 +187,55 @@ TEST_CASE("specks: isolated off-colour pixels on the skin are counted one by one
   CHECK(cv::countNonZero(marks) == 80);
   CHECK(own.specks == 0);
 }
+
+TEST_CASE("target face inside: a notch where the target's own cheek shows through is counted, a colour-matched new skin is not") {
+  const SyntheticFace f = synthetic_face({});
+  const ParseModel m = model_of({});
+  const FaceParse p = parse_face(m, &synthetic_model().topology(), f.input);
+  const cv::Mat region = face_region(p);
+  const cv::Mat zone = speck_zone(p.labels, region, *f.input.landmarks);
+  const auto& lm = *f.input.landmarks;
+  // Skin with a texture of its own (pores, stubble): the target's, and
+  // another person's, colour-matched, with another.
+  auto textured = [&](const cv::Mat& image, uint64_t seed) {
+    cv::Mat noise(image.size(), CV_16SC3), out;
+    cv::RNG rng(seed);
+    rng.fill(noise, cv::RNG::NORMAL, 0, 5);
+    cv::Mat wide;
+    image.convertTo(wide, CV_16SC3);
+    cv::Mat sum = wide + noise;
+    sum.convertTo(out, CV_8UC3);
+    return out;
+  };
+  const cv::Mat target = textured(f.image, 1);
+  cv::Mat result = target.clone();
+  textured(f.image, 2).copyTo(result, region);
+  const double iod = cv::norm((lm[36] + lm[39]) * 0.5f - (lm[42] + lm[45]) * 0.5f);
+  const PartCount clean = target_face_inside(result, target, zone, region, lm);
+  // A notch 0.3 IOD across (as the seam cut beside a mouth) where the skin
+  // below the eyes is widest (a cheek).
+  cv::Mat depth;
+  cv::distanceTransform(zone, depth, cv::DIST_L2, 3);
+  const int eyes_y = cvRound(std::max(lm[41].y, lm[46].y) + 0.3 * iod);
+  depth(cv::Rect(0, 0, depth.cols, eyes_y)).setTo(0);
+  double deepest = 0;
+  cv::Point at;
+  cv::minMaxLoc(depth, nullptr, &deepest, nullptr, &at);
+  REQUIRE(deepest >= 0.15 * iod);
+  cv::Mat notch = cv::Mat::zeros(result.size(), CV_8U);
+  cv::circle(notch, at, cvRound(0.15 * iod), 255, cv::FILLED);
+  REQUIRE(cv::countNonZero(notch & zone) == cv::countNonZero(notch));
+  cv::Mat holed = result.clone();
+  target.copyTo(holed, notch);
+  cv::Mat marks;
+  const PartCount hole = target_face_inside(holed, target, zone, region, lm, &marks);
+  const PartCount same = target_face_inside(target, target, zone, region, lm);
+  std::printf("target face inside: clean %.4f (%lld px), notch %.4f (%lld px of %d), unchanged %.4f\n", clean.fraction,
+              static_cast<long long>(clean.pixels), hole.fraction, static_cast<long long>(hole.pixels), cv::countNonZero(notch),
+              same.fraction);
+  CHECK(clean.fraction < 0.002);
+  CHECK(hole.pixels >= 0.4 * cv::countNonZero(notch));  // less a rim of the texture window (σ 0.06 IOD) wide
+  CHECK(cv::countNonZero(marks & ~notch) <= 0.1 * cv::countNonZero(notch));
+  CHECK(hole.fraction > ParseFigures::kInsideFault / 2);
+  CHECK(same.fraction > 0.9);  // the target unchanged: all of it (one person: evaluate_result does not judge it)
+}

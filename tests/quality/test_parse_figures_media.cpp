@@ -135,4 +135,9 @@ TEST_CASE("parse figures on d10 into vr_4: the composite without the parse shows
   CHECK(on.parse.brows_showing.worst < 0.15);
   CHECK(on.parse.specks.faulty_frames == 0);
   CHECK(off.parse.source_hair.faulty_frames == 0);  // d10 has no fringe
+  // No hole in the new face shows vr_4's own (target_face_inside), with the parse or without.
+  std::printf("d10 -> vr_4 target face inside: off max %.4f, on max %.4f\n", off.parse.target_inside.worst,
+              on.parse.target_inside.worst);
+  CHECK(off.parse.target_inside.faulty_frames == 0);
+  CHECK(on.parse.target_inside.faulty_frames == 0);
 }
