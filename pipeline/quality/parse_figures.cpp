@@ -472,10 +472,6 @@ Specks count_specks(const cv::Mat& result, const cv::Mat& target, const cv::Mat&
   return out;
 }
 
-}  // namespace facebooth
-
-namespace facebooth {
-
 PartCount target_face_inside(const cv::Mat& result, const cv::Mat& target, const cv::Mat& zone, const cv::Mat& region,
                              const std::array<cv::Point2f, 68>& lm, cv::Mat* marks) {
   check_same(result, zone, "target face inside");
@@ -517,24 +513,19 @@ PartCount target_face_inside(const cv::Mat& result, const cv::Mat& target, const
   cv::GaussianBlur(hr.mul(ht), rt, {0, 0}, wide);
   cv::GaussianBlur(hr.mul(hr), rr, {0, 0}, wide);
   cv::GaussianBlur(ht.mul(ht), tt, {0, 0}, wide);
-  const cv::Mat diff = [&] {
-    cv::Mat d;
-    cv::absdiff(result(roi), target(roi), d);
-    std::vector<cv::Mat> c;
-    cv::split(d, c);
-    return cv::max(cv::max(c[0], c[1]), c[2]);
-  }();
   const cv::Mat in = inside(roi);
   cv::Mat shown = cv::Mat::zeros(roi.size(), CV_8U);
   for (int y = 0; y < roi.height; ++y) {
-    const uint8_t *z = in.ptr<uint8_t>(y), *d = diff.ptr<uint8_t>(y);
+    const uint8_t* z = in.ptr<uint8_t>(y);
+    const cv::Vec3b* p = result.ptr<cv::Vec3b>(y + roi.y) + roi.x;
+    const cv::Vec3b* q = target.ptr<cv::Vec3b>(y + roi.y) + roi.x;
     const float *a = rt.ptr<float>(y), *b = rr.ptr<float>(y), *c = tt.ptr<float>(y);
     uint8_t* o = shown.ptr<uint8_t>(y);
     for (int x = 0; x < roi.width; ++x)
       // The target's own texture, there to be seen (≥ 1.5 levels), the
       // result's the same pixel for pixel (correlation ≥ 0.8), and its colour
       // the target's (every channel within 8 levels).
-      if (z[x] && c[x] >= 2.25f && d[x] <= 8 && a[x] >= 0.8f * std::sqrt(b[x] * c[x])) o[x] = 255;
+      if (z[x] && c[x] >= 2.25f && max_diff(p[x], q[x]) <= 8 && a[x] >= 0.8f * std::sqrt(b[x] * c[x])) o[x] = 255;
   }
   // A patch, not a scatter of pixels: opened by a disc of 0.04 IOD.
   const int k = std::max(3, 2 * cvRound(0.02 * iod) + 1);
