@@ -19,6 +19,13 @@ namespace {
 constexpr float kNone = -std::numeric_limits<float>::infinity();
 constexpr uint8_t L(FacePart p) { return static_cast<uint8_t>(p); }
 
+// The hairline (hairline_to_hair): darker than the forehead's median by this
+// share (half of it where the pixel is a streak at least kHairlineStreak
+// levels under its 0.06 IOD surroundings), within this reach of the hair (IOD).
+constexpr double kHairlineDark = 0.2;
+constexpr double kHairlineStreak = 6;
+constexpr double kHairlineReach = 0.3;
+
 cv::Mat ellipse_kernel(int r) { return cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * r + 1, 2 * r + 1}); }
 
 // Distance (IOD) of every canvas pixel from the face region.
@@ -242,6 +249,62 @@ void brow_tails_to_hair(const Canvas& c, cv::Mat& labels) {
   }
 }
 
+// Where the hair meets the forehead it thins into strands over skin: a band
+// of pixels darker than the forehead, or thin dark lines on it (black-hat),
+// between the hair and the clean skin, that a pixel's colour alone reads as
+// shaded skin. The forehead's (above the brows, not beside them) dark or
+// streaked Skin pixels, closed over the gaps between strands, that reach the
+// hair join it, up to kHairlineReach IOD from the hair they grow out of.
+// A smooth shadow (no strands, not as dark) and a frown's lines between the
+// brows (not touching the hair) stay skin.
+void hairline_to_hair(const Canvas& c, cv::Mat& labels) {
+  float brow_top = static_cast<float>(c.size.height);
+  for (size_t i = 17; i <= 26; ++i) brow_top = std::min(brow_top, c.lm[i].y);
+  const int zone_bottom = std::clamp(cvRound(brow_top) - c.len(0.1), 0, c.size.height);
+  if (zone_bottom == 0) return;
+  cv::Mat zone = cv::Mat::zeros(c.size, CV_8U);
+  zone(cv::Rect(0, 0, c.size.width, zone_bottom)).setTo(255);
+  zone &= c.face;
+  cv::Mat brows = labels == L(FacePart::Brows);
+  cv::dilate(brows, brows, ellipse_kernel(c.len(0.08)));
+  zone &= ~brows;
+  const cv::Mat skin = (labels == L(FacePart::Skin)) & zone;
+  cv::Mat l;
+  cv::extractChannel(c.lab, l, 0);
+  std::vector<uint8_t> values;
+  for (int y = 0; y < zone_bottom; ++y)
+    for (int x = 0; x < c.size.width; ++x)
+      if (skin.at<uint8_t>(y, x)) values.push_back(l.at<uint8_t>(y, x));
+  if (values.size() < static_cast<size_t>(c.len(0.3) * c.len(0.3))) return;
+  std::nth_element(values.begin(), values.begin() + static_cast<long>(values.size() / 2), values.end());
+  const double ref = values[values.size() / 2];
+  cv::Mat streak;
+  cv::morphologyEx(l, streak, cv::MORPH_BLACKHAT, ellipse_kernel(std::max(1, c.len(0.06))));
+  const cv::Mat dark = (l <= ref * (1 - kHairlineDark)) | ((streak >= kHairlineStreak) & (l <= ref * (1 - 0.5 * kHairlineDark)));
+  cv::Mat strands = dark & skin;
+  cv::morphologyEx(strands, strands, cv::MORPH_CLOSE, ellipse_kernel(std::max(1, c.len(0.04))));
+  strands &= skin;
+  // Only what reaches the hair, and not far from it.
+  const cv::Mat hair = labels == L(FacePart::Hair);
+  cv::Mat from_hair;
+  cv::distanceTransform(~hair, from_hair, cv::DIST_L2, 3);
+  strands &= from_hair <= kHairlineReach * c.ppi;
+  cv::Mat comp;
+  const int n = cv::connectedComponents(strands, comp, 8, CV_32S);
+  if (n <= 1) return;
+  cv::Mat touch;
+  cv::dilate(hair, touch, cv::Mat());
+  std::vector<uint8_t> reaches(static_cast<size_t>(n), 0);
+  for (int y = 0; y < c.size.height; ++y)
+    for (int x = 0; x < c.size.width; ++x)
+      if (touch.at<uint8_t>(y, x)) reaches[static_cast<size_t>(comp.at<int>(y, x))] = 1;
+  for (int y = 0; y < c.size.height; ++y)
+    for (int x = 0; x < c.size.width; ++x) {
+      const int k = comp.at<int>(y, x);
+      if (k > 0 && reaches[static_cast<size_t>(k)]) labels.at<uint8_t>(y, x) = L(FacePart::Hair);
+    }
+}
+
 // Unexplained blobs of at least `min_area` IOD² inside the face: occluders.
 // A blob must reach 0.1 IOD into the face: the shadow along a jaw line or
 // between cheek and hair is not an occluder; a hand or a phone is.
@@ -428,6 +491,7 @@ FaceParse FaceParser::parse(const FaceInput& face) {
   classify(c, model_, previous_, static_cast<float>(options_.stickiness), labels, unexplained);
   brows_to_hair(c, model_.brows_under_hair, labels);
   brow_tails_to_hair(c, labels);
+  hairline_to_hair(c, labels);
   add_occluders(c, unexplained, options_.occluder_min_area, labels);
   add_glasses(c, model_, labels);
   if (options_.hands) add_hands(c, model_, labels);

@@ -229,3 +229,19 @@ TEST_CASE("d10 frame 150: the hair's edge down beside her left brow's outer end 
   print_parts("d10 150 left brow's tail", p.parse, tail);
   CHECK(part_fraction(p.parse, tail, {FacePart::Brows}) >= 0.6);
 }
+
+TEST_CASE("d13 frame 175: the thinning strands at his hairline are hair, the forehead below them skin") {
+  // His hair ends in strands over the skin: mixed pixels darker than the
+  // forehead that a colour alone reads as shaded skin. Taken for skin, the
+  // strands came into the composite, and the seam's differences there lit a
+  // pale band along the cut.
+  for (const bool mesh_only : {false, true}) {
+    const Parsed p = parse_clip("clip_lp_d13_man_glasses_phone_talking.mp4", 175, mesh_only);
+    const cv::Mat tips = rects(p.image.size(), {cv::Rect(300, 336, 30, 12), cv::Rect(445, 338, 45, 12)});
+    print_parts(mesh_only ? "d13 175 strand tips (mesh)" : "d13 175 strand tips", p.parse, tips);
+    CHECK(part_fraction(p.parse, tips, {FacePart::Hair}) >= 0.6);
+    const cv::Mat forehead = rects(p.image.size(), {cv::Rect(300, 372, 150, 25)});
+    print_parts(mesh_only ? "d13 175 forehead (mesh)" : "d13 175 forehead", p.parse, forehead);
+    CHECK(part_fraction(p.parse, forehead, {FacePart::Skin}) >= 0.95);
+  }
+}
