@@ -233,4 +233,22 @@ ParseModel build_parse_model(const std::vector<FaceInput>& faces, const Topology
   return m;
 }
 
+std::vector<uint8_t> skin_coloured(const ParseModel& model, const std::vector<cv::Vec3f>& bgr) {
+  std::vector<uint8_t> out(bgr.size(), 1);
+  if (model.empty() || model.skin.empty() || bgr.empty()) return out;
+  cv::Mat row(1, static_cast<int>(bgr.size()), CV_8UC3), lab;
+  for (size_t i = 0; i < bgr.size(); ++i)
+    row.at<cv::Vec3b>(0, static_cast<int>(i)) = cv::Vec3b(cv::saturate_cast<uint8_t>(bgr[i][0]), cv::saturate_cast<uint8_t>(bgr[i][1]),
+                                                           cv::saturate_cast<uint8_t>(bgr[i][2]));
+  cv::cvtColor(row, lab, cv::COLOR_BGR2Lab);
+  for (size_t i = 0; i < bgr.size(); ++i) {
+    const cv::Vec3b p = lab.at<cv::Vec3b>(0, static_cast<int>(i));
+    const float skin = parse_detail::skin_score(model, p, model.skin(p));
+    const bool hair = !model.hair.empty() && model.hair(p) > skin;
+    const bool background = !model.background.empty() && model.background(p) > skin;
+    out[i] = !hair && !background;
+  }
+  return out;
+}
+
 }  // namespace facebooth

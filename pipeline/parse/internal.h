@@ -2,6 +2,7 @@
 // Internal to pipeline/parse.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <vector>
 
@@ -19,6 +20,14 @@ ColourModel make_colour_model(const std::vector<cv::Vec3b>& samples, int l_passe
 std::vector<cv::Vec3b> trim(const std::vector<cv::Vec3b>& samples);
 // The canvas' Lab pixels under `mask` that lie inside the frame, appended.
 void collect(const Canvas& c, const cv::Mat& mask, std::vector<cv::Vec3b>& out);
+// The skin's log density of an 8-bit Lab colour: its own (ls = m.skin(lab)),
+// or, within reason of the skin's lightness, its chroma at another
+// lightness (m.skin_shaded: shadows, highlights), whichever is higher.
+inline float skin_score(const ParseModel& m, const cv::Vec3b& lab, float ls) {
+  const float lmed = m.skin.median[0];
+  if (m.skin_shaded.empty() || lab[0] < 0.4f * lmed || lab[0] > lmed + 60) return ls;
+  return std::max(ls, m.skin_shaded(lab) + m.skin.typical - m.skin_shaded.typical - 1.0f);
+}
 // Per-pixel classes of a canvas (parse_frame.cpp); `previous`: the last
 // frame's labels (empty: none), which gain `stickiness`.
 void classify(const Canvas& c, const ParseModel& m, const cv::Mat& previous, float stickiness, cv::Mat& labels,

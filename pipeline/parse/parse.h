@@ -176,6 +176,13 @@ class FaceParser {
 FaceParse parse_face(const ParseModel& model, const Topology* topology, const FaceInput& face,
                      const ParseOptions& options = {});
 
+// Per colour (BGR, 0–255: robust vertex colours, say): 1 where the clip's
+// skin (at any lightness its shaded model allows) explains it at least as
+// well as its hair and its background do — the colours alone, no place on
+// the face. A blond fringe over a forehead is hair here although a
+// skin-like test of lightness and chroma passes it. Empty model: all 1.
+std::vector<uint8_t> skin_coloured(const ParseModel& model, const std::vector<cv::Vec3f>& bgr);
+
 // For people (--debug): the frame with each labelled pixel tinted by
 // part_colour (50 %), skin left as it is, and a legend.
 cv::Mat draw_parse(const cv::Mat& frame, const FaceParse& parse);

@@ -103,12 +103,7 @@ void classify(const Canvas& c, const ParseModel& m, const cv::Mat& previous, flo
   unexplained = cv::Mat::zeros(c.size, CV_8U);
   const bool brow_model = !m.brows.empty();
   const cv::Mat brows_inner = brow_core(c);
-  const float lmed = m.skin.median[0], shade_shift = m.skin.typical - m.skin_shaded.typical - 1.0f;
-  // The skin in shadow or light: its chroma at another lightness (within reason).
-  auto skin_score = [&](const cv::Vec3b& p, float ls) {
-    if (m.skin_shaded.empty() || p[0] < 0.4f * lmed || p[0] > lmed + 60) return ls;
-    return std::max(ls, m.skin_shaded(p) + shade_shift);
-  };
+  const float lmed = m.skin.median[0];
   for (int y = 0; y < c.size.height; ++y) {
     const cv::Vec3b* lab = c.lab.ptr<cv::Vec3b>(y);
     const uint8_t *in = c.in_frame.ptr<uint8_t>(y), *face = c.face.ptr<uint8_t>(y), *eye = c.eyes.ptr<uint8_t>(y),
@@ -134,12 +129,12 @@ void classify(const Canvas& c, const ParseModel& m, const cv::Mat& previous, flo
       const float lf = m.facial_hair.empty() || !lower ? kNone : m.facial_hair(p);
       const float lb = m.background.empty() ? kNone : m.background(p);
       if (face[x] && (nose[x] || ring[x])) {
-        out[x] = ring[x] && ls < m.skin.floor && skin_score(p, ls) < m.skin.floor ? L(FacePart::Eyes) : L(FacePart::Skin);
+        out[x] = ring[x] && ls < m.skin.floor && skin_score(m, p, ls) < m.skin.floor ? L(FacePart::Eyes) : L(FacePart::Skin);
         continue;
       }
       PixelScores s{};
       const bool in_band = face[x] && band[x];
-      const float skin = skin_score(p, ls);
+      const float skin = skin_score(m, p, ls);
       if (face[x]) {
         s.skin = skin;
         // At a brow's outer end the hair over the temple crosses the band: there
@@ -199,25 +194,32 @@ void brows_to_hair(const Canvas& c, const std::array<bool, 2>& under_hair, cv::M
   }
 }
 
-// A brow's outer end follows the brow: past its inner four fifths (from
-// landmark 18 outwards, and from 25) it goes on as the stroke where the core
-// ends does — its middle row's line over the core's last 0.2 IOD, its
-// median thickness there — bending away from that line by at most a
-// quarter of the way it has come (the arch's fall), plus 0.03 IOD. The
-// Brows pixels there beyond that are the hair over the temple, as dark as
-// the brow, which it meets (a strand up from the tail, or the hair's edge
-// down beside the eye): Hair.
+// A brow's outer end follows the brow. Over its outer core (landmarks 20 to
+// 18, and 23 to 25) the brow's upper edge is fitted by a line and its
+// thickness (upper to lower edge of its Brows pixels in a column) taken as
+// the median; from landmark 19 (24) outwards a column keeps as Brows only
+// what lies between that line less 0.03 IOD and the line plus the thickness
+// and 0.03 IOD — past landmark 18 (25) widened on both sides by a quarter of
+// the way beyond it (the arch's fall). The Brows pixels outside are the
+// hair over the temple, as dark as the brow and touching it (a strand up
+// from the tail, the hair's edge down beside the eye, a hook under the
+// brow's end): Hair. The upper edge, not the middle: a hook under the end
+// drags a column's middle down, never its top.
 void brow_tails_to_hair(const Canvas& c, cv::Mat& labels) {
-  const int reach = c.len(0.2), margin = c.len(0.03);
-  for (const auto& [edge, end] : {std::pair{18, 17}, std::pair{25, 26}}) {
-    const cv::Point2f e = c.lm[static_cast<size_t>(edge)], o = c.lm[static_cast<size_t>(end)];
-    if (std::abs(o.x - e.x) < 1) continue;
-    const int xe = cvRound(e.x), dir = o.x < e.x ? -1 : 1;
-    // The stroke's columns inside the core: middle row and thickness.
-    std::vector<double> xs, mids;
+  const int margin = c.len(0.03);
+  struct Side {
+    int start, from, edge, end;
+  };
+  for (const Side& side : {Side{20, 19, 18, 17}, Side{23, 24, 25, 26}}) {
+    const cv::Point2f s = c.lm[static_cast<size_t>(side.start)], e = c.lm[static_cast<size_t>(side.edge)],
+                      o = c.lm[static_cast<size_t>(side.end)];
+    if (std::abs(o.x - e.x) < 1 || std::abs(e.x - s.x) < 2) continue;
+    const int dir = o.x < e.x ? -1 : 1;
+    const int xs0 = cvRound(s.x), xe = cvRound(e.x);
+    // The outer core's columns: upper edge and thickness.
+    std::vector<double> xs, tops;
     std::vector<int> thick;
-    for (int i = 0; i < reach; ++i) {
-      const int x = xe - dir * i;
+    for (int x = xs0; x != xe + dir; x += dir) {
       if (x < 0 || x >= c.size.width) continue;
       int top = -1, bottom = -1;
       for (int y = 0; y < c.size.height; ++y)
@@ -226,21 +228,24 @@ void brow_tails_to_hair(const Canvas& c, cv::Mat& labels) {
           bottom = y;
         }
       if (top < 0) continue;
-      xs.push_back(x - xe);
-      mids.push_back(0.5 * (top + bottom));
+      xs.push_back(x);
+      tops.push_back(top);
       thick.push_back(bottom - top);
     }
-    if (xs.size() * 2 < static_cast<size_t>(reach)) continue;  // no brow stroke to follow
+    const size_t span = static_cast<size_t>(std::abs(xe - xs0) + 1);
+    if (xs.size() * 2 < span || xs.size() < 3) continue;  // no brow stroke to follow
     double mx = 0, my = 0;
-    for (size_t i = 0; i < xs.size(); ++i) mx += xs[i] / static_cast<double>(xs.size()), my += mids[i] / static_cast<double>(xs.size());
+    for (size_t i = 0; i < xs.size(); ++i) mx += xs[i] / static_cast<double>(xs.size()), my += tops[i] / static_cast<double>(xs.size());
     double sxy = 0, sxx = 0;
-    for (size_t i = 0; i < xs.size(); ++i) sxy += (xs[i] - mx) * (mids[i] - my), sxx += (xs[i] - mx) * (xs[i] - mx);
+    for (size_t i = 0; i < xs.size(); ++i) sxy += (xs[i] - mx) * (tops[i] - my), sxx += (xs[i] - mx) * (xs[i] - mx);
     const double slope = sxx > 0 ? sxy / sxx : 0;
     std::nth_element(thick.begin(), thick.begin() + static_cast<long>(thick.size() / 2), thick.end());
-    const double half = 0.5 * thick[thick.size() / 2] + margin;
-    for (int x = xe + dir; x >= 0 && x < c.size.width; x += dir) {
-      const double dx = x - xe, mid = my + slope * (dx - mx), bend = 0.25 * std::abs(dx);
-      const int y0 = static_cast<int>(std::floor(mid - half - bend)), y1 = static_cast<int>(std::ceil(mid + half + bend));
+    const double thickness = thick[thick.size() / 2];
+    const int xf = cvRound(c.lm[static_cast<size_t>(side.from)].x);
+    for (int x = xf; x >= 0 && x < c.size.width; x += dir) {
+      const double top = my + slope * (x - mx), bend = 0.25 * std::max(0, (x - xe) * dir);
+      const int y0 = static_cast<int>(std::floor(top - margin - bend)),
+                y1 = static_cast<int>(std::ceil(top + thickness + margin + bend));
       for (int y = 0; y < c.size.height; ++y) {
         uint8_t& l = labels.at<uint8_t>(y, x);
         if (l == L(FacePart::Brows) && (y < y0 || y > y1)) l = L(FacePart::Hair);

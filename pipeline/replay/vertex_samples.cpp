@@ -180,6 +180,14 @@ FrameSamples VertexSampler::sample(const Pairing& p, const FramePair& fp, GainSo
   if (source_parse.valid)
     for (size_t v = 0; v < s.trusted.size(); ++v)
       s.trusted[v] = s.trusted[v] && static_cast<FacePart>(source_parse.vertex_labels[v]) == FacePart::Skin;
+  // Nor where the target's colour is its hair's: a pale fringe over the
+  // forehead passes for skin by lightness and chroma, and its difference
+  // to the new skin tinted the face it hangs over (the patch between the
+  // brows under lwbsza's fringe came out green-white).
+  if (parse_) {
+    const std::vector<uint8_t> target_skin_coloured = skin_coloured(parse_->target, tc.colour);
+    for (size_t v = 0; v < s.trusted.size(); ++v) s.trusted[v] = s.trusted[v] && target_skin_coloured[v];
+  }
   s.xy = a.target_xy;
   s.visible = a.visible;
   if (region_.frame_features) s.source_hard = frame_core(s, p, fp.target, core_features);

@@ -4,6 +4,7 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cstdio>
 
 #include <opencv2/imgproc.hpp>
@@ -59,6 +60,36 @@ TEST_CASE("synthetic: a grey fringe on pale skin is hair, the clean forehead and
     CHECK(skin >= 0.97);
     CHECK(wrong <= 0.01);
   }
+}
+
+TEST_CASE("synthetic: skin_coloured: the clip's skin, shaded or not, is skin; its fringe's grey is not") {
+  SyntheticOptions o;
+  o.fringe = true;
+  const ParseModel m = model_of(o);
+  const SyntheticFace f = synthetic_face(o);
+  auto median_of = [&](const cv::Mat& mask) {
+    std::array<std::vector<uchar>, 3> ch;
+    for (int y = 0; y < mask.rows; ++y)
+      for (int x = 0; x < mask.cols; ++x)
+        if (mask.at<uchar>(y, x))
+          for (int c = 0; c < 3; ++c) ch[static_cast<size_t>(c)].push_back(f.input.image.at<cv::Vec3b>(y, x)[c]);
+    cv::Vec3f out;
+    for (int c = 0; c < 3; ++c) {
+      auto& v = ch[static_cast<size_t>(c)];
+      REQUIRE(!v.empty());
+      std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+      out[c] = v[v.size() / 2];
+    }
+    return out;
+  };
+  const cv::Vec3f skin = median_of(f.clean_skin), fringe = median_of(f.fringe);
+  std::printf("skin_coloured: skin %.0f %.0f %.0f, fringe %.0f %.0f %.0f\n", skin[0], skin[1], skin[2], fringe[0], fringe[1], fringe[2]);
+  const std::vector<uint8_t> got = skin_coloured(m, {skin, skin * 0.8f, fringe});
+  REQUIRE(got.size() == 3);
+  CHECK(got[0] == 1);
+  CHECK(got[1] == 1);  // in shadow
+  CHECK(got[2] == 0);
+  CHECK(skin_coloured(ParseModel{}, {fringe}) == std::vector<uint8_t>{1});
 }
 
 TEST_CASE("synthetic: brows raised 0.4 of an eye distance above their landmarks are brows, not hair") {
