@@ -597,43 +597,6 @@ void paint_over(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, cons
   }
 }
 
-// The target's lashes past its Eyes label (long lashes reach further than
-// the parse's ring round the eye, and clumps of them are eye components of
-// their own): its Skin and Eyes pixels within kLashReach IOD of `eyes` (the
-// eyes the new face replaces, even in part), darker than kLashDark of the skin around
-// them or kLashStreak levels under their 0.04 IOD surroundings (a thin dark
-// line), closed over the gaps between one lash and the next, and not under
-// `opaque`. Where the source's hair is cut out just above the new eye (a
-// fringe down to the lids), the target's lashes were left hanging over it.
-// CV_8U of roi's size.
-cv::Mat lash_tips(const cv::Mat& target, const FaceParse& parse, const cv::Rect& roi, const cv::Mat& eyes,
-                  const cv::Mat& opaque) {
-  if (cv::countNonZero(eyes) == 0) return cv::Mat::zeros(roi.size(), CV_8U);
-  const int reach = std::max(1, static_cast<int>(std::lround(kLashReach * parse.iod_px)));
-  cv::Mat near;
-  cv::dilate(eyes, near, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * reach + 1, 2 * reach + 1}));
-  const cv::Mat labels = parse.labels(roi);
-  const cv::Mat skin = labels_where(labels, [](FacePart p) { return p == FacePart::Skin; }) & near;
-  cv::Mat grey;
-  cv::cvtColor(target(roi), grey, cv::COLOR_BGR2GRAY);
-  std::vector<uint8_t> values;
-  for (int y = 0; y < roi.height; ++y)
-    for (int x = 0; x < roi.width; ++x)
-      if (skin.at<uint8_t>(y, x)) values.push_back(grey.at<uint8_t>(y, x));
-  if (values.size() < 16) return cv::Mat::zeros(roi.size(), CV_8U);
-  std::nth_element(values.begin(), values.begin() + static_cast<long>(values.size() / 2), values.end());
-  const double level = kLashDark * values[values.size() / 2];
-  const int r = std::max(1, static_cast<int>(std::lround(0.04 * parse.iod_px)));
-  const cv::Mat disc = cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * r + 1, 2 * r + 1});
-  cv::Mat streak;
-  cv::morphologyEx(grey, streak, cv::MORPH_BLACKHAT, disc);
-  const cv::Mat candidates =
-      labels_where(labels, [](FacePart p) { return p == FacePart::Skin || p == FacePart::Eyes; }) & near & ~opaque;
-  cv::Mat dark = candidates & ((grey < level) | (streak >= kLashStreak));
-  cv::morphologyEx(dark, dark, cv::MORPH_CLOSE, disc);
-  return dark & candidates;
-}
-
 // The parse's box grown by `reach` px, within the frame.
 cv::Rect grown_box(const FaceParse& parse, int reach, cv::Size frame) {
   return cv::Rect(parse.box.x - reach, parse.box.y - reach, parse.box.width + 2 * reach, parse.box.height + 2 * reach) &
@@ -705,16 +668,6 @@ int64_t erase_target_eye_fringes(cv::Mat& out, const cv::Mat& region, const Face
     uint8_t* f = fringe.ptr<uint8_t>(labelled.y + y) + labelled.x;
     for (int x = 0; x < labelled.width; ++x)
       if (l[x] > 0 && !o[x] && 2 * inside[static_cast<size_t>(l[x])] >= stats.at<int32_t>(l[x], cv::CC_STAT_AREA)) f[x] = 255;
-  }
-  if (!target.empty()) {  // and the lashes of every eye at least kLashEyeShare under the new face
-    cv::Mat replaced = cv::Mat::zeros(roi.size(), CV_8U);
-    for (int y = 0; y < labelled.height; ++y) {
-      const int32_t* l = comp.ptr<int32_t>(y);
-      uint8_t* e = replaced.ptr<uint8_t>(labelled.y + y) + labelled.x;
-      for (int x = 0; x < labelled.width; ++x)
-        if (l[x] > 0 && inside[static_cast<size_t>(l[x])] >= kLashEyeShare * stats.at<int32_t>(l[x], cv::CC_STAT_AREA)) e[x] = 255;
-    }
-    fringe |= lash_tips(target, parse, roi, replaced, opaque);
   }
   const int64_t n = cv::countNonZero(fringe);
   if (n == 0) return 0;

@@ -306,15 +306,8 @@ int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse&
 // liner's wing past the eye's corner: the Eyes pixels outside the opaque
 // part of `region` (the region less the feather, as erase_target_brows) of
 // an Eyes component at least half under it, painted over the same way. An
-// eye mostly outside the region (a turned head's far eye) is left. With the
-// target: also the lashes of an eye at least kLashEyeShare under it — its
-// Skin and Eyes pixels within kLashReach IOD of that eye, outside the
-// opaque part, darker than kLashDark of the skin around the eye or
-// kLashStreak levels under their 0.04 IOD surroundings (a thin dark line),
-// closed over the gaps between lashes (where the source's fringe is cut out
-// just above the new eye, the target's long lashes hung over it). Returns
+// eye mostly outside the region (a turned head's far eye) is left. Returns
 // the pixels found. O(the eyes' box).
-constexpr double kLashReach = 0.2, kLashDark = 0.8, kLashStreak = 8, kLashEyeShare = 0.25;
 int64_t erase_target_eye_fringes(cv::Mat& out, const cv::Mat& region, const FaceParse& parse,
                                  const cv::Mat& target = cv::Mat(), float feather_px = 0);
 // Which brow a pixel of a frame is nearer, on a face's projected mesh

@@ -330,45 +330,6 @@ cv::Mat staircase(cv::Size size, int step) {  // filled from the top down to a d
 
 }  // namespace
 
-TEST_CASE("a target's lashes above the new eye where the region stops short are painted over, a mole further off is left") {
-  // A parse made by hand: on grey skin an eye the region covers but for its
-  // upper lid (a source's fringe cut out just above its eye), long dark
-  // lashes above it read as skin, and a dark mole 0.5 eye distances away.
-  const cv::Size size(240, 160);
-  cv::Mat target(size, CV_8UC3, cv::Scalar(150, 150, 150));
-  FaceParse p;
-  p.labels = cv::Mat(size, CV_8U, cv::Scalar(static_cast<int>(FacePart::Skin)));
-  p.box = cv::Rect(0, 0, size.width, size.height);
-  p.iod_px = 60;
-  p.valid = true;
-  cv::Mat eye = cv::Mat::zeros(size, CV_8U), lashes = cv::Mat::zeros(size, CV_8U), mole = cv::Mat::zeros(size, CV_8U);
-  cv::ellipse(eye, cv::Point(100, 90), cv::Size(22, 9), 0, 0, 360, 255, cv::FILLED);
-  for (int x = 84; x <= 116; x += 4) cv::line(lashes, cv::Point(x, 82), cv::Point(x + 2, 72), 255, 1);
-  lashes &= ~eye;
-  cv::circle(mole, cv::Point(160, 70), 3, 255, cv::FILLED);
-  target.setTo(cv::Scalar(40, 40, 40), eye);
-  target.setTo(cv::Scalar(60, 60, 60), lashes);
-  target.setTo(cv::Scalar(50, 50, 50), mole);
-  p.labels.setTo(static_cast<int>(FacePart::Eyes), eye);
-  cv::Mat region = cv::Mat::zeros(size, CV_8U);
-  region(cv::Rect(0, 86, size.width, size.height - 86)).setTo(255);  // the eye's lower part and all below
-  cv::Mat out = target.clone();
-  out.setTo(cv::Scalar(160, 160, 160), region);
-  REQUIRE(cv::countNonZero(lashes & ~region) > 20);
-  cv::Mat grey;
-  for (const bool with_target : {false, true}) {
-    cv::Mat o = out.clone();
-    erase_target_eye_fringes(o, region, p, with_target ? target : cv::Mat(), 0);
-    cv::cvtColor(o, grey, cv::COLOR_BGR2GRAY);
-    const double lash_grey = cv::mean(grey, lashes & ~region)[0], mole_grey = cv::mean(grey, mole)[0];
-    std::printf("lashes over the new eye (%s the target): grey 60 -> %.1f, mole 50 -> %.1f\n", with_target ? "with" : "without",
-                lash_grey, mole_grey);
-    if (with_target) CHECK(lash_grey > 130);
-    else CHECK(lash_grey < 90);  // without the target the lashes stay (but where the eye's own paint reaches their roots)
-    CHECK(mole_grey == Approx(50).margin(0.5));
-  }
-}
-
 TEST_CASE("a label's staircase outline comes out straight, a strand wider than sigma and the area are kept") {
   const cv::Mat stairs = staircase({160, 200}, 8);
   const cv::Mat smooth = smooth_outline(stairs, 4, 0.5);

@@ -125,12 +125,13 @@ TEST_CASE("parse figures on d10 into vr_4: the composite without the parse shows
                 r->parse.brow_presence.worst, static_cast<long long>(r->parse.brows_showing.faulty_frames),
                 r->parse.brows_showing.worst, static_cast<long long>(r->parse.specks.faulty_frames));
   // Measured: missing in 16 frames (worst 0.212) without the parse, 11
-  // (0.293) with it; the target's brows showing at worst 0.273 and 0.184,
+  // (0.306) with it; the target's brows showing at worst 0.273 and 0.126,
   // neither over its fault level (0.35). These worst frames are single
   // frames' figures: changes to the parse and the paint elsewhere on the
-  // face (the hairline, the brow's end, the lashes) moved the parse's worst
-  // "showing" between 0.126 and 0.257, so the checks compare the composite
-  // with the parse against the one without it, not against a fixed level.
+  // face (the hairline, the brow's end, the membrane's trust, a lash paint
+  // tried and dropped) moved the parse's worst "showing" between 0.126 and
+  // 0.257, so the checks compare the composite with the parse against the
+  // one without it, not against a fixed level.
   CHECK(off.parse.brow_presence.faulty_frames >= 12);
   CHECK(4 * on.parse.brow_presence.faulty_frames <= 3 * off.parse.brow_presence.faulty_frames);
   CHECK(on.parse.brow_presence.worst > off.parse.brow_presence.worst + 0.05);
