@@ -199,8 +199,9 @@ void brows_to_hair(const Canvas& c, const std::array<bool, 2>& under_hair, cv::M
 // thickness (upper to lower edge of its Brows pixels in a column) taken as
 // the median; from landmark 19 (24) outwards a column keeps as Brows only
 // what lies between that line less 0.03 IOD and the line plus the thickness
-// and 0.03 IOD — past landmark 18 (25) widened on both sides by a quarter of
-// the way beyond it (the arch's fall). The Brows pixels outside are the
+// and 0.03 IOD (the limit above the line holds only past landmark 18 (25):
+// the arch's peak lies inside, above it) — past landmark 18 widened on both sides by a
+// quarter of the way beyond it (the arch's fall). The Brows pixels outside are the
 // hair over the temple, as dark as the brow and touching it (a strand up
 // from the tail, the hair's edge down beside the eye, a hook under the
 // brow's end): Hair. The upper edge, not the middle: a hook under the end
@@ -244,11 +245,12 @@ void brow_tails_to_hair(const Canvas& c, cv::Mat& labels) {
     const int xf = cvRound(c.lm[static_cast<size_t>(side.from)].x);
     for (int x = xf; x >= 0 && x < c.size.width; x += dir) {
       const double top = my + slope * (x - mx), bend = 0.25 * std::max(0, (x - xe) * dir);
+      const bool beyond = (x - xe) * dir > 0;  // past landmark 18 (25): the arch's peak lies inside, above the line
       const int y0 = static_cast<int>(std::floor(top - margin - bend)),
                 y1 = static_cast<int>(std::ceil(top + thickness + margin + bend));
       for (int y = 0; y < c.size.height; ++y) {
         uint8_t& l = labels.at<uint8_t>(y, x);
-        if (l == L(FacePart::Brows) && (y < y0 || y > y1)) l = L(FacePart::Hair);
+        if (l == L(FacePart::Brows) && ((y < y0 && beyond) || y > y1)) l = L(FacePart::Hair);
       }
     }
   }
