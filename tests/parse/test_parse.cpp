@@ -62,7 +62,7 @@ TEST_CASE("synthetic: a grey fringe on pale skin is hair, the clean forehead and
   }
 }
 
-TEST_CASE("synthetic: skin_coloured: the clip's skin, shaded or not, is skin; its fringe's grey is not") {
+TEST_CASE("synthetic: skin_coloured: the clip's skin, shaded or not, is skin, its fringe's grey is not") {
   SyntheticOptions o;
   o.fringe = true;
   const ParseModel m = model_of(o);
