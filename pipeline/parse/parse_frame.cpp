@@ -217,6 +217,7 @@ void brow_tails_to_hair(const Canvas& c, cv::Mat& labels) {
     if (std::abs(o.x - e.x) < 1 || std::abs(e.x - s.x) < 2) continue;
     const int dir = o.x < e.x ? -1 : 1;
     const int xs0 = cvRound(s.x), xe = cvRound(e.x);
+    if ((xe - xs0) * dir <= 0) continue;  // landmarks out of order (a turned head): no outer core
     // The outer core's columns: upper edge and thickness.
     std::vector<double> xs, tops;
     std::vector<int> thick;
