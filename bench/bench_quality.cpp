@@ -220,9 +220,10 @@ int main(int argc, char** argv) try {
                             {"brows_missing", r.parse.brow_presence.worst_frame},
                             {"brows_showing", r.parse.brows_showing.worst_frame},
                             {"specks", r.parse.specks.worst_frame},
-                            {"target_inside", r.parse.target_inside.worst_frame}}},
+                            {"target_inside", r.parse.target_inside.worst_frame},
+                            {"skin_cast", r.parse.skin_cast.worst_frame}}},
                           {"replay_metrics", rr.metrics}};
-      for (const char* k : {"source_hair", "occluders_kept", "brows", "specks", "target_inside"})  // the parse figures (eval's)
+      for (const char* k : {"source_hair", "occluders_kept", "brows", "specks", "target_inside", "skin_cast"})  // the parse figures (eval's)
         if (q.contains(k)) j[k] = q.at(k);
       if (p.first == p.second) j["psnr_face_vs_target"] = q.at("psnr_face_vs_target");
       if (stream)

@@ -295,6 +295,9 @@ void run_eval(const EvalArgs& a) {
   std::printf("  the target's face through the new one: mean %s, max %s at frame %lld; %lld frames over %.2f\n",
               f(p.target_inside.mean).c_str(), f(p.target_inside.worst).c_str(), n(p.target_inside.worst_frame),
               n(p.target_inside.faulty_frames), ParseFigures::kInsideFault);
+  std::printf("  the new skin's cast off both faces' tones (a*b*): mean %s, max %s at frame %lld; %lld frames over %.0f\n",
+              f(p.skin_cast.mean).c_str(), f(p.skin_cast.worst).c_str(), n(p.skin_cast.worst_frame),
+              n(p.skin_cast.faulty_frames), ParseFigures::kCastFault);
 }
 
 }  // namespace

@@ -430,6 +430,46 @@ cv::Mat speck_zone(const cv::Mat& target_labels, const cv::Mat& region, const st
   return zone;
 }
 
+
+namespace {
+
+// The median CIE a*, b* (8-bit Lab) of `image` at the points.
+cv::Point2d median_chroma(const cv::Mat& image, const std::vector<cv::Point>& at) {
+  cv::Mat row(1, static_cast<int>(at.size()), CV_8UC3), lab;
+  for (size_t i = 0; i < at.size(); ++i) row.at<cv::Vec3b>(0, static_cast<int>(i)) = image.at<cv::Vec3b>(at[i]);
+  cv::cvtColor(row, lab, cv::COLOR_BGR2Lab);
+  std::vector<uint8_t> a(at.size()), b(at.size());
+  for (size_t i = 0; i < at.size(); ++i) {
+    const cv::Vec3b& p = lab.at<cv::Vec3b>(0, static_cast<int>(i));
+    a[i] = p[1], b[i] = p[2];
+  }
+  const auto mid = static_cast<std::ptrdiff_t>(at.size() / 2);
+  std::nth_element(a.begin(), a.begin() + mid, a.end());
+  std::nth_element(b.begin(), b.begin() + mid, b.end());
+  return {static_cast<double>(a[static_cast<size_t>(mid)]), static_cast<double>(b[static_cast<size_t>(mid)])};
+}
+
+}  // namespace
+
+double skin_cast(const cv::Mat& result, const cv::Mat& target, const cv::Mat& zone, const ParseModel& source,
+                 const ParseModel& target_model) {
+  if (result.type() != CV_8UC3 || target.type() != CV_8UC3 || target.size() != result.size() ||
+      zone.type() != CV_8U || zone.size() != result.size())
+    throw Error("quality", "skin cast: the result and the target are not 8-bit BGR of one size, or the zone not CV_8U of it");
+  if (source.skin.empty() || target_model.skin.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::vector<cv::Point> at;
+  cv::findNonZero(zone, at);
+  if (static_cast<int64_t>(at.size()) < kMinCastPixels) return std::numeric_limits<double>::quiet_NaN();
+  const cv::Point2d p = median_chroma(result, at), t = median_chroma(target, at);
+  // The source's tone over the same skin: its cheeks' as the target's zone is to the target's cheeks.
+  const cv::Point2d s = cv::Point2d(source.skin.median[1], source.skin.median[2]) + t -
+                        cv::Point2d(target_model.skin.median[1], target_model.skin.median[2]);
+  const cv::Point2d st = t - s;
+  const double len2 = st.dot(st);
+  const double u = len2 > 0 ? std::clamp((p - s).dot(st) / len2, 0.0, 1.0) : 0.0;
+  return cv::norm(p - (s + u * st));
+}
+
 Specks count_specks(const cv::Mat& result, const cv::Mat& target, const cv::Mat& zone, const ParseModel& source,
                     const ParseModel& target_model, int contrast, int max_area, cv::Mat* marks) {
   check_same(result, zone, "specks");

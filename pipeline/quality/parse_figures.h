@@ -48,6 +48,7 @@
 //     median (some channel), the target at the same pixel is not (≤
 //     contrast / 2: not the target's own mole or pore), and no class of
 //     either clip's model explains the colour (each below its floor).
+//   - skin cast: skin_cast() over the specks' zone (below).
 //   `marks` (optional, CV_8U frame-sized, set to 255): the pixels counted.
 // Cost: O(face box) a frame (distance transforms for every grown mask, a
 //   5 × 5 median); ParseMeter adds one FaceParser::parse of the target frame
@@ -171,6 +172,19 @@ Specks count_specks(const cv::Mat& result, const cv::Mat& target, const cv::Mat&
 PartCount target_face_inside(const cv::Mat& result, const cv::Mat& target, const cv::Mat& zone, const cv::Mat& region,
                              const std::array<cv::Point2f, 68>& landmarks, cv::Mat* marks = nullptr);
 
+// The new skin's colour cast, in CIE a*b* units (8-bit Lab, unscaled): the
+// median a*, b* of the result over `zone` (speck_zone()) against the two
+// faces' tones over the same skin — the target frame's own median there,
+// and the source's (its model's skin median, moved by what the zone differs
+// from the target's model: a forehead and a chin are less red than the
+// cheeks the models are made from) — as its distance from the segment
+// between them. A colour transfer lands on or near it (the source's tone,
+// the target's, or between them); a grey-green or pink cast lies off it.
+// NaN with fewer than kMinCastPixels zone pixels or without both skin models.
+constexpr int64_t kMinCastPixels = 200;
+double skin_cast(const cv::Mat& result, const cv::Mat& target, const cv::Mat& zone, const ParseModel& source,
+                 const ParseModel& target_model);
+
 // A figure over a result: mean and worst over the frames it was measured on.
 struct FigureStat {
   static constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -189,6 +203,7 @@ struct ParseFigures {
   static constexpr double kShowingFault = 0.35;    // target brows showing above: a doubled brow
   static constexpr int64_t kSpecksFault = 3;       // specks in a frame at or above
   static constexpr double kInsideFault = 0.02;     // target_inside fraction above: the target's face through a hole
+  static constexpr double kCastFault = 4;          // skin_cast above (a*b* units): the new skin off both faces' tones
   static constexpr double kSamePersonDistance = 0.6;  // reference faces nearer (dlib's threshold): target_inside not judged
   static constexpr int64_t kMinOccluderPixels = 50;  // fewer target rim/occluder pixels (or 0.02 IOD²): not judged
   bool available = false;
@@ -204,6 +219,7 @@ struct ParseFigures {
   FigureStat specks;           // blobs a frame; worst = max
   int64_t specks_total = 0;
   FigureStat target_inside;    // fraction; worst = max
+  FigureStat skin_cast;        // a*b* units; worst = max
   // Per measured result frame (the figures as the meter saw them), for benches.
   struct Frame {
     int64_t index = 0;
@@ -213,6 +229,7 @@ struct ParseFigures {
     double brow_presence = std::numeric_limits<double>::quiet_NaN(), brows_showing = std::numeric_limits<double>::quiet_NaN();
     int64_t specks = 0;
     double target_inside = 0;
+    double skin_cast = std::numeric_limits<double>::quiet_NaN();
   };
   std::vector<Frame> per_frame;
 };
@@ -234,7 +251,7 @@ class ParseMeter {
   void target_lost() { target_parser_.reset(); }
   ParseFigures finish() const;
   // The worst frames drawn: kind ("source_hair", "occluders", "brows_missing",
-  // "brows_showing", "specks") → (frame, the result with the counted pixels marked).
+  // "brows_showing", "specks", "target_inside", "skin_cast": the zone judged) → (frame, the result with the counted pixels marked).
   const std::map<std::string, std::pair<int64_t, cv::Mat>>& drawings() const { return drawn_; }
 
  private:

@@ -124,6 +124,7 @@ void ParseMeter::add_result(int64_t index, const cv::Mat& result, const FaceInpu
   const Specks specks = count_specks(res, tgt, zone, source_parser_.model(), target_parser_.model(), 24, 16, pm);
   f.specks = specks.specks;
   f.target_inside = target_face_inside(res, tgt, zone, reg, lm, im).fraction;
+  f.skin_cast = skin_cast(res, tgt, zone, source_parser_.model(), target_parser_.model());
   frames_.push_back(f);
 
   if (!draw_) return;
@@ -146,6 +147,7 @@ void ParseMeter::add_result(int64_t index, const cv::Mat& result, const FaceInpu
   if (f.brows_showing > 0 && worse("brows_showing", f.brows_showing)) keep_drawing("brows_showing", index, result, full(showing_marks), {0, 255, 255}, region);
   if (f.specks > 0 && worse("specks", static_cast<double>(f.specks))) keep_drawing("specks", index, result, full(speck_marks), {255, 0, 255}, region);
   if (f.target_inside > 0 && worse("target_inside", f.target_inside)) keep_drawing("target_inside", index, result, full(inside_marks), {255, 255, 0}, region);
+  if (worse("skin_cast", f.skin_cast)) keep_drawing("skin_cast", index, result, full(zone), {0, 255, 0}, region);
 }
 
 ParseFigures ParseMeter::finish() const {
@@ -162,6 +164,7 @@ ParseFigures ParseMeter::finish() const {
   r.brow_presence = stat_of(frames_, &F::brow_presence, true, ParseFigures::kPresenceFault);
   r.brows_showing = stat_of(frames_, &F::brows_showing, false, ParseFigures::kShowingFault);
   r.target_inside = stat_of(frames_, &F::target_inside, false, ParseFigures::kInsideFault);
+  r.skin_cast = stat_of(frames_, &F::skin_cast, false, ParseFigures::kCastFault);
   FigureStat s;
   double sum = 0;
   for (const auto& f : frames_) {

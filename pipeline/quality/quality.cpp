@@ -438,6 +438,8 @@ nlohmann::json to_json(const QualityReport& r) {
                    {"worst_frame", p.specks.worst_frame}, {"faulty_frames", p.specks.faulty_frames}};
   out["target_inside"] = {{"mean_fraction", num(p.target_inside.mean)}, {"max_fraction", num(p.target_inside.worst)},
                           {"worst_frame", p.target_inside.worst_frame}, {"faulty_frames", p.target_inside.faulty_frames}};
+  out["skin_cast"] = {{"mean", num(p.skin_cast.mean)}, {"max", num(p.skin_cast.worst)},
+                      {"worst_frame", p.skin_cast.worst_frame}, {"faulty_frames", p.skin_cast.faulty_frames}};
   return out;
 }
 

@@ -8,6 +8,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "pipeline/common/error.h"
 #include "pipeline/quality/quality.h"
 #include "../parse/synthetic_face.h"
 
@@ -238,4 +239,32 @@ TEST_CASE("target face inside: a notch where the target's own cheek shows throug
   CHECK(cv::countNonZero(marks & ~notch) <= 0.1 * cv::countNonZero(notch));
   CHECK(hole.fraction > ParseFigures::kInsideFault / 2);
   CHECK(same.fraction > 0.9);  // the target unchanged: all of it (one person: evaluate_result does not judge it)
+}
+
+TEST_CASE("skin cast: a new skin of either face's tone or between them has none, a grey-green one is off both") {
+  SyntheticOptions dark;
+  dark.skin = cv::Scalar(70, 100, 150);  // a darker, browner source
+  SyntheticOptions grey;
+  grey.skin = cv::Scalar(135, 150, 140);  // the target's lightness, its red gone: grey-green
+  const ParseModel source = model_of(dark), target = model_of({});
+  const SyntheticFace t = synthetic_face({}), s = synthetic_face(dark), g = synthetic_face(grey);
+  const FaceParse p = parse_face(target, &synthetic_model().topology(), t.input);
+  const cv::Mat zone = speck_zone(p.labels, face_region(p), *t.input.landmarks);
+  REQUIRE(cv::countNonZero(zone) > 10000);
+  cv::Mat between;
+  cv::addWeighted(t.image, 0.5, s.image, 0.5, 0, between);
+  const double own = skin_cast(t.image, t.image, zone, source, target), theirs = skin_cast(s.image, t.image, zone, source, target);
+  const double mid = skin_cast(between, t.image, zone, source, target), cast = skin_cast(g.image, t.image, zone, source, target);
+  std::printf("skin cast: target's tone %.2f, source's %.2f, between %.2f, grey-green %.2f\n", own, theirs, mid, cast);
+  CHECK(own < 1.5);
+  CHECK(theirs < 1.5);
+  CHECK(mid < 2.0);
+  CHECK(cast > ParseFigures::kCastFault);
+  // Too little skin to judge, or no skin model: not judged.
+  cv::Mat few = cv::Mat::zeros(zone.size(), CV_8U);
+  few(cv::Rect(200, 300, 10, 10)) = 255;
+  few &= zone;
+  CHECK(std::isnan(skin_cast(g.image, t.image, few, source, target)));
+  CHECK(std::isnan(skin_cast(g.image, t.image, zone, ParseModel{}, target)));
+  CHECK_THROWS_AS(skin_cast(g.image, t.image, cv::Mat(10, 10, CV_8U), source, target), Error);
 }
