@@ -34,7 +34,11 @@
 //     projected seam polygon, computed per VERTEX, not per pixel), clamped per
 //     channel to [min_k d_k, max_k d_k] (MVC weights go negative in concave
 //     polygons; the membrane never exceeds what the seam differences
-//     explain), r interpolated barycentrically across each region triangle,
+//     explain); with BlendOptions::seam_chroma_reach > 0, r's chroma part
+//     (r less its luma-weighted mean) then fades with the vertex's distance
+//     from the seam, exp(−(dist/reach)²), so only the seam's brightness
+//     reaches the inside (the replay's gain has matched the colour there);
+//     r interpolated barycentrically across each region triangle,
 //     out = S + r (or the ratio form) composited into T with an inward feather: α = min(1,
 //     dist/(feather_px + 1)) with dist the chessboard distance to the nearest
 //     pixel outside the region (1 on its edge; the frame edge does not
@@ -49,7 +53,8 @@
 //     vertices are source-labelled and visible (pixel centres at integer
 //     coordinates), AND BlendInput::valid: no pixel the aligned source does
 //     not cover is composited. Where S ≡ T the output is T exactly; where
-//     S − T is linear in x, y the membrane cancels it.
+//     S − T is linear in x, y the paper's membrane (seam_chroma_reach 0)
+//     cancels it.
 //   - classic_swap(): piecewise-affine warp of the source's 68 landmarks onto
 //     the target's (Delaunay of the target points, cv::Subdiv2D), then
 //     cv::seamlessClone(NORMAL_CLONE) inside their convex hull (kept ≥ 2 px off
@@ -118,6 +123,14 @@ struct BlendOptions {
   float feather_px = 2;    // inward ramp width of the composite (0 = hard edge)
   float sample_step = 1;   // seam colour = mean of 3×3 bilinear samples this far apart (0 = one sample)
   int seam_median = 3;     // outliers judged against ±this many neighbours along the seam loop (0 = off)
+  // How far into the face the seam's colour (as against its brightness)
+  // reaches, as a fraction of the region's size (√ of its outer loop's
+  // area): r's chroma part — r less its luma-weighted mean — is weighted
+  // exp(−(dist/reach)²) by a vertex's distance from the seam, so the new
+  // face's inside keeps the gain's colour (fitted over all of its skin)
+  // while the seam still matches exactly. 0 = the paper's membrane (and
+  // the only colour correction where no gain came first).
+  double seam_chroma_reach = 0;
 };
 
 struct BlendInput {

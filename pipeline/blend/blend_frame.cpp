@@ -5,6 +5,7 @@
 #include <array>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 #include <unordered_map>
 #include <unordered_set>
@@ -91,6 +92,19 @@ std::vector<std::array<int32_t, 3>> region_triangles(const Topology& topo, const
     if (flags[static_cast<size_t>(t[0])] && flags[static_cast<size_t>(t[1])] && flags[static_cast<size_t>(t[2])])
       tris.push_back(t);
   return tris;
+}
+
+// Distance from p to the nearest edge of the polygon's loops.
+double distance_to_loops(const Eigen::Vector2d& p, const std::vector<std::vector<Eigen::Vector2d>>& polygon) {
+  double best = std::numeric_limits<double>::infinity();
+  for (const auto& loop : polygon)
+    for (size_t i = 0; i < loop.size(); ++i) {
+      const Eigen::Vector2d a = loop[i], b = loop[(i + 1) % loop.size()], ab = b - a;
+      const double len2 = ab.squaredNorm();
+      const double t = len2 > 0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+      best = std::min(best, (p - (a + t * ab)).norm());
+    }
+  return best;
 }
 
 }  // namespace
@@ -279,14 +293,24 @@ VertexMembrane vertex_membrane(const BlendInput& in, const BlendOptions& options
   Eigen::Vector3d d_lo = d.front(), d_hi = d.front();
   for (const auto& x : d) d_lo = d_lo.cwiseMin(x), d_hi = d_hi.cwiseMax(x);
 
-  // r(v) = Σ λ_k(v) d_k at the region's vertices, within the seam's range.
+  // r(v) = Σ λ_k(v) d_k at the region's vertices, within the seam's range;
+  // the chroma part of d_k (what differs from its luma-weighted mean) fades
+  // with the distance from the seam (BlendOptions::seam_chroma_reach).
+  const double reach = options.seam_chroma_reach * std::sqrt(loop_area(polygon[0]));
+  const Eigen::Vector3d luma(0.114, 0.587, 0.299);  // B, G, R
   std::vector<cv::Vec3f>& r = out.r;
   for (size_t v = 0; v < k; ++v) {
     if (!in_region[v]) continue;
-    const Eigen::VectorXd lambda = mean_value_coordinates(pos(static_cast<int32_t>(v)), polygon);
+    const Eigen::Vector2d p = pos(static_cast<int32_t>(v));
+    const Eigen::VectorXd lambda = mean_value_coordinates(p, polygon);
     Eigen::Vector3d rv = Eigen::Vector3d::Zero();
     for (Eigen::Index i = 0; i < lambda.size(); ++i) rv += lambda(i) * d[static_cast<size_t>(i)];
     rv = rv.cwiseMax(d_lo).cwiseMin(d_hi);
+    if (reach > 0) {  // (after the range: a grey shift may lie outside a channel's)
+      const double x = distance_to_loops(p, polygon) / reach;
+      const double grey = luma.dot(rv);
+      rv = Eigen::Vector3d::Constant(grey) + std::exp(-x * x) * (rv - Eigen::Vector3d::Constant(grey));
+    }
     r[v] = cv::Vec3f(static_cast<float>(rv(0)), static_cast<float>(rv(1)), static_cast<float>(rv(2)));
     out.in_region[v] = 1;
     ++out.region_vertices;

@@ -66,7 +66,8 @@ ReplayResult replay(TrackedClip& source, TrackedClip& target, const std::string&
 
   // Membrane (§6) at the vertices of every frame, smoothed in time.
   const Membranes membrane =
-      seam_method ? membranes(problem, labels, samples, model.topology(), tracked, o.membrane) : Membranes{{}};
+      seam_method ? membranes(problem, labels, samples, model.topology(), tracked, membrane_options(o.membrane, o.colour))
+                  : Membranes{{}};
   if (seam_method) {
     result.metrics["seam_colour_difference"] = seam_colour_difference(problem, labels);
     result.metrics["label_change_rate"] = label_change_rate(problem, labels);

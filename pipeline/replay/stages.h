@@ -280,11 +280,19 @@ SeamLabels cut_seam(const SeamProblem& problem, BlendMethod method);
 struct Membranes {
   std::vector<VertexMembrane> frames;  // T; empty for an untracked pair
 };
+// How the membrane is made for these replay options: their kind, and with
+// the colour transfer on (ColourMode::Auto: the gain has matched the new
+// face's colour over all of its skin) the seam's colour kept to the seam
+// (BlendOptions::seam_chroma_reach = kSeamChromaReach) while its brightness
+// spreads over the face.
+constexpr double kSeamChromaReach = 0.15;
+BlendOptions membrane_options(MembraneKind kind, ColourMode colour);
 Membranes membranes(const SeamProblem& problem, const SeamLabels& labels, const VertexSamples& samples,
-                    const Topology& topology, const std::vector<uint8_t>& tracked, MembraneKind kind);
+                    const Topology& topology, const std::vector<uint8_t>& tracked, const BlendOptions& options);
 // One frame's membrane before the smoothing (empty for an untracked pair).
 VertexMembrane frame_membrane(const SeamProblem& problem, const std::vector<uint8_t>& labels,
-                              const FrameSamples& samples, const Topology& topology, size_t k, MembraneKind kind);
+                              const FrameSamples& samples, const Topology& topology, size_t k,
+                              const BlendOptions& options);
 constexpr double kMembraneSigma = 8.0;  // σ (frames) of the membrane's smoothing in time on the mesh
 constexpr int kOccluderReach = 3;       // the occluder flags' majority over ±this many frames
 

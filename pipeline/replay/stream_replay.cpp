@@ -330,10 +330,11 @@ struct StreamingReplay::Impl {
   // latest cut's labels after them, they are composited and written.
   void after_cut() {
     const Topology& topo = model.topology();
+    const BlendOptions membrane = membrane_options(o.membrane, o.colour);
     const size_t fixed = seam->fixed();
     for (size_t j = labels_read; j < fixed; ++j) {
       labels.source[j] = seam->labels(j);
-      if (tracked[j]) raw_membrane[j] = frame_membrane(problem, labels.source[j], samples.frames[j], topo, j, o.membrane);
+      if (tracked[j]) raw_membrane[j] = frame_membrane(problem, labels.source[j], samples.frames[j], topo, j, membrane);
       add_seam_figures(j);
     }
     labels_read = fixed;
@@ -343,7 +344,7 @@ struct StreamingReplay::Impl {
     std::map<size_t, VertexMembrane> tentative;
     for (size_t j = fixed; j < std::min(seam->pushed(), fixed + reach); ++j)
       if (tracked[j] && !seam->labels(j).empty())
-        tentative[j] = frame_membrane(problem, seam->labels(j), samples.frames[j], topo, j, o.membrane);
+        tentative[j] = frame_membrane(problem, seam->labels(j), samples.frames[j], topo, j, membrane);
     for (size_t k = next_composite; k < fixed; ++k) {
       if (!tracked[k]) continue;
       const size_t lo = k >= reach ? k - reach : 0, hi = std::min(seam->pushed(), k + reach + 1);

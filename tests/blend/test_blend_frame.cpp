@@ -602,3 +602,37 @@ TEST_CASE("blend: untrusted seam differences are bridged from their trusted neig
   in.seam_trusted.assign(3, 1);
   CHECK_THROWS_AS(vertex_membrane(in, o), Error);
 }
+
+TEST_CASE("blend: with seam_chroma_reach the seam's colour stays at the seam, its brightness reaches the inside") {
+  const cv::Mat target = textured_target();
+  // The target 20 levels bluer and 20 less red than the source, the same grey.
+  const cv::Mat source = offset(target, [](int, int) { return cv::Vec3d(-20, 0, 20); });
+  const BlendInput in = face_input(source, target);
+  BlendOptions paper = additive(), kept = additive();
+  kept.seam_chroma_reach = 0.15;
+  const VertexMembrane all = vertex_membrane(in, paper), seam_only = vertex_membrane(in, kept);
+  const FaceModel& m = fbblend::default_model();
+  // The seam's vertices (the source region's boundary) and the deepest inside one.
+  std::vector<uint8_t> on_seam(all.r.size(), 0);
+  for (const auto& loop : source_region_loops(m.topology(), in.source_label))
+    for (int32_t v : loop) on_seam[static_cast<size_t>(v)] = 1;
+  const Eigen::Vector2f centre = in.xy.rowwise().mean();
+  size_t inside = 0;
+  float nearest = std::numeric_limits<float>::infinity();
+  for (size_t v = 0; v < all.r.size(); ++v)
+    if (seam_only.in_region[v] && !on_seam[v] && (in.xy.col(static_cast<Eigen::Index>(v)) - centre).norm() < nearest)
+      nearest = (in.xy.col(static_cast<Eigen::Index>(v)) - centre).norm(), inside = v;
+  double seam_err = 0;
+  int seam_n = 0;
+  for (size_t v = 0; v < all.r.size(); ++v)
+    if (on_seam[v] && seam_only.in_region[v]) seam_err = std::max(seam_err, cv::norm(all.r[v] - seam_only.r[v])), ++seam_n;
+  const cv::Vec3f paper_inside = all.r[inside], kept_inside = seam_only.r[inside];
+  const double grey = 0.114 * kept_inside[0] + 0.587 * kept_inside[1] + 0.299 * kept_inside[2];
+  INFO("seam vertices " << seam_n << ", paper inside " << paper_inside << ", kept inside " << kept_inside);
+  REQUIRE(seam_n > 20);
+  CHECK(seam_err < 1e-3);                                        // the seam matches as the paper's does
+  CHECK(std::abs(paper_inside[0] - 20) < 1.5);                   // the paper's spreads the colour over the face
+  CHECK(std::abs(paper_inside[2] + 20) < 1.5);
+  CHECK(std::abs(kept_inside[0] - kept_inside[2]) < 1.0);        // kept: a grey shift inside
+  CHECK(std::abs(grey - (0.114 * 20 - 0.299 * 20)) < 1.0);       // of the seam's brightness
+}
