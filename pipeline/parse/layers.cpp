@@ -616,8 +616,8 @@ bool push_pull_fill(cv::Mat& image, const cv::Mat& hole, const cv::Mat& known) {
 // from what lies around it: the new face inside, the target's skin outside
 // — from skin only where `labels` (the target's parse over roi) say what
 // is around it (push_pull_fill(): the hair at a temple, the brow's own
-// pixels or an eye's are no colour for skin), else by Telea. Outside the
-// frame-sized `region` the painted pixels are the result. Under the feather's ramp the result is α·face + (1 − α)·target:
+// pixels or an eye's are no colour for skin), else by Telea. Outside the frame-sized `region` the painted pixels are the
+// result. Under the feather's ramp the result is α·face + (1 − α)·target:
 // the target's share goes to the painted pixels, out + (1 − α)·(painted −
 // target), and the source's own pixels there keep their α — blend_frame()'s
 // α, from feather_steps(). Without the target or a feather, the painted
