@@ -560,109 +560,22 @@ cv::Mat opaque_part(const cv::Mat& region, const cv::Rect& roi, const cv::Rect& 
   return opaque;
 }
 
-// The `hole` pixels of `image` (CV_8UC3) made a smooth fill of the `known`
-// ones (CV_8U; neither of them in the hole) by push-pull: a pyramid of the
-// known pixels' weighted means (area halving), down until every pixel of a
-// level has some weight, then back up, each level's pixel its own mean where
-// its weight is whole and the coarser level's (bilinear) where it has none.
-// A hole wider than the lines that cross it takes the colours all round it
-// as a membrane would, without Telea's streaks along the directions it
-// marches in. False (nothing done) when nothing is known.
-bool push_pull_fill(cv::Mat& image, const cv::Mat& hole, const cv::Mat& known) {
-  if (cv::countNonZero(known) == 0) return false;
-  std::vector<cv::Mat> sum, weight;
-  cv::Mat w;
-  known.convertTo(w, CV_32F, 1.0 / 255);
-  cv::Mat c;
-  image.convertTo(c, CV_32FC3);
-  cv::Mat w3;
-  cv::merge(std::vector<cv::Mat>{w, w, w}, w3);
-  sum.push_back(c.mul(w3));
-  weight.push_back(w);
-  for (;;) {
-    double lo = 0;
-    cv::minMaxLoc(weight.back(), &lo);
-    const cv::Size s = weight.back().size();
-    if (lo > 0 || (s.width <= 1 && s.height <= 1)) break;
-    const cv::Size half((s.width + 1) / 2, (s.height + 1) / 2);
-    cv::Mat ds, dw;
-    cv::resize(sum.back(), ds, half, 0, 0, cv::INTER_AREA);
-    cv::resize(weight.back(), dw, half, 0, 0, cv::INTER_AREA);
-    sum.push_back(ds);
-    weight.push_back(dw);
-  }
-  cv::Mat value;  // the coarsest level's means
-  {
-    cv::Mat wt;
-    cv::merge(std::vector<cv::Mat>{weight.back(), weight.back(), weight.back()}, wt);
-    value = sum.back() / cv::max(wt, 1e-6);
-  }
-  for (size_t l = sum.size() - 1; l-- > 0;) {
-    cv::Mat up;
-    cv::resize(value, up, sum[l].size(), 0, 0, cv::INTER_LINEAR);
-    cv::Mat own, wt, a;
-    cv::merge(std::vector<cv::Mat>{weight[l], weight[l], weight[l]}, wt);
-    own = sum[l] / cv::max(wt, 1e-6);
-    a = cv::min(wt * 2.0, 1.0);  // half a pixel's weight or more: its own mean
-    value = own.mul(a) + up.mul(cv::Scalar::all(1) - a);
-  }
-  cv::Mat filled;
-  value.convertTo(filled, CV_8UC3);
-  filled.copyTo(image, hole);
-  return true;
-}
-
 // `mask` (CV_8U of `roi`'s size, never on `opaque`) painted over in out(roi)
-// from what lies around it: the new face inside, the target's skin outside
-// — from skin only where `labels` (the target's parse over roi) say what
-// is around it (push_pull_fill(): the hair at a temple, the brow's own
-// pixels or an eye's are no colour for skin), else by Telea. Outside the frame-sized `region` the painted pixels are the
+// from what lies around it (Telea): the new face inside, the target's skin
+// outside. Outside the frame-sized `region` the painted pixels are the
 // result. Under the feather's ramp the result is α·face + (1 − α)·target:
 // the target's share goes to the painted pixels, out + (1 − α)·(painted −
 // target), and the source's own pixels there keep their α — blend_frame()'s
 // α, from feather_steps(). Without the target or a feather, the painted
 // pixels replace the mask's.
 void paint_over(cv::Mat& out, const cv::Mat& target, const cv::Mat& region, const cv::Rect& roi, const cv::Mat& mask,
-                float feather_px, const cv::Mat& labels) {
+                float feather_px) {
   const cv::Rect box = cv::boundingRect(mask);
   if (box.area() == 0) return;
   const cv::Rect pad = cv::Rect(box.x - 6, box.y - 6, box.width + 12, box.height + 12) & cv::Rect(0, 0, roi.width, roi.height);
   cv::Mat patch = out(roi)(pad), filled;
   const cv::Mat m = mask(pad);
-  bool done = false;
-  if (!labels.empty()) {
-    filled = patch.clone();
-    const cv::Mat skin = labels_where(labels(pad), [](FacePart p) { return p == FacePart::Skin; }) & ~m;
-    done = push_pull_fill(filled, m, skin);
-    // Where the mask reaches into the hair (a brow's end at the temple, as
-    // the parse drew it) the hair goes on over it: each painted pixel is
-    // the skin's fill and the hair's, weighted by the 4th power of how
-    // near each is.
-    const cv::Mat hair = labels_where(labels(pad), [](FacePart p) { return p == FacePart::Hair; }) & ~m;
-    cv::Mat from_hair = patch.clone();
-    if (done && cv::countNonZero(hair) > 0 && push_pull_fill(from_hair, m, hair)) {
-      cv::Mat to_skin, to_hair;
-      cv::distanceTransform(~skin, to_skin, cv::DIST_L2, 3);
-      cv::distanceTransform(~hair, to_hair, cv::DIST_L2, 3);
-      for (int y = 0; y < m.rows; ++y) {
-        const uint8_t* w = m.ptr<uint8_t>(y);
-        const float* ds = to_skin.ptr<float>(y);
-        const float* dh = to_hair.ptr<float>(y);
-        const cv::Vec3b* h = from_hair.ptr<cv::Vec3b>(y);
-        cv::Vec3b* f = filled.ptr<cv::Vec3b>(y);
-        for (int x = 0; x < m.cols; ++x) {
-          if (!w[x]) continue;
-          // The skin's share: the nearer one all but whole (a brow's
-          // middle, a few px from skin and far from the hair, takes none).
-          const float h4 = dh[x] * dh[x] * dh[x] * dh[x], s4 = ds[x] * ds[x] * ds[x] * ds[x];
-          const float a = h4 / std::max(1e-6f, s4 + h4);
-          for (int c = 0; c < 3; ++c)
-            f[x][c] = cv::saturate_cast<uint8_t>(a * static_cast<float>(f[x][c]) + (1 - a) * static_cast<float>(h[x][c]));
-        }
-      }
-    }
-  }
-  if (!done) cv::inpaint(patch, m, filled, 3, cv::INPAINT_TELEA);
+  cv::inpaint(patch, m, filled, 3, cv::INPAINT_TELEA);
   if (feather_px <= 0 || target.empty()) {
     filled.copyTo(patch, m);
     return;
@@ -722,7 +635,7 @@ int64_t erase_target_brows(cv::Mat& out, const cv::Mat& region, const FaceParse&
   if (n == 0) return 0;
   cv::dilate(brows, brows, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
   brows &= ~opaque;  // the new face is not repainted
-  paint_over(out, target, region, roi, brows, feather_px, parse.labels(roi));
+  paint_over(out, target, region, roi, brows, feather_px);
   return n;
 }
 
@@ -760,7 +673,7 @@ int64_t erase_target_eye_fringes(cv::Mat& out, const cv::Mat& region, const Face
   if (n == 0) return 0;
   cv::dilate(fringe, fringe, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
   fringe &= ~opaque;
-  paint_over(out, target, region, roi, fringe, feather_px, parse.labels(roi));
+  paint_over(out, target, region, roi, fringe, feather_px);
   return n;
 }
 

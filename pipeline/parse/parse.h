@@ -289,11 +289,8 @@ int64_t overlay_target_beard(cv::Mat& out, const cv::Mat& target, const cv::Mat&
 // The target's own brows where they show beside the new face — its Brows
 // pixels outside `region` but within 0.3 IOD of it (a brow's tail past the
 // seam, a brow lower than the source's), specks opened away — painted over
-// from the skin around them (the label grown 2 px, a push-pull fill of the
-// Skin pixels round it; where the label runs into the target's Hair, the
-// hair's own fill carries on over the pixels nearer it, so a brow's end at
-// the temple neither streaks the skin with the hair nor leaves a pale block
-// on it): the source's brows are the face's only brows. With the target and the
+// from the skin around them (Telea inpainting of the label grown 2 px):
+// the source's brows are the face's only brows. With the target and the
 // blend's inward feather (BlendOptions::feather_px): a brow under the
 // feather's ramp, where the result still mixes in the target, loses the
 // target's share there too (α as blend_frame()'s: blend.h feather_steps()) (the target without its brows takes its place

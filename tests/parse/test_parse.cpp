@@ -219,43 +219,6 @@ TEST_CASE("synthetic: the target's brows beside the new face are painted over, n
   CHECK(changed_far == 0);
 }
 
-TEST_CASE("a target's brow painted over: from the skin round it, the hair going on over its end at the temple") {
-  // Skin with a dark brow whose outer end runs into the temple's hair, as a
-  // parse labels it; the new face below, within reach of the brow.
-  const cv::Vec3b skin(150, 170, 200), brow(40, 50, 60), hair(25, 25, 30);
-  cv::Mat image(240, 320, CV_8UC3, cv::Scalar(skin[0], skin[1], skin[2]));
-  FaceParse p;
-  p.valid = true;
-  p.iod_px = 100;
-  p.box = cv::Rect(0, 0, 320, 240);
-  p.labels = cv::Mat(image.size(), CV_8U, cv::Scalar(static_cast<int>(FacePart::Skin)));
-  const cv::Rect brow_box(100, 100, 120, 12), hair_box(220, 60, 100, 120);
-  image(brow_box).setTo(cv::Scalar(brow[0], brow[1], brow[2]));
-  image(hair_box).setTo(cv::Scalar(hair[0], hair[1], hair[2]));
-  p.labels(brow_box).setTo(static_cast<int>(FacePart::Brows));
-  p.labels(hair_box).setTo(static_cast<int>(FacePart::Hair));
-  cv::Mat region = cv::Mat::zeros(image.size(), CV_8U);
-  region(cv::Rect(60, 125, 200, 115)).setTo(255);
-  cv::Mat out = image.clone();
-  const int64_t found = erase_target_brows(out, region, p);
-  auto mean_of = [&](const cv::Rect& r) { return cv::mean(out(r)); };
-  const cv::Scalar middle = mean_of(cv::Rect(110, 100, 80, 12));   // 30 px or more from the hair
-  const cv::Scalar end = mean_of(cv::Rect(217, 100, 3, 12));       // the last 3 px before it
-  double off_skin = 0;
-  for (int c = 0; c < 3; ++c) off_skin = std::max(off_skin, std::abs(middle[c] - skin[c]));
-  cv::Mat changed;
-  cv::absdiff(out, image, changed);
-  cv::cvtColor(changed, changed, cv::COLOR_BGR2GRAY);
-  cv::Mat near_brow = cv::Mat::zeros(image.size(), CV_8U);
-  near_brow(cv::Rect(brow_box.x - 3, brow_box.y - 3, brow_box.width + 6, brow_box.height + 6)).setTo(255);
-  std::printf("brow painted: %lld px; middle off the skin by %.1f, end (%.0f, %.0f, %.0f); changed off the brow %d\n",
-              static_cast<long long>(found), off_skin, end[0], end[1], end[2], cv::countNonZero(changed & ~near_brow));
-  CHECK(found > 1000);
-  CHECK(off_skin < 1);            // no hair drawn along the brow's middle (Telea from all round: 1.4)
-  CHECK(end[2] < (skin[2] + hair[2]) / 2.0);  // its end beside the hair is nearer the hair
-  CHECK(cv::countNonZero(changed & ~near_brow) == 0);
-}
-
 TEST_CASE("synthetic: a target's brow under the blend's feather loses the target's share, the face inside it is kept") {
   // The new face (clean skin) reaches 12 px into the right brow; over its
   // outer 6 px the blend's ramp mixes in the target: α = distance / 7.

@@ -120,27 +120,23 @@ TEST_CASE("parse figures on d10 into vr_4: the composite without the parse shows
   const QualityReport off = composite(dir, kD10, kVr4, false);
   const QualityReport on = composite(dir, kD10, kVr4, true);
   for (const auto* r : {&off, &on})
-    std::printf("d10 -> vr_4 %s: brows missing in %lld frames (worst %.3f), target brows showing in %lld (worst %.3f, mean %.3f), specks %lld\n",
+    std::printf("d10 -> vr_4 %s: brows missing in %lld frames (worst %.3f), target brows showing in %lld (worst %.3f), specks %lld\n",
                 r == &off ? "--parse off" : "--parse on", static_cast<long long>(r->parse.brow_presence.faulty_frames),
                 r->parse.brow_presence.worst, static_cast<long long>(r->parse.brows_showing.faulty_frames),
-                r->parse.brows_showing.worst, r->parse.brows_showing.mean, static_cast<long long>(r->parse.specks.faulty_frames));
-  // Measured: missing in 17 frames (worst 0.224) without the parse, 11
-  // (0.282) with it; the target's brows showing at worst 0.279 and 0.286,
-  // on average −0.011 and −0.050, none over its fault level (0.35). The
-  // worst frames are single frames' figures: changes to the parse and the
-  // paint elsewhere on the face (the hairline, the brow's end, the
-  // membrane's trust, a lash paint tried and dropped) moved the parse's
-  // worst "showing" between 0.126 and 0.257, and the paint that carries the
-  // hair on over a brow's end at the temple to 0.286 (its worst frame, 38,
-  // counts a strip at the hair's edge the parse calls brow; no second brow
-  // shows there). So the checks compare the composite with the parse
-  // against the one without it, on average, not against a fixed level.
+                r->parse.brows_showing.worst, static_cast<long long>(r->parse.specks.faulty_frames));
+  // Measured: missing in 16 frames (worst 0.212) without the parse, 11
+  // (0.306) with it; the target's brows showing at worst 0.273 and 0.126,
+  // neither over its fault level (0.35). These worst frames are single
+  // frames' figures: changes to the parse and the paint elsewhere on the
+  // face (the hairline, the brow's end, the membrane's trust, a lash paint
+  // tried and dropped) moved the parse's worst "showing" between 0.126 and
+  // 0.257, so the checks compare the composite with the parse against the
+  // one without it, not against a fixed level.
   CHECK(off.parse.brow_presence.faulty_frames >= 12);
   CHECK(4 * on.parse.brow_presence.faulty_frames <= 3 * off.parse.brow_presence.faulty_frames);
   CHECK(on.parse.brow_presence.worst > off.parse.brow_presence.worst + 0.05);
   CHECK(off.parse.brows_showing.worst > 0.25);
-  CHECK(on.parse.brows_showing.mean < off.parse.brows_showing.mean - 0.025);
-  CHECK(on.parse.brows_showing.worst < ParseFigures::kShowingFault);
+  CHECK(on.parse.brows_showing.worst < off.parse.brows_showing.worst - 0.05);
   CHECK(on.parse.brows_showing.faulty_frames == 0);
   CHECK(on.parse.specks.faulty_frames == 0);
   CHECK(off.parse.source_hair.faulty_frames == 0);  // d10 has no fringe
