@@ -1,7 +1,8 @@
 // The parse figures of one result (pipeline/quality, parse_figures.h), as
 // `facebooth eval` measures them, frame by frame: result frame t against
 // target frame t (retime source→target or off). One JSON line with the
-// figures (to_json's "source_hair", "occluders_kept", "brows", "specks"),
+// figures (to_json's "source_hair", "occluders_kept", "brows", "specks",
+// "target_inside", "skin_cast"),
 // the eval seconds (with --cost also without the parse), and with --frames
 // one line per measured frame.
 //   bench_parse_figures RESULT --target T --source S [--frames] [--cost] [--debug DIR]
@@ -68,7 +69,7 @@ int main(int argc, char** argv) try {
   nlohmann::json j = {{"bench", "parse_figures"}, {"result", argv[1]}, {"frames", r.frames},
                       {"eval_seconds", parse_s}, {"eval_seconds_without_parse", num(plain_s)},
                       {"parse", q.at("parse")}};
-  for (const char* k : {"source_hair", "occluders_kept", "brows", "specks"})
+  for (const char* k : {"source_hair", "occluders_kept", "brows", "specks", "target_inside", "skin_cast"})
     if (q.contains(k)) j[k] = q.at(k);
   std::printf("%s\n", j.dump().c_str());
   if (per_frame)
@@ -76,7 +77,8 @@ int main(int argc, char** argv) try {
       const nlohmann::json l = {{"frame", f.index}, {"source_hair", f.source_hair}, {"source_hair_px", f.source_hair_px},
                                 {"occluder_kept", num(f.occluder_kept)}, {"occluder_worst_side", num(f.occluder_worst_side)},
                                 {"brow_presence", num(f.brow_presence)}, {"brows_showing", num(f.brows_showing)},
-                                {"specks", f.specks}};
+                                {"specks", f.specks}, {"target_inside", f.target_inside},
+                                {"skin_cast", num(f.skin_cast)}};
       std::printf("%s\n", l.dump().c_str());
     }
   return 0;

@@ -435,18 +435,15 @@ namespace {
 
 // The median CIE a*, b* (8-bit Lab) of `image` at the points.
 cv::Point2d median_chroma(const cv::Mat& image, const std::vector<cv::Point>& at) {
-  cv::Mat row(1, static_cast<int>(at.size()), CV_8UC3), lab;
+  cv::Mat row(1, static_cast<int>(at.size()), CV_8UC3);
   for (size_t i = 0; i < at.size(); ++i) row.at<cv::Vec3b>(0, static_cast<int>(i)) = image.at<cv::Vec3b>(at[i]);
-  cv::cvtColor(row, lab, cv::COLOR_BGR2Lab);
-  std::vector<uint8_t> a(at.size()), b(at.size());
+  const cv::Mat lab = lab_of(row);
+  std::vector<float> a(at.size()), b(at.size());
   for (size_t i = 0; i < at.size(); ++i) {
     const cv::Vec3b& p = lab.at<cv::Vec3b>(0, static_cast<int>(i));
     a[i] = p[1], b[i] = p[2];
   }
-  const auto mid = static_cast<std::ptrdiff_t>(at.size() / 2);
-  std::nth_element(a.begin(), a.begin() + mid, a.end());
-  std::nth_element(b.begin(), b.begin() + mid, b.end());
-  return {static_cast<double>(a[static_cast<size_t>(mid)]), static_cast<double>(b[static_cast<size_t>(mid)])};
+  return {percentile(a, 0.5), percentile(b, 0.5)};
 }
 
 }  // namespace
