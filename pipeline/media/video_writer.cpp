@@ -149,6 +149,13 @@ VideoWriter::VideoWriter(const std::string& path, int width, int height, VideoWr
           // progress, so a capped encode depends on timing (two runs of one
           // replay can give different files). A zero buffer turns the cap off.
           " vbv-buf-capacity=0" + x264_instruction_sets() +
+          // One encoding thread: x264's frame threads each hold their frames
+          // and look-ahead (at 1080p about 270 MB with the 3 threads it
+          // takes on 2 cores, 175 MB with one), while the composite, not the
+          // encoder, is what a replay waits for; and the same input gives
+          // the same file on any machine (frame threads' motion search
+          // depends on their number).
+          " threads=1" +
           " key-int-max=" + std::to_string(keyint) +
           // Timestamped frames without B-frames: decode order is display order,
           // so the muxer's sample durations are exactly the frames' intervals

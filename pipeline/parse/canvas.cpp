@@ -55,17 +55,43 @@ void check(const FaceInput& face, const Topology* topology) {
 }
 
 // The frame's face box resampled onto the canvas, pyramid-reduced first.
-void resample(Canvas& c, const cv::Mat& image) {
+// The frame pixels the canvas is resampled from: its corners' bounding box,
+// 4 px more (bilinear taps, the pyramid's), not clipped to the frame.
+cv::Rect footprint(const cv::Matx23d& to_canvas, cv::Size size) {
   std::vector<cv::Point2f> corners;
   cv::Matx23d inv;
-  cv::invertAffineTransform(c.to_canvas, inv);
-  for (cv::Point2f q : {cv::Point2f(0, 0), cv::Point2f(static_cast<float>(c.size.width), 0),
-                        cv::Point2f(0, static_cast<float>(c.size.height)),
-                        cv::Point2f(static_cast<float>(c.size.width), static_cast<float>(c.size.height))})
+  cv::invertAffineTransform(to_canvas, inv);
+  for (cv::Point2f q : {cv::Point2f(0, 0), cv::Point2f(static_cast<float>(size.width), 0),
+                        cv::Point2f(0, static_cast<float>(size.height)),
+                        cv::Point2f(static_cast<float>(size.width), static_cast<float>(size.height))})
     corners.push_back(apply(inv, q));
   cv::Rect roi = cv::boundingRect(corners);
   roi.x -= 4, roi.y -= 4, roi.width += 8, roi.height += 8;
-  roi &= cv::Rect(0, 0, image.cols, image.rows);
+  return roi;
+}
+
+// The frame → canvas similarity that puts the eye centres at (∓0.5, 0) IOD;
+// the IOD in the frame in `iod_px`.
+cv::Matx23d canvas_transform(const std::array<cv::Point2f, 68>& lm, double ppi, double& iod_px) {
+  const cv::Point2f le = mean_of(lm, 36, 41), re = mean_of(lm, 42, 47);
+  const cv::Point2f d = re - le;
+  iod_px = std::hypot(d.x, d.y);
+  if (!(iod_px >= 4)) throw Error("parse", "the eyes are less than 4 px apart");
+  const double ex = d.x / iod_px, ey = d.y / iod_px, k = ppi / iod_px;
+  const cv::Point2f o = (le + re) * 0.5f;
+  // Rows: canvas x along the eye line, canvas y along its normal (down for an upright face).
+  cv::Matx23d m(k * ex, k * ey, 0, -k * ey, k * ex, 0);
+  m(0, 2) = -kU0 * ppi - (m(0, 0) * o.x + m(0, 1) * o.y);
+  m(1, 2) = -kV0 * ppi - (m(1, 0) * o.x + m(1, 1) * o.y);
+  return m;
+}
+
+cv::Size canvas_size(double ppi) {
+  return {static_cast<int>(std::lround((kU1 - kU0) * ppi)), static_cast<int>(std::lround((kV1 - kV0) * ppi))};
+}
+
+void resample(Canvas& c, const cv::Mat& image) {
+  cv::Rect roi = footprint(c.to_canvas, c.size) & cv::Rect(0, 0, image.cols, image.rows);
   c.bgr = cv::Mat::zeros(c.size, CV_8UC3);
   c.in_frame = cv::Mat::zeros(c.size, CV_8U);
   if (roi.empty()) return;
@@ -202,18 +228,9 @@ Canvas make_canvas(const FaceInput& face, const Topology* topology, const ParseO
     throw Error("parse", "pixels_per_iod must be within 8 … 512");
   Canvas c;
   c.ppi = options.pixels_per_iod;
-  c.size = cv::Size(static_cast<int>(std::lround((kU1 - kU0) * c.ppi)), static_cast<int>(std::lround((kV1 - kV0) * c.ppi)));
+  c.size = canvas_size(c.ppi);
   const std::array<cv::Point2f, 68> lm = input_landmarks(face, topology);
-  const cv::Point2f le = mean_of(lm, 36, 41), re = mean_of(lm, 42, 47);
-  const cv::Point2f d = re - le;
-  c.iod_px = std::hypot(d.x, d.y);
-  if (!(c.iod_px >= 4)) throw Error("parse", "the eyes are less than 4 px apart");
-  const double ex = d.x / c.iod_px, ey = d.y / c.iod_px, k = c.ppi / c.iod_px;
-  const cv::Point2f o = (le + re) * 0.5f;
-  // Rows: canvas x along the eye line, canvas y along its normal (down for an upright face).
-  c.to_canvas = cv::Matx23d(k * ex, k * ey, 0, -k * ey, k * ex, 0);
-  c.to_canvas(0, 2) = -kU0 * c.ppi - (c.to_canvas(0, 0) * o.x + c.to_canvas(0, 1) * o.y);
-  c.to_canvas(1, 2) = -kV0 * c.ppi - (c.to_canvas(1, 0) * o.x + c.to_canvas(1, 1) * o.y);
+  c.to_canvas = canvas_transform(lm, c.ppi, c.iod_px);
   for (size_t i = 0; i < 68; ++i) c.lm[i] = apply(c.to_canvas, lm[i]);
   if (face.xy.cols() > 0) {
     c.vertices.resize(static_cast<size_t>(face.xy.cols()));
@@ -305,3 +322,14 @@ double glasses_score(const Canvas& c, const cv::Mat& ridge) {
 }
 
 }  // namespace facebooth::parse_detail
+
+namespace facebooth {
+
+cv::Rect parse_footprint(const FaceInput& face, const Topology* topology, const ParseOptions& options) {
+  using namespace parse_detail;
+  double iod_px = 0;
+  const cv::Matx23d m = canvas_transform(input_landmarks(face, topology), options.pixels_per_iod, iod_px);
+  return footprint(m, canvas_size(options.pixels_per_iod));
+}
+
+}  // namespace facebooth

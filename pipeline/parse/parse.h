@@ -176,6 +176,13 @@ class FaceParser {
 FaceParse parse_face(const ParseModel& model, const Topology* topology, const FaceInput& face,
                      const ParseOptions& options = {});
 
+// The frame pixels parse_face() reads for `face` at `options`' resolution:
+// the canvas' footprint and 4 px round it, not clipped to the frame. A crop
+// of the frame that holds this box (its landmarks and mesh moved with it)
+// parses as the whole frame does. Throws as parse_face() does for eyes
+// under 4 px apart.
+cv::Rect parse_footprint(const FaceInput& face, const Topology* topology, const ParseOptions& options = {});
+
 // Per colour (BGR, 0–255: robust vertex colours, say): 1 where the clip's
 // skin (at any lightness its shaded model allows) explains it at least as
 // well as its hair and its background do — the colours alone, no place on

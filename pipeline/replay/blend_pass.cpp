@@ -72,13 +72,35 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   const size_t k = fp.k;
   const FrameSamples& s = samples_.frames[k];
   KeptAligned& kept = samples_.kept[k];
+  const auto& target_landmarks = target_.track.frames[static_cast<size_t>(p.target)].landmarks.pt;
+  // Composited in the face's window of the frame (composite_window), pasted
+  // back after: the frame's other pixels are the target's, and nothing of a
+  // 1080p frame but the face's neighbourhood is masked, painted or parsed.
+  // A debug frame is composited whole, so its PNGs are frame-sized.
+  const cv::Rect frame(0, 0, fp.target.cols, fp.target.rows);
   const Clock::time_point ta = Clock::now();
-  AlignedFrame a = kept.empty() || debug_.drawn(k) ? aligner_.align(p, fp.source)
-                                                   : restore_aligned(kept, aligner_.size(), s.xy, s.visible);
+  AlignedFrame a;
+  cv::Rect window = frame;
+  if (kept.empty() || debug_.drawn(k)) {
+    a = aligner_.align(p, fp.source);
+    if (!debug_.drawn(k)) {
+      const cv::Rect drawn = drawn_box(a);
+      if (drawn.area() > 0) {
+        window = composite_window(drawn, a.target_xy, a.visible, target_landmarks, topology_, parse_, fp.target.size());
+        a = crop_aligned(a, window);
+      }
+    }
+  } else {
+    window = composite_window(kept.box, s.xy, s.visible, target_landmarks, topology_, parse_, fp.target.size());
+    a = restore_aligned(kept, window, s.xy, s.visible);
+  }
   kept = KeptAligned{};  // used once
   const double da = seconds_since(ta);
   r.align_s += da;
   r.blend_s -= da;
+  const cv::Mat target = fp.target(window);
+  std::array<cv::Point2f, 68> landmarks = target_landmarks;
+  for (auto& q : landmarks) q -= cv::Point2f(static_cast<float>(window.x), static_cast<float>(window.y));
   FaceParse source_parse, target_parse;
   // The source parsed again pixel by pixel (before the gain: in the source's
   // colours) where its hair or hands reached a vertex of this frame in the
@@ -99,7 +121,7 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   in.visible = a.visible;
   in.source_label = labels_.source[k];
   in.aligned_source = a.image;
-  in.target = fp.target;
+  in.target = target;
   in.valid = valid_source(a, kValidMargin);
   cv::Mat foreign;
   if (source_parse.valid) {  // the source's hair, occluders and background never enter the target
@@ -119,25 +141,31 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   BlendOutput b = blend_frame(in, bo);
   r.uncovered = cv::countNonZero(b.region & (a.coverage == 0));
   if (parse_) {  // the target's glasses, hands and hair stay in front of the new face, whole
-    target_parse = parse_target(*parse_, topology_, fp.target, a, target_.track.frames[static_cast<size_t>(p.target)].landmarks.pt);
+    target_parse = parse_target(*parse_, topology_, target, a, landmarks);
     if (target_parse.valid && options_.parse) {
       const BrowSides sides = brow_sides(topology_, a.target_xy, parse_->source.brows_under_hair);
-      r.target_brows_erased = erase_target_brows(b.image, b.region, target_parse, &sides, fp.target, bo.feather_px);
-      r.target_eyes_erased = erase_target_eye_fringes(b.image, b.region, target_parse, fp.target, bo.feather_px);
-      r.target_brows_kept = overlay_target_brows(b.image, fp.target, b.region, target_parse, sides);
-      r.target_beard = overlay_target_beard(b.image, fp.target, b.region, target_parse, topology_, a.target_xy);
-      r.target_front = overlay_target_front(b.image, fp.target, b.region, target_parse);
+      r.target_brows_erased = erase_target_brows(b.image, b.region, target_parse, &sides, target, bo.feather_px);
+      r.target_eyes_erased = erase_target_eye_fringes(b.image, b.region, target_parse, target, bo.feather_px);
+      r.target_brows_kept = overlay_target_brows(b.image, target, b.region, target_parse, sides);
+      r.target_beard = overlay_target_beard(b.image, target, b.region, target_parse, topology_, a.target_xy);
+      r.target_front = overlay_target_front(b.image, target, b.region, target_parse);
     }
   }
   if (!foreign.empty() && options_.flicker) r.foreign_composited = cv::countNonZero(foreign & b.region);
   if (target_parse.valid && options_.flicker) {  // the fault figures, when asked for
-    const OccluderKept kept = occluder_kept(b.image, fp.target, rim_labels(target_parse, fp.target), b.region);
+    const OccluderKept kept = occluder_kept(b.image, target, rim_labels(target_parse, target), b.region);
     r.occluder_pixels = kept.pixels;
     r.occluder_kept = kept.kept;
     r.occluder_worst_side = kept.worst_side;
   }
-  r.out = b.image;
-  r.region = b.region;
+  if (window == frame) {
+    r.out = b.image;
+    r.region = b.region;
+  } else {
+    r.out = fp.target.clone();
+    b.image.copyTo(r.out(window));
+    b.region.copyTo(r.region(window));  // r.region: frame-sized zeros (composite())
+  }
   if (debug_.drawn(k)) {
     ReplayDebug::FrameView view;
     view.k = k;

@@ -181,9 +181,29 @@ struct KeptAligned {
   size_t bytes() const;
 };
 KeptAligned keep_aligned(const AlignedFrame& aligned);
-// The AlignedFrame again (image, coverage, box; xy and visible as given); source_xy stays empty.
-AlignedFrame restore_aligned(const KeptAligned& kept, cv::Size size, const Eigen::Matrix2Xf& xy,
+// The bounding box of what align_frame() drew (coverage 255), frame coordinates; empty if nothing.
+cv::Rect drawn_box(const AlignedFrame& aligned);
+// The AlignedFrame again (image, coverage, box; xy and visible as given);
+// source_xy stays empty. Drawn into `window` of the frame (image, coverage
+// and box in its coordinates, xy shifted into them); Error if the kept box
+// does not lie inside it.
+AlignedFrame restore_aligned(const KeptAligned& kept, const cv::Rect& window, const Eigen::Matrix2Xf& xy,
                              const std::vector<uint8_t>& visible);
+
+// The part of the target frame one pair's composite reads and writes: what
+// the aligned source drew (`drawn`, frame coordinates) grown by an eye
+// distance and 16 px (the strands' paint, the target's brows painted over,
+// the feather), and the footprints of both parses of the pair (the aligned
+// source's, the target's: parse_footprint), within the frame. The pair
+// composited in this window, pasted back, is the frame's composite: outside
+// it the output is the target's, and every parse reads the same pixels.
+cv::Rect composite_window(const cv::Rect& drawn, const Eigen::Matrix2Xf& xy, const std::vector<uint8_t>& visible,
+                          const std::array<cv::Point2f, 68>& target_landmarks, const Topology& topology,
+                          const ParseModels* parse, cv::Size frame);
+// An aligned frame cut to `window` (frame coordinates): image and coverage
+// copied, box and target_xy moved into the window's (source_xy is the
+// source frame's and stays).
+AlignedFrame crop_aligned(const AlignedFrame& aligned, const cv::Rect& window);
 
 // One output frame's samples of the aligned source and the target at the
 // vertices. Size: about 60 bytes a vertex (V colours twice, xy, flags, gains).

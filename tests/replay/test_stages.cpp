@@ -34,7 +34,7 @@ TEST_CASE("a kept alignment restores the drawn pixels exactly, in fewer bytes th
   CHECK(k.box == cv::boundingRect(a.coverage));
   CHECK(k.pixels.size() == static_cast<size_t>(cv::countNonZero(a.coverage)));
   CHECK(k.bytes() < static_cast<size_t>(k.box.area()) * 4);  // image + coverage of the box
-  const AlignedFrame r = restore_aligned(k, a.image.size(), a.target_xy, a.visible);
+  const AlignedFrame r = restore_aligned(k, cv::Rect(0, 0, a.image.cols, a.image.rows), a.target_xy, a.visible);
   CHECK(cv::norm(r.image, a.image, cv::NORM_INF) == 0);
   CHECK(cv::norm(r.coverage, a.coverage, cv::NORM_INF) == 0);
   CHECK(r.box == k.box);
@@ -45,6 +45,38 @@ TEST_CASE("a kept alignment restores the drawn pixels exactly, in fewer bytes th
   nothing.coverage.setTo(0);
   CHECK(keep_aligned(nothing).empty());
   CHECK(keep_aligned(nothing).bytes() == 0);
+}
+
+TEST_CASE("restore_aligned into a window is crop_aligned of the whole frame, and a kept box outside it is refused") {
+  AlignedFrame a;
+  a.image = cv::Mat::zeros(120, 160, CV_8UC3);
+  a.coverage = cv::Mat::zeros(120, 160, CV_8U);
+  cv::Mat noise(120, 160, CV_8UC3);
+  cv::randu(noise, 0, 256);
+  cv::ellipse(a.coverage, {80, 60}, {50, 35}, 20, 0, 360, cv::Scalar(255), cv::FILLED);
+  noise.copyTo(a.image, a.coverage);
+  a.box = cv::Rect(20, 15, 125, 95);
+  a.target_xy = Eigen::Matrix2Xf::Random(2, 5) * 100.0f;
+  a.visible = {1, 0, 1, 1, 0};
+  const KeptAligned k = keep_aligned(a);
+  CHECK(drawn_box(a) == k.box);
+
+  const cv::Rect window(17, 9, 131, 104);
+  const AlignedFrame r = restore_aligned(k, window, a.target_xy, a.visible);
+  const AlignedFrame c = crop_aligned(a, window);
+  REQUIRE(r.image.size() == window.size());
+  REQUIRE(c.image.size() == window.size());
+  CHECK(cv::norm(r.image, c.image, cv::NORM_INF) == 0);
+  CHECK(cv::norm(r.coverage, c.coverage, cv::NORM_INF) == 0);
+  CHECK(cv::norm(r.image, a.image(window), cv::NORM_INF) == 0);
+  CHECK(r.box == k.box - window.tl());
+  CHECK(c.box == (a.box & window) - window.tl());
+  CHECK(r.target_xy == c.target_xy);
+  CHECK(r.target_xy(0, 2) == a.target_xy(0, 2) - 17.0f);
+  CHECK(r.target_xy(1, 4) == a.target_xy(1, 4) - 9.0f);
+
+  CHECK_THROWS_WITH(restore_aligned(k, cv::Rect(40, 9, 100, 104), a.target_xy, a.visible),
+                    Catch::Contains("outside its composite window"));
 }
 
 TEST_CASE("on_two_threads: both run, and an error on either side comes back after the helper is joined") {
