@@ -3,9 +3,10 @@
 // tracked on the fly by the daemon's recorder) into a prepared 10 s target,
 // through Daemon::take_now() — the same path a button press takes.
 // Prints JSON lines with the load average (1 min) before and after the take;
-// the goal is <= 1 s with the streaming replay (replay.stream = "on", the
-// default: composited while the take records), <= 3 s with the whole-clip
-// replay after the take (--stream off).
+// the goal is <= 1 s with the streaming replay (--stream on: replay.stream =
+// "on", composited while the take records; the daemon's default is off until
+// it keeps up beside the tracker), <= 3 s with the whole-clip replay after
+// the take (--stream off).
 //   bench_daemon [--frames N] [--width W] [--height H] [--stream on|off] [--target-width W --target-height H]
 // --target-width/--target-height: a target of that size (e.g. 1920x1080; goal
 // <= 2 s streaming), the take still W x H (the same generated pair, the take

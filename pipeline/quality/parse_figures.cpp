@@ -410,7 +410,8 @@ double target_brows_showing(const cv::Mat& result, const cv::Mat& target, const 
   return worst;
 }
 
-cv::Mat speck_zone(const cv::Mat& target_labels, const cv::Mat& region, const std::array<cv::Point2f, 68>& lm) {
+cv::Mat speck_zone(const cv::Mat& target_labels, const cv::Mat& region, const std::array<cv::Point2f, 68>& lm,
+                   bool source_glasses) {
   if (target_labels.type() != CV_8U || region.type() != CV_8U || region.size() != target_labels.size())
     throw Error("quality", "speck zone: the labels and the region are not CV_8U of one size");
   cv::Mat zone = (target_labels == kSkin) & (region != 0);
@@ -426,6 +427,17 @@ cv::Mat speck_zone(const cv::Mat& target_labels, const cv::Mat& region, const st
     cv::circle(features, {cvRound(c.x), cvRound(c.y)}, std::max(2, cvRound(0.35 * e.iod)), 255, cv::FILLED);
   // The nostrils, just above the nose's base (31–35): the new face's lie where the target's were skin.
   cv::polylines(features, points(lm, 31, 35, {0, 0}), false, 255, 2 * std::max(1, cvRound(0.15 * e.iod)) + 1);
+  // A source's glasses bring their bridge and nose pads, bright metal beside the nose.
+  if (source_glasses && e.iod > 0) {
+    const cv::Point2f mid = (e.left + e.right) * 0.5f, along = (e.right - e.left) * (1.0f / static_cast<float>(e.iod));
+    const float w = static_cast<float>(0.3 * e.iod), top = static_cast<float>(0.2 * e.iod), bottom = static_cast<float>(0.45 * e.iod);
+    std::vector<cv::Point> bridge;
+    for (const auto& [u, v] : {std::pair{-w, top}, std::pair{w, top}, std::pair{w, -bottom}, std::pair{-w, -bottom}}) {
+      const cv::Point2f q = mid + along * u + e.up * v;
+      bridge.emplace_back(cvRound(q.x), cvRound(q.y));
+    }
+    cv::fillConvexPoly(features, bridge, 255);
+  }
   zone.setTo(0, features);
   return zone;
 }
@@ -493,12 +505,30 @@ Specks count_specks(const cv::Mat& result, const cv::Mat& target, const cv::Mat&
       far.at<uint8_t>(y, x) = 255;
     }
   }
+  // The pixels half as far off their median, whatever their colour: a blob
+  // inside a larger such set is a piece of a line or an edge (a rim of the
+  // source's glasses whose colour the models explain in parts), not a speck.
+  cv::Mat loose = cv::Mat::zeros(roi.size(), CV_8U);
+  for (int y = 0; y < roi.height; ++y) {
+    const uint8_t* z = zone.ptr<uint8_t>(y + roi.y) + roi.x;
+    for (int x = 0; x < roi.width; ++x)
+      if (z[x] && 2 * max_diff(bgr.at<cv::Vec3b>(y, x), median.at<cv::Vec3b>(y, x)) > contrast)
+        loose.at<uint8_t>(y, x) = 255;
+  }
+  cv::Mat loose_comp, loose_stats, loose_centroids;
+  cv::connectedComponentsWithStats(loose, loose_comp, loose_stats, loose_centroids, 8, CV_32S);
   cv::Mat comp, stats, centroids;
   const int n = cv::connectedComponentsWithStats(far, comp, stats, centroids, 8, CV_32S);
   std::vector<uint8_t> small(static_cast<size_t>(n), 0);
   for (int k = 1; k < n; ++k) {
     const int a = stats.at<int>(k, cv::CC_STAT_AREA);
     if (a > max_area) continue;
+    const int y0 = stats.at<int>(k, cv::CC_STAT_TOP), x0 = stats.at<int>(k, cv::CC_STAT_LEFT);
+    int held = 0;  // the loose set holding blob k (every far pixel is a loose one)
+    for (int y = y0; y < y0 + stats.at<int>(k, cv::CC_STAT_HEIGHT) && !held; ++y)
+      for (int x = x0; x < x0 + stats.at<int>(k, cv::CC_STAT_WIDTH) && !held; ++x)
+        if (comp.at<int>(y, x) == k) held = loose_comp.at<int>(y, x);
+    if (loose_stats.at<int>(held, cv::CC_STAT_AREA) > kSpeckLineFactor * max_area) continue;
     small[static_cast<size_t>(k)] = 1;
     ++out.specks, out.pixels += a;
   }

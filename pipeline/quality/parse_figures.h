@@ -47,7 +47,11 @@
 //     (8-connected) where the result is > `contrast` levels off its 5 × 5
 //     median (some channel), the target at the same pixel is not (≤
 //     contrast / 2: not the target's own mole or pore), and no class of
-//     either clip's model explains the colour (each below its floor).
+//     either clip's model explains the colour (each below its floor); and
+//     isolated: the 8-connected set of zone pixels > contrast / 2 off their
+//     median that holds the blob is at most kSpeckLineFactor × max_area
+//     pixels (a rim of the source's glasses, whose colour the models
+//     explain in parts, breaks into such blobs along its line).
 //   - skin cast: skin_cast() over the specks' zone (below).
 //   `marks` (optional, CV_8U frame-sized, set to 255): the pixels counted.
 // Cost: O(face box) a frame (distance transforms for every grown mask, a
@@ -146,11 +150,16 @@ double target_brows_showing(const cv::Mat& result, const cv::Mat& target, const 
 // less 2 px, less the eyes and the mouth (landmarks 36–47, 48–59) grown by
 // 0.2 IOD, 0.35 IOD about each eye centre (a source's eyes opened wider) and the nostrils (0.15 IOD about the nose's base, 31–35): the new
 // face's own small dark features need not lie where the target's were.
-cv::Mat speck_zone(const cv::Mat& target_labels, const cv::Mat& region, const std::array<cv::Point2f, 68>& landmarks);
+// With `source_glasses` (the source's parse model: it wears glasses) also
+// less the bridge and the nose pads: 0.3 IOD either side of the eyes'
+// midpoint, from 0.2 IOD above their line to 0.45 IOD below.
+cv::Mat speck_zone(const cv::Mat& target_labels, const cv::Mat& region, const std::array<cv::Point2f, 68>& landmarks,
+                   bool source_glasses = false);
 struct Specks {
   int64_t specks = 0;
   int64_t pixels = 0;
 };
+constexpr int kSpeckLineFactor = 4;
 Specks count_specks(const cv::Mat& result, const cv::Mat& target, const cv::Mat& zone, const ParseModel& source,
                     const ParseModel& target_model, int contrast = 24, int max_area = 16, cv::Mat* marks = nullptr);
 

@@ -120,7 +120,7 @@ void ParseMeter::add_result(int64_t index, const cv::Mat& result, const FaceInpu
   if (std::isfinite(shown) && expected >= 0.05) f.brow_presence = shown / expected;
   f.brows_showing = target_brows_showing(res, tgt, lm, labels, sm, source_parser_.model().brows_under_hair);
 
-  const cv::Mat zone = speck_zone(labels, reg, lm);
+  const cv::Mat zone = speck_zone(labels, reg, lm, source_parser_.model().glasses);
   const Specks specks = count_specks(res, tgt, zone, source_parser_.model(), target_parser_.model(), 24, 16, pm);
   f.specks = specks.specks;
   f.target_inside = target_face_inside(res, tgt, zone, reg, lm, im).fraction;

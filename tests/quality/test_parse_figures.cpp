@@ -189,6 +189,61 @@ TEST_CASE("specks: isolated off-colour pixels on the skin are counted one by one
   CHECK(own.specks == 0);
 }
 
+TEST_CASE("specks: a thin line across the skin whose colour the models explain in parts is not specks, a speck beside it is") {
+  const SyntheticFace f = synthetic_face({});
+  const ParseModel m = model_of({});
+  const FaceParse p = parse_face(m, &synthetic_model().topology(), f.input);
+  const cv::Mat skin = speck_zone(p.labels, face_region(p), *f.input.landmarks);
+  // A row with 84 zone pixels in a run: a rim's line of 76 px across it,
+  // white (no class explains it) and the hair's grey (the hair explains it)
+  // by turns of 3 px, as a rim of the source's glasses comes out.
+  int row = -1, x0 = -1;
+  for (int y = 0; y < 480 && row < 0; y += 4) {
+    int run = 0;
+    for (int x = 0; x < 480; ++x) {
+      run = skin.at<uint8_t>(y, x) ? run + 1 : 0;
+      if (run == 84 && cv::countNonZero(skin(cv::Rect(x - 83, std::max(0, y - 8), 84, 17))) == 84 * 17) {
+        row = y, x0 = x - 79;
+        break;
+      }
+    }
+  }
+  REQUIRE(row >= 0);
+  cv::Mat lined = f.image.clone();
+  for (int x = 0; x < 76; ++x)
+    lined.at<cv::Vec3b>(row, x0 + x) = (x / 3) % 2 ? cv::Vec3b(150, 150, 150) : cv::Vec3b(255, 255, 255);
+  const Specks line = count_specks(lined, f.image, skin, m, m);
+  // The same white pieces on their own, 6 px apart: each is a speck.
+  cv::Mat dotted = f.image.clone();
+  int dots = 0;
+  for (int x = 0; x < 76; x += 6, ++dots) dotted.at<cv::Vec3b>(row, x0 + x) = cv::Vec3b(255, 255, 255);
+  const Specks apart = count_specks(dotted, f.image, skin, m, m);
+  // And one speck 6 px below the line: still counted.
+  cv::Mat both = lined.clone();
+  both(cv::Rect(x0 + 30, row + 6, 2, 2)).setTo(cv::Scalar(255, 255, 255));
+  const Specks beside = count_specks(both, f.image, skin, m, m);
+  std::printf("specks: a 76 px line in pieces %lld, %d dots %lld, the line and a speck %lld\n",
+              static_cast<long long>(line.specks), dots, static_cast<long long>(apart.specks),
+              static_cast<long long>(beside.specks));
+  CHECK(line.specks == 0);
+  CHECK(apart.specks == dots);
+  CHECK(beside.specks == 1);
+
+  // A bright nose pad beside the nose, 0.25 IOD below the eyes: a speck,
+  // unless the source wears glasses (its bridge and pads come with them).
+  const auto& lm = *f.input.landmarks;
+  cv::Point2f mid(0, 0);
+  for (int i = 36; i < 48; ++i) mid += lm[static_cast<size_t>(i)] * (1.0f / 12.0f);
+  const cv::Point pad(cvRound(mid.x + 0.12 * f.iod), cvRound(mid.y + 0.25 * f.iod));
+  const cv::Mat plain = speck_zone(p.labels, face_region(p), lm), spectacled = speck_zone(p.labels, face_region(p), lm, true);
+  REQUIRE(cv::countNonZero(plain(cv::Rect(pad.x - 2, pad.y - 2, 6, 6))) == 36);
+  cv::Mat padded = f.image.clone();
+  padded(cv::Rect(pad.x, pad.y, 2, 2)).setTo(cv::Scalar(255, 255, 255));
+  CHECK(count_specks(padded, f.image, plain, m, m).specks == 1);
+  CHECK(count_specks(padded, f.image, spectacled, m, m).specks == 0);
+  CHECK(cv::countNonZero(plain) - cv::countNonZero(spectacled) < 0.6 * f.iod * 0.65 * f.iod + 1);
+}
+
 TEST_CASE("target face inside: a notch where the target's own cheek shows through is counted, a colour-matched new skin is not") {
   const SyntheticFace f = synthetic_face({});
   const ParseModel m = model_of({});
