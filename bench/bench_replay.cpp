@@ -2,7 +2,9 @@
 // the same size and length, split by stage, with peak RSS. Inputs are made
 // from ../shared/media clips (d10 as source, vr_4 looped back and forth as
 // target), centre-cropped to the variant's aspect and scaled. Variants:
-// 640×480, 1280×720 and 1920×1080, 5 / 10 / 20 s at 30 fps; each runs in a
+// 640×480, 1280×720 and 1920×1080, 5 / 10 / 20 s at 30 fps, or with ":wide"
+// the clips at their own scale centred on a grey frame (a film's wide shot:
+// vr_4's face ~200 px in a 1920×1080 frame); each runs in a
 // child process of its own, so its peak RSS is that replay's, not the
 // earlier variants'. One JSON object per variant, with the load average
 // (1 min) before and after.
@@ -12,7 +14,7 @@
 //   cpu_s:     the measured process's CPU seconds over the same span (all threads)
 //   peak_rss_mb: the measured process's (the inputs and the prepared target
 //              are made in another child before it)
-//   bench_replay [--variants 640x480:10,1280x720:10,...] [--keep] [--keep-aligned-mb N] [SOURCE_CLIP TARGET_CLIP]
+//   bench_replay [--variants 640x480:10,1920x1080:10:wide,...] [--keep] [--keep-aligned-mb N] [SOURCE_CLIP TARGET_CLIP]
 //   (--keep-aligned-mb: ReplayOptions::keep_aligned_bytes, default 192)
 //   (--keep: leave each variant's folder — source.mp4, target.mp4, prepared/,
 //   out.mp4 — in the temporary directory and print its path, for profiling)
@@ -23,6 +25,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -48,9 +51,10 @@ namespace {
 struct Variant {
   int width = 640, height = 480;
   double seconds = 10;
+  bool wide = false;  // the clips at their own scale, centred on a grey frame (a wide shot)
   std::string name() const {
     std::ostringstream s;
-    s << width << "x" << height << ":" << seconds;
+    s << width << "x" << height << ":" << seconds << (wide ? ":wide" : "");
     return s.str();
   }
 };
@@ -59,22 +63,34 @@ Variant parse_variant(const std::string& s) {
   Variant v;
   char x = 0, colon = 0;
   std::istringstream in(s);
+  std::string rest;
   if (!(in >> v.width >> x >> v.height >> colon >> v.seconds) || x != 'x' || colon != ':' || v.width <= 0 ||
-      v.height <= 0 || (v.width & 1) || (v.height & 1) || v.seconds <= 0)
-    throw Error("--variants " + s, "expected WxH:SECONDS with even W and H, e.g. 640x480:10");
+      v.height <= 0 || (v.width & 1) || (v.height & 1) || v.seconds <= 0 || (std::getline(in, rest), rest != "" && rest != ":wide"))
+    throw Error("--variants " + s, "expected WxH:SECONDS[:wide] with even W and H, e.g. 640x480:10 or 1920x1080:10:wide");
+  v.wide = rest == ":wide";
   return v;
 }
 
-// `frames` frames of w×h: the clip centre-cropped to w:h, looped back and forth if short.
-std::string make_input(const std::string& clip, const std::string& out, int w, int h, int frames) {
+// `frames` frames of w×h, looped back and forth if short: the clip
+// centre-cropped to w:h and scaled, or (wide) at its own scale — scaled down
+// only to fit — centred on a grey frame, as a face in a film's wide shot.
+std::string make_input(const std::string& clip, const std::string& out, int w, int h, int frames, bool wide) {
   VideoReader r(clip);
   std::vector<cv::Mat> decoded;
   Frame f;
   while (r.read(f)) {
     const cv::Mat& im = f.image;
-    const int ch = std::min(im.rows, im.cols * h / w), cw = ch * w / h;
     cv::Mat o;
-    cv::resize(im(cv::Rect((im.cols - cw) / 2, (im.rows - ch) / 2, cw, ch)), o, {w, h}, 0, 0, cv::INTER_AREA);
+    if (wide) {
+      const double k = std::min({1.0, static_cast<double>(w) / im.cols, static_cast<double>(h) / im.rows});
+      cv::Mat fit = im;
+      if (k < 1) cv::resize(im, fit, {}, k, k, cv::INTER_AREA);
+      o = cv::Mat(h, w, CV_8UC3, cv::Scalar(64, 64, 64));
+      fit.copyTo(o(cv::Rect((w - fit.cols) / 2, (h - fit.rows) / 2, fit.cols, fit.rows)));
+    } else {
+      const int ch = std::min(im.rows, im.cols * h / w), cw = ch * w / h;
+      cv::resize(im(cv::Rect((im.cols - cw) / 2, (im.rows - ch) / 2, cw, ch)), o, {w, h}, 0, 0, cv::INTER_AREA);
+    }
     decoded.push_back(o);
   }
   if (decoded.size() < 2) throw Error(clip, "needs at least 2 frames");
@@ -113,8 +129,8 @@ double cpu_seconds() {
 // (the looped input holds the clip decoded): not in the measured one.
 int make_variant(const Variant& v, const fs::path& dir, const std::string& src_clip, const std::string& tgt_clip) {
   const int frames = static_cast<int>(std::lround(v.seconds * 30));
-  make_input(src_clip, (dir / "source.mp4").string(), v.width, v.height, frames);
-  const std::string tgt = make_input(tgt_clip, (dir / "target.mp4").string(), v.width, v.height, frames);
+  make_input(src_clip, (dir / "source.mp4").string(), v.width, v.height, frames, v.wide);
+  const std::string tgt = make_input(tgt_clip, (dir / "target.mp4").string(), v.width, v.height, frames, v.wide);
   const FaceModel model = FaceModel::load(FaceModel::default_path());
   const LandmarkDetector detector;
   prepare_target(tgt, (dir / "prepared").string(), model, detector);
