@@ -72,7 +72,9 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   const size_t k = fp.k;
   const FrameSamples& s = samples_.frames[k];
   KeptAligned& kept = samples_.kept[k];
-  const auto& target_landmarks = target_.track.frames[static_cast<size_t>(p.target)].landmarks.pt;
+  const FaceState& target_face = target_.track.frames[static_cast<size_t>(p.target)];
+  const auto& target_landmarks = target_face.landmarks.pt;
+  const double iod = inter_ocular(target_face);
   // Composited in the face's window of the frame (composite_window), pasted
   // back after: the frame's other pixels are the target's, and nothing of a
   // 1080p frame but the face's neighbourhood is masked, painted or parsed.
@@ -86,12 +88,13 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
     if (!debug_.drawn(k)) {
       const cv::Rect drawn = drawn_box(a);
       if (drawn.area() > 0) {
-        window = composite_window(drawn, a.target_xy, a.visible, target_landmarks, topology_, parse_, fp.target.size());
+        window = composite_window(drawn, a.target_xy, a.visible, target_landmarks, iod, topology_, parse_,
+                                  fp.target.size());
         a = crop_aligned(a, window);
       }
     }
   } else {
-    window = composite_window(kept.box, s.xy, s.visible, target_landmarks, topology_, parse_, fp.target.size());
+    window = composite_window(kept.box, s.xy, s.visible, target_landmarks, iod, topology_, parse_, fp.target.size());
     a = restore_aligned(kept, window, s.xy, s.visible);
   }
   kept = KeptAligned{};  // used once
@@ -126,8 +129,7 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   cv::Mat foreign;
   if (source_parse.valid) {  // the source's hair, occluders and background never enter the target
     foreign = foreign_mask(source_parse, eye_line(topology_, a.target_xy), strands);
-    foreign.setTo(0, brow_guard(topology_, a.target_xy, inter_ocular(target_.track.frames[static_cast<size_t>(p.target)]),
-                                foreign.size(), &source_parse));
+    foreign.setTo(0, brow_guard(topology_, a.target_xy, iod, foreign.size(), &source_parse));
     if (options_.parse) {
       r.source_foreign = cv::countNonZero(foreign & in.valid);
       in.valid.setTo(0, foreign);
@@ -136,8 +138,7 @@ void FrameCompositor::seam_blend(const FramePair& fp, const Pairing& p, Composit
   in.vertex_membrane = membranes_.frames[k].r;
   BlendOptions bo;  // the feather grows with the face: a residual step is spread, not shown
   bo.membrane = options_.membrane;
-  bo.feather_px = static_cast<float>(
-      std::clamp(0.06 * inter_ocular(target_.track.frames[static_cast<size_t>(p.target)]), 2.0, 10.0));
+  bo.feather_px = static_cast<float>(std::clamp(0.06 * iod, 2.0, 10.0));
   BlendOutput b = blend_frame(in, bo);
   r.uncovered = cv::countNonZero(b.region & (a.coverage == 0));
   if (parse_) {  // the target's glasses, hands and hair stay in front of the new face, whole

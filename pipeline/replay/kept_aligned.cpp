@@ -10,6 +10,18 @@
 
 namespace facebooth {
 
+namespace {
+
+// xy in the coordinates of a window at `tl` (exact: whole pixels off floats under 2^24).
+Eigen::Matrix2Xf in_window(const Eigen::Matrix2Xf& xy, const cv::Point& tl) {
+  Eigen::Matrix2Xf out = xy;
+  out.row(0).array() -= static_cast<float>(tl.x);
+  out.row(1).array() -= static_cast<float>(tl.y);
+  return out;
+}
+
+}  // namespace
+
 cv::Rect drawn_box(const AlignedFrame& a) {
   const cv::Rect in_box = a.box & cv::Rect(0, 0, a.coverage.cols, a.coverage.rows);
   if (in_box.area() == 0) return {};
@@ -64,9 +76,7 @@ AlignedFrame restore_aligned(const KeptAligned& k, const cv::Rect& window, const
     at += static_cast<size_t>(n);
   }
   a.box = box;
-  a.target_xy = xy;
-  a.target_xy.row(0).array() -= static_cast<float>(window.x);  // exact: whole pixels off a float under 2^24
-  a.target_xy.row(1).array() -= static_cast<float>(window.y);
+  a.target_xy = in_window(xy, window.tl());
   a.visible = visible;
   return a;
 }
@@ -76,22 +86,17 @@ AlignedFrame crop_aligned(const AlignedFrame& aligned, const cv::Rect& window) {
   a.image = aligned.image(window).clone();
   a.coverage = aligned.coverage(window).clone();
   a.box = (aligned.box & window) - window.tl();
-  a.target_xy = aligned.target_xy;
-  a.target_xy.row(0).array() -= static_cast<float>(window.x);
-  a.target_xy.row(1).array() -= static_cast<float>(window.y);
+  a.target_xy = in_window(aligned.target_xy, window.tl());
   a.source_xy = aligned.source_xy;
   a.visible = aligned.visible;
   return a;
 }
 
 cv::Rect composite_window(const cv::Rect& drawn, const Eigen::Matrix2Xf& xy, const std::vector<uint8_t>& visible,
-                          const std::array<cv::Point2f, 68>& target_landmarks, const Topology& topology,
+                          const std::array<cv::Point2f, 68>& target_landmarks, double iod_px, const Topology& topology,
                           const ParseModels* parse, cv::Size frame) {
   const cv::Rect whole(0, 0, frame.width, frame.height);
-  cv::Point2f r(0, 0), l(0, 0);
-  for (int i = 36; i < 42; ++i) r += target_landmarks[static_cast<size_t>(i)];
-  for (int i = 42; i < 48; ++i) l += target_landmarks[static_cast<size_t>(i)];
-  const int grow = static_cast<int>(std::ceil(cv::norm((r - l) * (1.0f / 6.0f)))) + 16;
+  const int grow = static_cast<int>(std::ceil(iod_px)) + 16;
   cv::Rect w(drawn.x - grow, drawn.y - grow, drawn.width + 2 * grow, drawn.height + 2 * grow);
   if (parse) {
     FaceInput source;  // as parse_aligned_source() reads it: the mesh's landmarks

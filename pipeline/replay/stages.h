@@ -192,13 +192,14 @@ AlignedFrame restore_aligned(const KeptAligned& kept, const cv::Rect& window, co
 
 // The part of the target frame one pair's composite reads and writes: what
 // the aligned source drew (`drawn`, frame coordinates) grown by an eye
-// distance and 16 px (the strands' paint, the target's brows painted over,
-// the feather), and the footprints of both parses of the pair (the aligned
-// source's, the target's: parse_footprint), within the frame. The pair
+// distance (`iod_px`, the target's: inter_ocular) and 16 px (the strands'
+// paint, the target's brows painted over, the feather), and the footprints
+// of both parses of the pair (the aligned source's, the target's:
+// parse_footprint), within the frame. The pair
 // composited in this window, pasted back, is the frame's composite: outside
 // it the output is the target's, and every parse reads the same pixels.
 cv::Rect composite_window(const cv::Rect& drawn, const Eigen::Matrix2Xf& xy, const std::vector<uint8_t>& visible,
-                          const std::array<cv::Point2f, 68>& target_landmarks, const Topology& topology,
+                          const std::array<cv::Point2f, 68>& target_landmarks, double iod_px, const Topology& topology,
                           const ParseModels* parse, cv::Size frame);
 // An aligned frame cut to `window` (frame coordinates): image and coverage
 // copied, box and target_xy moved into the window's (source_xy is the
